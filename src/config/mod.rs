@@ -1,0 +1,395 @@
+//! Scene files: the TOML schema, `--set` overrides and loading.
+//!
+//! This module owns the raw, user-facing configuration. Every number of a scene lives
+//! here with the paper's value as its default; nothing downstream hard-codes a physical
+//! parameter. Validation into typed, derived quantities is in [`scene`].
+//!
+//! Unknown keys are found by walking the user's TOML against the schema of the default
+//! config, so the error names the full key path and the keys allowed there.
+
+pub mod scene;
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use toml::Value;
+
+pub use scene::Scene;
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    pub run: RunCfg,
+    pub particles: ParticlesCfg,
+    pub material: MaterialCfg,
+    #[serde(rename = "box")]
+    pub domain: BoxCfg,
+    pub contact: ContactCfg,
+    pub neighbor: NeighborCfg,
+    pub equilibrium: EquilibriumCfg,
+    pub analysis: AnalysisCfg,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunCfg {
+    /// Time step (s). The paper uses 2e-7 s.
+    pub dt: f64,
+    /// Hard limit on the number of steps.
+    pub max_steps: u64,
+    /// Seed of every random stream (sizes, placement).
+    pub seed: u64,
+    /// Steps between progress lines on rank 0 (0: every 2% of max_steps).
+    pub log_every: u64,
+    /// Stop at static equilibrium (criterion in `[equilibrium]`), else run max_steps.
+    pub stop_at_equilibrium: bool,
+    /// Gravitational acceleration vector (m/s^2).
+    pub gravity: [f64; 3],
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ParticlesCfg {
+    pub count: u64,
+    /// monosized | uniform | gaussian
+    pub distribution: String,
+    /// Mean diameter (m).
+    pub mean_diameter: f64,
+    /// uniform: half-width of the diameter range; gaussian: standard deviation (m).
+    pub spread: f64,
+    /// uniform: diameter increment between size classes (m).
+    pub diameter_step: f64,
+    /// gaussian: diameters outside mean ± truncation_sigmas·σ are redrawn.
+    pub truncation_sigmas: f64,
+    /// Particle density (kg/m^3).
+    pub density: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct MaterialCfg {
+    pub youngs_modulus: f64,
+    pub poisson_ratio: f64,
+    pub restitution: f64,
+    pub sliding_friction: f64,
+    pub rolling_friction: f64,
+    /// γ of the present model's viscoelastic damping (s).
+    pub damping_time: f64,
+    /// Hamaker constant (J).
+    pub hamaker: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct BoxCfg {
+    /// Box edge lengths (m) at `reference_diameter`.
+    pub size: [f64; 3],
+    /// The box is scaled by mean_diameter / reference_diameter (constant initial volume fraction).
+    pub reference_diameter: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContactCfg {
+    /// present | hertz_history
+    pub model: String,
+    pub normal_damping: bool,
+    pub tangential: bool,
+    /// Rolling friction (present model only).
+    pub rolling_friction: bool,
+    /// Van der Waals cohesion (present model only).
+    pub van_der_waals: bool,
+    /// Minimum surface gap in the Hamaker force (m).
+    pub vdw_h_min: f64,
+    /// Outer cutoff of the surface gap beyond which vdW is zero (m).
+    pub vdw_cutoff: f64,
+    /// stabilised | explicit: how the normal dashpot is integrated (docs/model.md).
+    pub damping_integration: String,
+    /// Particle–wall contacts (six planar walls of the particles' material).
+    pub walls: bool,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct NeighborCfg {
+    /// Verlet skin (m); lists are rebuilt when a particle moved more than skin/2.
+    pub skin: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct EquilibriumCfg {
+    /// Static when the fastest particle is slower than this (m/s) ...
+    pub max_speed: f64,
+    /// ... for this many consecutive steps ...
+    pub hold_steps: u64,
+    /// ... and at least this much time has passed (s; 0: the free-fall time from the box top).
+    pub min_time: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct AnalysisCfg {
+    /// Contact criterion: centre distance < contact_factor·(d1+d2)/2.
+    pub contact_factor: f64,
+    /// Core window margin from walls, floor and free surface, in mean diameters.
+    pub core_margin: f64,
+    /// RDF bin width and range, in units of L.
+    pub rdf_bin: f64,
+    pub rdf_max: f64,
+    /// Histogram bins of the force distributions.
+    pub force_bins: usize,
+    /// Length unit L (m), mass unit M (kg), energy unit E (J) of the paper's figures.
+    pub unit_length: f64,
+    pub unit_mass: f64,
+    pub unit_energy: f64,
+}
+
+impl Default for RunCfg {
+    fn default() -> Self {
+        RunCfg {
+            dt: 2e-7,
+            max_steps: 400_000,
+            seed: 20140103,
+            log_every: 0,
+            stop_at_equilibrium: true,
+            gravity: [0.0, 0.0, -9.81],
+        }
+    }
+}
+impl Default for ParticlesCfg {
+    fn default() -> Self {
+        ParticlesCfg {
+            count: 4500,
+            distribution: "monosized".into(),
+            mean_diameter: 50e-6,
+            spread: 15e-6,
+            diameter_step: 1e-6,
+            truncation_sigmas: 2.0,
+            density: 2504.0,
+        }
+    }
+}
+impl Default for MaterialCfg {
+    fn default() -> Self {
+        MaterialCfg {
+            youngs_modulus: 1e7,
+            poisson_ratio: 0.3,
+            restitution: 0.95,
+            sliding_friction: 0.3,
+            rolling_friction: 2e-3,
+            damping_time: 2e-5,
+            hamaker: 6.5e-20,
+        }
+    }
+}
+impl Default for BoxCfg {
+    fn default() -> Self {
+        BoxCfg {
+            size: [1.0e-3, 1.0e-3, 1.2e-3],
+            reference_diameter: 50e-6,
+        }
+    }
+}
+impl Default for ContactCfg {
+    fn default() -> Self {
+        ContactCfg {
+            model: "present".into(),
+            normal_damping: true,
+            tangential: true,
+            rolling_friction: true,
+            van_der_waals: true,
+            vdw_h_min: 10e-9,
+            vdw_cutoff: 2.5e-6,
+            damping_integration: "stabilised".into(),
+            walls: true,
+        }
+    }
+}
+impl Default for NeighborCfg {
+    fn default() -> Self {
+        NeighborCfg { skin: 10e-6 }
+    }
+}
+impl Default for EquilibriumCfg {
+    fn default() -> Self {
+        EquilibriumCfg {
+            max_speed: 1e-3,
+            hold_steps: 10_000,
+            min_time: 0.0,
+        }
+    }
+}
+impl Default for AnalysisCfg {
+    fn default() -> Self {
+        AnalysisCfg {
+            contact_factor: 1.01,
+            core_margin: 2.0,
+            rdf_bin: 0.02,
+            rdf_max: 5.0,
+            force_bins: 40,
+            unit_length: 5e-5,
+            unit_mass: 1e-10,
+            unit_energy: 1e-12,
+        }
+    }
+}
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            run: RunCfg::default(),
+            particles: ParticlesCfg::default(),
+            material: MaterialCfg::default(),
+            domain: BoxCfg::default(),
+            contact: ContactCfg::default(),
+            neighbor: NeighborCfg::default(),
+            equilibrium: EquilibriumCfg::default(),
+            analysis: AnalysisCfg::default(),
+        }
+    }
+}
+
+/// A config as read: the parsed values plus the text that produced them (written into
+/// every output file so that a result can always be traced to its input).
+#[derive(Debug, Clone)]
+pub struct Loaded {
+    pub config: Config,
+    /// The effective config (file plus overrides) as TOML text.
+    pub text: String,
+    /// Where it came from, for messages.
+    pub source: String,
+}
+
+/// The schema: every key the default config has, as a TOML tree.
+fn schema() -> Value {
+    Value::try_from(Config::default()).expect("the default config serialises")
+}
+
+/// Read `path`, apply `overrides` (`key.path=value`), check keys and types.
+pub fn load(path: &str, overrides: &[String]) -> Result<Loaded> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Error::input(format!("{path}: cannot read config file: {e}")))?;
+    from_text(&text, path, overrides)
+}
+
+/// Parse config text (see [`load`]); `source` names it in messages.
+pub fn from_text(text: &str, source: &str, overrides: &[String]) -> Result<Loaded> {
+    let mut value: Value = toml::from_str(text).map_err(|e| {
+        let line = e
+            .span()
+            .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+        let msg = e.message().replace('\n', " ");
+        match line {
+            Some(l) => Error::input(format!("{source}:{l}: malformed TOML: {msg}")),
+            None => Error::input(format!("{source}: malformed TOML: {msg}")),
+        }
+    })?;
+    let schema = schema();
+    check_keys(&value, &schema, "", source)?;
+    for o in overrides {
+        apply_override(&mut value, &schema, o, source)?;
+    }
+    let config: Config = value.clone().try_into().map_err(|e: toml::de::Error| {
+        Error::input(format!("{source}: {}", e.message().replace('\n', " ")))
+    })?;
+    let text = toml::to_string(&value).expect("a parsed TOML value serialises");
+    Ok(Loaded {
+        config,
+        text,
+        source: source.to_string(),
+    })
+}
+
+fn check_keys(value: &Value, schema: &Value, prefix: &str, source: &str) -> Result<()> {
+    if let (Value::Table(t), Value::Table(s)) = (value, schema) {
+        for (k, v) in t {
+            let path = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            match s.get(k) {
+                None => {
+                    let allowed: Vec<&str> = s.keys().map(|k| k.as_str()).collect();
+                    let place = if prefix.is_empty() {
+                        "top level".to_string()
+                    } else {
+                        format!("[{prefix}]")
+                    };
+                    return Err(Error::input(format!(
+                        "{source}: unknown key `{path}` (allowed in {place}: {})",
+                        allowed.join(", ")
+                    )));
+                }
+                Some(sub) => {
+                    if sub.is_table() && !v.is_table() {
+                        return Err(Error::input(format!(
+                            "{source}: key `{path}` must be a table ([{path}])"
+                        )));
+                    }
+                    check_keys(v, sub, &path, source)?
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Apply one `--set key.path=value`. The value is parsed as TOML; a bare word that is
+/// not valid TOML is taken as a string (so `--set contact.model=hertz_history` works).
+fn apply_override(value: &mut Value, schema: &Value, spec: &str, source: &str) -> Result<()> {
+    let (key, raw) = spec.split_once('=').ok_or_else(|| {
+        Error::input(format!(
+            "--set {spec}: expected key.path=value, e.g. --set run.max_steps=2000"
+        ))
+    })?;
+    let key = key.trim();
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut s = schema;
+    for (i, p) in parts.iter().enumerate() {
+        s = match s.get(p) {
+            Some(v) => v,
+            None => {
+                let here = parts[..i].join(".");
+                let allowed: Vec<&str> = s
+                    .as_table()
+                    .map(|t| t.keys().map(|k| k.as_str()).collect())
+                    .unwrap_or_default();
+                return Err(Error::input(format!(
+                    "--set {key}: no such key{} (allowed: {})",
+                    if here.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" in [{here}]")
+                    },
+                    allowed.join(", ")
+                )));
+            }
+        };
+    }
+    if s.is_table() {
+        return Err(Error::input(format!(
+            "--set {key}: is a table; set one of its keys, e.g. {key}.{}",
+            s.as_table()
+                .and_then(|t| t.keys().next().cloned())
+                .unwrap_or_default()
+        )));
+    }
+    let raw = raw.trim();
+    let parsed: Value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| Value::String(raw.to_string()));
+    let mut t = value;
+    for p in &parts[..parts.len() - 1] {
+        let table = t
+            .as_table_mut()
+            .ok_or_else(|| Error::input(format!("{source}: `{key}` is not inside a table")))?;
+        t = table
+            .entry(p.to_string())
+            .or_insert_with(|| Value::Table(Default::default()));
+    }
+    t.as_table_mut()
+        .ok_or_else(|| Error::input(format!("{source}: `{key}` is not inside a table")))?
+        .insert(parts[parts.len() - 1].to_string(), parsed);
+    Ok(())
+}

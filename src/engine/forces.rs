@@ -1,0 +1,216 @@
+//! The force loop: pairs, walls, gravity and rolling friction for every owned particle.
+//!
+//! Generic over the contact law and the rolling switch, so each scene runs a loop
+//! compiled for exactly the components it uses. Per-particle sums run in a fixed order
+//! (pairs by ascending partner id, then walls x-, x+, y-, y+, z-, z+, then gravity, then
+//! rolling friction), which makes the result independent of storage order and rank count.
+//!
+//! Dashpot stabilisation (docs/model.md): with `stabilise`, the dashpot of a contact
+//! between i and j is scaled by 1 / (1 + max(s_i, s_j)), where s = dt Σc/m is each
+//! particle's explicit damping stability number from the previous step. Gershgorin's
+//! bound then keeps every eigenvalue of the explicit damping update below 2, so the
+//! dashpot cannot overshoot however dense the bed; for s ≪ 1 the scale is 1 - O(s).
+
+use super::store::{Store, N_WALLS};
+use super::NeighborList;
+use crate::physics::{ContactForce, ContactGeom, ContactLaw, Vec3};
+
+/// Settings of the force loop that are not part of the contact law.
+#[derive(Debug, Clone, Copy)]
+pub struct ForceParams {
+    pub dt: f64,
+    pub gravity: Vec3,
+    pub walls: bool,
+    pub box_size: Vec3,
+    pub mu_r: f64,
+    pub stabilise: bool,
+}
+
+/// Counts and extremes from one force evaluation (owned particles).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ForceStats {
+    /// Particle pairs touching (overlap > 0) with at least one owned particle whose id is
+    /// the lower one, so that a pair is counted once over all ranks.
+    pub contacts: u64,
+    pub wall_contacts: u64,
+    /// Largest explicit damping stability number dt·Σc/m.
+    pub max_damp_number: f64,
+}
+
+/// Per-particle split of the forces, for the analysis of the final bed.
+#[derive(Debug, Clone, Default)]
+pub struct Breakdown {
+    pub vdw: Vec<Vec3>,
+    pub contact: Vec<Vec3>,
+}
+
+#[inline(always)]
+fn wall_geom(store: &Store, k: usize, w: usize, box_size: &Vec3) -> (f64, Vec3) {
+    let axis = w / 2;
+    let r = store.radius[k];
+    let mut n = Vec3::zeros();
+    if w % 2 == 0 {
+        n[axis] = 1.0;
+        (store.x[k][axis] - r, n)
+    } else {
+        n[axis] = -1.0;
+        (box_size[axis] - store.x[k][axis] - r, n)
+    }
+}
+
+/// Evaluate all forces and torques on the owned particles. With `breakdown`, the vdW and
+/// contact parts are recorded per particle and no history is changed.
+pub fn compute<L: ContactLaw, const ROLL: bool>(
+    law: &L,
+    p: &ForceParams,
+    store: &mut Store,
+    nl: &mut NeighborList,
+    mut breakdown: Option<&mut Breakdown>,
+) -> ForceStats {
+    let n = store.len();
+    let owned = store.n_owned;
+    let frozen_history = breakdown.is_some();
+    for f in store.force.iter_mut().chain(store.torque.iter_mut()) {
+        *f = Vec3::zeros();
+    }
+    let mut damp = vec![0.0f64; n];
+    let mut roll_load = if ROLL { vec![0.0f64; n] } else { Vec::new() };
+    if let Some(b) = breakdown.as_deref_mut() {
+        b.vdw = vec![Vec3::zeros(); n];
+        b.contact = vec![Vec3::zeros(); n];
+    }
+    let mut stats = ForceStats::default();
+    let gap_cut = law.gap_cutoff();
+
+    for (k, &(i, j)) in nl.pairs.iter().enumerate() {
+        let (i, j) = (i as usize, j as usize);
+        let d = store.x[i] - store.x[j];
+        let r2 = d.norm_squared();
+        let (ri, rj) = (store.radius[i], store.radius[j]);
+        let reach = ri + rj + gap_cut;
+        if r2 >= reach * reach {
+            if L::TANGENTIAL && !frozen_history {
+                nl.history[k] = Vec3::zeros();
+            }
+            continue;
+        }
+        let dist = r2.sqrt();
+        // Coincident centres have no normal: pick +z so that the result is finite and
+        // deterministic (the overlap is then total and the run's checks report it).
+        let nrm = if dist > 0.0 { d / dist } else { Vec3::z() };
+        let v_rel =
+            (store.v[i] - store.v[j]) - (ri * store.omega[i] + rj * store.omega[j]).cross(&nrm);
+        let (mi, mj) = (store.mass[i], store.mass[j]);
+        let g = ContactGeom {
+            n: nrm,
+            gap: dist - (ri + rj),
+            r_i: ri,
+            r_j: rj,
+            r_eff: ri * rj / (ri + rj),
+            m_eff: mi * mj / (mi + mj),
+            v_rel,
+        };
+        let scale = if p.stabilise {
+            1.0 / (1.0 + store.damp_rate[i].max(store.damp_rate[j]))
+        } else {
+            1.0
+        };
+        let mut hist_copy;
+        let hist = if frozen_history {
+            hist_copy = nl.history[k];
+            &mut hist_copy
+        } else {
+            &mut nl.history[k]
+        };
+        let cf: ContactForce = law.pair(&g, hist, scale);
+        let f = cf.total();
+        store.force[i] += f;
+        store.force[j] -= f;
+        if L::TANGENTIAL {
+            let nxf = nrm.cross(&cf.tangential);
+            store.torque[i] -= ri * nxf;
+            store.torque[j] -= rj * nxf;
+        }
+        if ROLL {
+            roll_load[i] += ri * cf.normal_mag;
+            roll_load[j] += rj * cf.normal_mag;
+        }
+        damp[i] += cf.damping;
+        damp[j] += cf.damping;
+        if g.gap < 0.0 && i < owned {
+            stats.contacts += 1;
+        }
+        if let Some(b) = breakdown.as_deref_mut() {
+            b.vdw[i] += cf.vdw;
+            b.vdw[j] -= cf.vdw;
+            b.contact[i] += cf.contact();
+            b.contact[j] -= cf.contact();
+        }
+    }
+
+    for k in 0..owned {
+        if p.walls {
+            for w in 0..N_WALLS {
+                let (gap, nrm) = wall_geom(store, k, w, &p.box_size);
+                if gap >= gap_cut.max(0.0) {
+                    if L::TANGENTIAL && !frozen_history {
+                        store.wall_history[k][w] = Vec3::zeros();
+                    }
+                    continue;
+                }
+                let r = store.radius[k];
+                let g = ContactGeom {
+                    n: nrm,
+                    gap,
+                    r_i: r,
+                    r_j: f64::INFINITY,
+                    r_eff: r,
+                    m_eff: store.mass[k],
+                    v_rel: store.v[k] - r * store.omega[k].cross(&nrm),
+                };
+                let scale = if p.stabilise {
+                    1.0 / (1.0 + store.damp_rate[k])
+                } else {
+                    1.0
+                };
+                let mut h = store.wall_history[k][w];
+                let cf = law.wall(&g, &mut h, scale);
+                if !frozen_history {
+                    store.wall_history[k][w] = h;
+                }
+                store.force[k] += cf.total();
+                if L::TANGENTIAL {
+                    store.torque[k] -= r * nrm.cross(&cf.tangential);
+                }
+                if ROLL {
+                    roll_load[k] += r * cf.normal_mag;
+                }
+                damp[k] += cf.damping;
+                if gap < 0.0 {
+                    stats.wall_contacts += 1;
+                }
+                if let Some(b) = breakdown.as_deref_mut() {
+                    b.vdw[k] += cf.vdw;
+                    b.contact[k] += cf.contact();
+                }
+            }
+        }
+        store.force[k] += store.mass[k] * p.gravity;
+        if ROLL && roll_load[k] > 0.0 {
+            // Eq 9 with the unit vector ω̂, capped so that it cannot reverse ω in one step.
+            let w = store.omega[k];
+            let wn = w.norm();
+            if wn > 0.0 {
+                let full = p.mu_r * roll_load[k];
+                let cap = wn * store.inv_inertia[k].recip() / p.dt;
+                store.torque[k] -= full.min(cap) * (w / wn);
+            }
+        }
+        let s = p.dt * damp[k] * store.inv_mass[k];
+        if !frozen_history {
+            store.damp_rate[k] = s;
+        }
+        stats.max_damp_number = stats.max_damp_number.max(s);
+    }
+    stats
+}

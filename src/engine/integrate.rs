@@ -1,0 +1,29 @@
+//! Velocity Verlet for translation and rotation (as LAMMPS/LIGGGHTS `nve/sphere`).
+//!
+//! Step: half kick (v, ω), drift (x), forces at x(t+dt) with the half-step velocities,
+//! half kick. Velocity-dependent forces therefore see v(t+dt/2), as in LIGGGHTS, and a
+//! force is applied over one full dt split across two half kicks.
+
+use super::store::Store;
+
+/// First half kick and drift of the owned particles.
+pub fn first_half(s: &mut Store, dt: f64) {
+    let h = 0.5 * dt;
+    for k in 0..s.n_owned {
+        s.v[k] += (h * s.inv_mass[k]) * s.force[k];
+        s.x[k] += dt * s.v[k];
+        s.omega[k] += (h * s.inv_inertia[k]) * s.torque[k];
+    }
+}
+
+/// Second half kick; returns the largest squared speed of the owned particles.
+pub fn second_half(s: &mut Store, dt: f64) -> f64 {
+    let h = 0.5 * dt;
+    let mut vmax2 = 0.0f64;
+    for k in 0..s.n_owned {
+        s.v[k] += (h * s.inv_mass[k]) * s.force[k];
+        s.omega[k] += (h * s.inv_inertia[k]) * s.torque[k];
+        vmax2 = vmax2.max(s.v[k].norm_squared());
+    }
+    vmax2
+}

@@ -1,0 +1,315 @@
+//! The engine: particle store, neighbor search, integrator and the step loop.
+//!
+//! The engine owns the loops and the state; it calls the contact laws of `physics` and
+//! asks `parallel` for every global decision (rebuild, stop, reductions), so the same
+//! code runs on one rank and on many.
+
+pub mod forces;
+pub mod init;
+pub mod integrate;
+pub mod neighbor;
+pub mod rng;
+pub mod store;
+
+pub use neighbor::NeighborList;
+pub use store::Store;
+
+use crate::config::scene::{DampingIntegration, Model, Scene};
+use crate::error::{Error, Result};
+use crate::parallel::Comm;
+use crate::physics::hertz_history::HertzHistory;
+use crate::physics::present::Present;
+use crate::physics::{ContactLaw, Vec3};
+use forces::{Breakdown, ForceParams, ForceStats};
+
+/// Something generic over the contact law: the scene picks the law, the visitor gets a
+/// loop compiled for it (a `match` on the model name, as in lumol's pair registry).
+pub trait LawVisitor {
+    type Output;
+    fn visit<L: ContactLaw, const ROLL: bool>(self, law: &L) -> Self::Output;
+}
+
+/// Call `v` with the contact law of `scene`, monomorphised for its switched-on components.
+pub fn with_law<V: LawVisitor>(scene: &Scene, v: V) -> V::Output {
+    let c = scene.components;
+    let m = &scene.material;
+    let (h_min, h_cut, dt, damp) = (
+        scene.vdw_h_min,
+        scene.vdw_cutoff,
+        scene.dt,
+        c.normal_damping,
+    );
+    match (scene.model, c.tangential, c.vdw, c.rolling) {
+        (Model::HertzHistory, true, _, _) => {
+            v.visit::<_, false>(&HertzHistory::<true>::new(m, damp, dt))
+        }
+        (Model::HertzHistory, false, _, _) => {
+            v.visit::<_, false>(&HertzHistory::<false>::new(m, damp, dt))
+        }
+        (Model::Present, true, true, true) => {
+            v.visit::<_, true>(&Present::<true, true>::new(m, damp, h_min, h_cut, dt))
+        }
+        (Model::Present, true, true, false) => {
+            v.visit::<_, false>(&Present::<true, true>::new(m, damp, h_min, h_cut, dt))
+        }
+        (Model::Present, true, false, true) => {
+            v.visit::<_, true>(&Present::<true, false>::new(m, damp, h_min, h_cut, dt))
+        }
+        (Model::Present, true, false, false) => {
+            v.visit::<_, false>(&Present::<true, false>::new(m, damp, h_min, h_cut, dt))
+        }
+        (Model::Present, false, true, true) => {
+            v.visit::<_, true>(&Present::<false, true>::new(m, damp, h_min, h_cut, dt))
+        }
+        (Model::Present, false, true, false) => {
+            v.visit::<_, false>(&Present::<false, true>::new(m, damp, h_min, h_cut, dt))
+        }
+        (Model::Present, false, false, true) => {
+            v.visit::<_, true>(&Present::<false, false>::new(m, damp, h_min, h_cut, dt))
+        }
+        (Model::Present, false, false, false) => {
+            v.visit::<_, false>(&Present::<false, false>::new(m, damp, h_min, h_cut, dt))
+        }
+    }
+}
+
+/// Static-equilibrium detector: the fastest particle slower than `max_speed` for
+/// `hold_steps` consecutive steps, after `min_time`. Decided from an exact max
+/// reduction, so every rank count takes the same decision at the same step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Equilibrium {
+    pub calm_steps: u64,
+    pub reached_at: Option<u64>,
+}
+
+/// What the run measured along the way.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunTotals {
+    pub rebuilds: u64,
+    pub max_damp_number: f64,
+    pub last: ForceStats,
+    pub max_speed: f64,
+}
+
+/// A scene in progress on this rank.
+pub struct Simulation {
+    pub scene: Scene,
+    pub store: Store,
+    pub nlist: NeighborList,
+    pub step: u64,
+    pub time: f64,
+    pub equilibrium: Equilibrium,
+    pub totals: RunTotals,
+    warned_damping: bool,
+}
+
+impl Simulation {
+    /// The initial state: sizes and positions from the seed, all at rest. Every rank
+    /// generates the same global state and keeps the particles `keep` accepts.
+    pub fn new(scene: Scene, keep: impl Fn(&Vec3) -> bool) -> Result<Simulation> {
+        let d = init::diameters(
+            scene.distribution,
+            scene.mean_diameter,
+            scene.count,
+            scene.seed,
+        );
+        let radii: Vec<f64> = d.iter().map(|x| 0.5 * x).collect();
+        let pos = init::place(&radii, scene.box_size, scene.seed)?;
+        let mut store = Store::default();
+        for (i, (r, x)) in radii.iter().zip(&pos).enumerate() {
+            if keep(x) {
+                store.push_owned(i as u64, *r, scene.material.mass(*r), *x);
+            }
+        }
+        Ok(Simulation::from_store(scene, store))
+    }
+
+    pub fn from_store(scene: Scene, store: Store) -> Simulation {
+        Simulation {
+            scene,
+            store,
+            nlist: NeighborList::default(),
+            step: 0,
+            time: 0.0,
+            equilibrium: Equilibrium::default(),
+            totals: RunTotals::default(),
+            warned_damping: false,
+        }
+    }
+
+    pub fn force_params(&self) -> ForceParams {
+        let s = &self.scene;
+        ForceParams {
+            dt: s.dt,
+            gravity: if s.components.gravity {
+                s.gravity
+            } else {
+                Vec3::zeros()
+            },
+            walls: s.components.walls,
+            box_size: s.box_size,
+            mu_r: s.material.mu_r,
+            stabilise: s.damping == DampingIntegration::Stabilised,
+        }
+    }
+
+    fn reach(&self) -> f64 {
+        self.scene.vdw_cutoff + self.scene.skin
+    }
+
+    /// Neighbor list rebuild, with the checks that belong to it: finite positions and no
+    /// particle lost through a wall.
+    fn rebuild(&mut self, comm: &Comm) -> Result<()> {
+        let b = self.scene.box_size;
+        let lost = self.store.x[..self.store.n_owned]
+            .iter()
+            .zip(&self.store.id)
+            .zip(&self.store.radius)
+            .find(|((x, _), r)| {
+                !(0..3).all(|k| x[k].is_finite() && x[k] > -**r && x[k] < b[k] + **r)
+            })
+            .map(|((x, id), _)| (*id, *x));
+        if comm.any(lost.is_some()) {
+            let msg = match lost {
+                Some((id, x)) => format!(
+                    "step {}: particle {id} left the box at ({:.4e}, {:.4e}, {:.4e}) m; the run is unstable (try a smaller run.dt)",
+                    self.step, x.x, x.y, x.z
+                ),
+                None => format!("step {}: a particle left the box on another rank", self.step),
+            };
+            return Err(Error::run(msg));
+        }
+        self.store.sort_owned_by_id();
+        let reach = self.reach();
+        self.nlist
+            .build(&self.store, Vec3::zeros(), self.scene.box_size, reach);
+        self.totals.rebuilds += 1;
+        Ok(())
+    }
+
+    /// Advance `n` steps (or until equilibrium, if the scene stops there); `on_step` is
+    /// called after each step with the simulation (for progress output).
+    pub fn run(&mut self, comm: &Comm, n: u64, mut on_step: impl FnMut(&Simulation)) -> Result<()> {
+        struct Loop<'a, F: FnMut(&Simulation)> {
+            sim: &'a mut Simulation,
+            comm: &'a Comm,
+            n: u64,
+            on_step: &'a mut F,
+        }
+        impl<F: FnMut(&Simulation)> LawVisitor for Loop<'_, F> {
+            type Output = Result<()>;
+            fn visit<L: ContactLaw, const ROLL: bool>(self, law: &L) -> Result<()> {
+                self.sim
+                    .run_with::<L, ROLL>(law, self.comm, self.n, self.on_step)
+            }
+        }
+        let scene = self.scene.clone();
+        with_law(
+            &scene,
+            Loop {
+                sim: self,
+                comm,
+                n,
+                on_step: &mut on_step,
+            },
+        )
+    }
+
+    fn run_with<L: ContactLaw, const ROLL: bool>(
+        &mut self,
+        law: &L,
+        comm: &Comm,
+        n: u64,
+        on_step: &mut impl FnMut(&Simulation),
+    ) -> Result<()> {
+        let p = self.force_params();
+        let dt = self.scene.dt;
+        let skin = self.scene.skin;
+        if self.nlist.builds == 0 {
+            self.rebuild(comm)?;
+            self.totals.last =
+                forces::compute::<L, ROLL>(law, &p, &mut self.store, &mut self.nlist, None);
+        }
+        for _ in 0..n {
+            if self.equilibrium.reached_at.is_some() && self.scene.stop_at_equilibrium {
+                break;
+            }
+            integrate::first_half(&mut self.store, dt);
+            if comm.any(self.nlist.local_needs_rebuild(&self.store, skin)) {
+                self.rebuild(comm)?;
+            }
+            let fs = forces::compute::<L, ROLL>(law, &p, &mut self.store, &mut self.nlist, None);
+            let vmax2 = integrate::second_half(&mut self.store, dt);
+            self.step += 1;
+            self.time = self.step as f64 * dt;
+            let vmax = comm.max(vmax2).sqrt();
+            let damp_number = comm.max(fs.max_damp_number);
+            self.totals.last = fs;
+            self.totals.max_speed = vmax;
+            self.totals.max_damp_number = self.totals.max_damp_number.max(damp_number);
+            self.check_damping(damp_number)?;
+            if !vmax.is_finite() {
+                return Err(Error::run(format!(
+                    "step {}: non-finite velocity; the run is unstable (try a smaller run.dt)",
+                    self.step
+                )));
+            }
+            self.update_equilibrium(vmax);
+            on_step(self);
+        }
+        Ok(())
+    }
+
+    fn check_damping(&mut self, number: f64) -> Result<()> {
+        if self.scene.damping != DampingIntegration::Explicit {
+            return Ok(());
+        }
+        if number >= 2.0 {
+            return Err(Error::run(format!(
+                "step {}: explicit dashpot stability number dt·Σc/m = {number:.3} reached the limit 2; the run would blow up. Use contact.damping_integration = \"stabilised\" or a smaller run.dt",
+                self.step
+            )));
+        }
+        if number > 1.5 && !self.warned_damping {
+            self.warned_damping = true;
+            log::warn!(
+                "step {}: explicit dashpot stability number dt·Σc/m = {number:.3} approaches its limit 2",
+                self.step
+            );
+        }
+        Ok(())
+    }
+
+    fn update_equilibrium(&mut self, vmax: f64) {
+        if self.equilibrium.reached_at.is_some() {
+            return;
+        }
+        if self.time >= self.scene.eq_min_time && vmax < self.scene.eq_max_speed {
+            self.equilibrium.calm_steps += 1;
+            if self.equilibrium.calm_steps >= self.scene.eq_hold_steps {
+                self.equilibrium.reached_at = Some(self.step);
+            }
+        } else {
+            self.equilibrium.calm_steps = 0;
+        }
+    }
+
+    /// The forces of the current state split into vdW and contact parts per owned
+    /// particle (history untouched).
+    pub fn force_breakdown(&mut self) -> Breakdown {
+        struct B<'a>(&'a mut Simulation);
+        impl LawVisitor for B<'_> {
+            type Output = Breakdown;
+            fn visit<L: ContactLaw, const ROLL: bool>(self, law: &L) -> Breakdown {
+                let p = self.0.force_params();
+                let mut b = Breakdown::default();
+                // Work on a copy: forces and torques of the state stay as integrated.
+                let mut store = self.0.store.clone();
+                forces::compute::<L, ROLL>(law, &p, &mut store, &mut self.0.nlist, Some(&mut b));
+                b
+            }
+        }
+        let scene = self.scene.clone();
+        with_law(&scene, B(self))
+    }
+}

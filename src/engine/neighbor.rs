@@ -1,0 +1,153 @@
+//! Verlet neighbor list with a skin, built from a cell grid, and the pair contact history.
+//!
+//! Pairs are stored in canonical orientation (lower global id first) and sorted by
+//! (id_lo, id_hi). Scattering pair forces in that order adds the contributions on every
+//! particle in ascending partner id, whatever the local storage order or the rank count.
+//! The tangential history of a pair lives beside it, keyed by the id pair, and is carried
+//! over by a merge of the sorted keys when the list is rebuilt (LAMMPS `fix neigh/history`).
+//! Correct for polydisperse sizes: a pair is listed when its surface gap is below
+//! `gap_cutoff + skin`, using both radii.
+
+use super::store::Store;
+use crate::physics::Vec3;
+
+#[derive(Debug, Clone, Default)]
+pub struct NeighborList {
+    /// Local indices (i, j) with id[i] < id[j], at least one of them owned.
+    pub pairs: Vec<(u32, u32)>,
+    /// Global ids of each pair, the key of its history.
+    pub keys: Vec<(u64, u64)>,
+    /// Tangential displacement ξ of each pair (zero while not touching).
+    pub history: Vec<Vec3>,
+    /// Positions of the owned particles at the last build.
+    x_at_build: Vec<Vec3>,
+    pub builds: u64,
+}
+
+impl NeighborList {
+    /// Whether any owned particle moved more than skin/2 since the last build.
+    pub fn local_needs_rebuild(&self, store: &Store, skin: f64) -> bool {
+        if self.x_at_build.len() != store.n_owned {
+            return true;
+        }
+        let lim = 0.25 * skin * skin;
+        store.x[..store.n_owned]
+            .iter()
+            .zip(&self.x_at_build)
+            .any(|(x, x0)| (x - x0).norm_squared() > lim)
+    }
+
+    /// Rebuild from the store's current positions; `reach` = gap cutoff + skin.
+    /// Histories of pairs present before are kept, new pairs start at zero.
+    pub fn build(&mut self, store: &Store, box_lo: Vec3, box_hi: Vec3, reach: f64) {
+        let n = store.len();
+        let r_max = store.radius.iter().cloned().fold(0.0, f64::max);
+        let cell = (2.0 * r_max + reach).max(1e-30);
+        let ext = box_hi - box_lo;
+        let dims: [usize; 3] =
+            std::array::from_fn(|k| ((ext[k] / cell).floor() as usize).clamp(1, 1 << 20));
+        let cell_of = |p: &Vec3| -> [usize; 3] {
+            std::array::from_fn(|k| {
+                let f = (p[k] - box_lo[k]) / ext[k] * dims[k] as f64;
+                if f.is_finite() && f > 0.0 {
+                    (f as usize).min(dims[k] - 1)
+                } else {
+                    0
+                }
+            })
+        };
+        // Counting sort of particles into cells (CSR).
+        let ncell = dims[0] * dims[1] * dims[2];
+        let flat = |c: [usize; 3]| (c[0] * dims[1] + c[1]) * dims[2] + c[2];
+        let cells: Vec<usize> = store.x.iter().map(|p| flat(cell_of(p))).collect();
+        let mut start = vec![0u32; ncell + 1];
+        for &c in &cells {
+            start[c + 1] += 1;
+        }
+        for c in 0..ncell {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut members = vec![0u32; n];
+        for (k, &c) in cells.iter().enumerate() {
+            members[fill[c] as usize] = k as u32;
+            fill[c] += 1;
+        }
+
+        // Local indices in ascending global id, so pairs come out sorted by (id_lo, id_hi).
+        let mut by_id: Vec<u32> = (0..n as u32).collect();
+        by_id.sort_unstable_by_key(|&k| store.id[k as usize]);
+
+        let mut pairs = Vec::with_capacity(self.pairs.len().max(8 * n));
+        let mut partners: Vec<u32> = Vec::with_capacity(64);
+        for &i in &by_id {
+            let iu = i as usize;
+            let (xi, ri, idi) = (store.x[iu], store.radius[iu], store.id[iu]);
+            let owned_i = iu < store.n_owned;
+            let c = cell_of(&xi);
+            partners.clear();
+            for dx in -1i64..=1 {
+                let cx = c[0] as i64 + dx;
+                if cx < 0 || cx >= dims[0] as i64 {
+                    continue;
+                }
+                for dy in -1i64..=1 {
+                    let cy = c[1] as i64 + dy;
+                    if cy < 0 || cy >= dims[1] as i64 {
+                        continue;
+                    }
+                    for dz in -1i64..=1 {
+                        let cz = c[2] as i64 + dz;
+                        if cz < 0 || cz >= dims[2] as i64 {
+                            continue;
+                        }
+                        let cc = flat([cx as usize, cy as usize, cz as usize]);
+                        for &j in &members[start[cc] as usize..start[cc + 1] as usize] {
+                            let ju = j as usize;
+                            if store.id[ju] <= idi || (!owned_i && ju >= store.n_owned) {
+                                continue;
+                            }
+                            let lim = ri + store.radius[ju] + reach;
+                            if (xi - store.x[ju]).norm_squared() < lim * lim {
+                                partners.push(j);
+                            }
+                        }
+                    }
+                }
+            }
+            partners.sort_unstable_by_key(|&j| store.id[j as usize]);
+            pairs.extend(partners.iter().map(|&j| (i, j)));
+        }
+
+        let keys: Vec<(u64, u64)> = pairs
+            .iter()
+            .map(|&(i, j)| (store.id[i as usize], store.id[j as usize]))
+            .collect();
+        let history = carry_history(&self.keys, &self.history, &keys);
+        self.pairs = pairs;
+        self.keys = keys;
+        self.history = history;
+        self.x_at_build = store.x[..store.n_owned].to_vec();
+        self.builds += 1;
+    }
+}
+
+/// Histories for `new_keys` (sorted), taken from (old_keys, old_hist) where the key
+/// matches and zero otherwise. Both key lists are sorted, so this is one merge pass.
+pub fn carry_history(
+    old_keys: &[(u64, u64)],
+    old_hist: &[Vec3],
+    new_keys: &[(u64, u64)],
+) -> Vec<Vec3> {
+    let mut out = vec![Vec3::zeros(); new_keys.len()];
+    let mut a = 0;
+    for (b, key) in new_keys.iter().enumerate() {
+        while a < old_keys.len() && old_keys[a] < *key {
+            a += 1;
+        }
+        if a < old_keys.len() && old_keys[a] == *key {
+            out[b] = old_hist[a];
+        }
+    }
+    out
+}

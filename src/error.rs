@@ -1,0 +1,43 @@
+//! The error type of granpack and its mapping to exit codes.
+//!
+//! Every user-facing failure is one line. `Input` errors (bad config, bad command
+//! line, bad file) exit with 2; `Run` errors (a simulation that went wrong) exit with 1.
+
+use std::fmt;
+
+/// What went wrong, and whose fault it is.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Error {
+    /// The user's input is wrong: config file, command line, override.
+    Input(String),
+    /// The run itself failed: non-finite values, lost particles, I/O during the run.
+    Run(String),
+}
+
+impl Error {
+    pub fn input(msg: impl Into<String>) -> Self {
+        Error::Input(msg.into())
+    }
+    pub fn run(msg: impl Into<String>) -> Self {
+        Error::Run(msg.into())
+    }
+    /// The process exit code for this error (documented in README and docs/formats.md).
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Error::Input(_) => 2,
+            Error::Run(_) => 1,
+        }
+    }
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Error::Input(m) | Error::Run(m) => write!(f, "{m}"),
+        }
+    }
+}
+
+impl std::error::Error for Error {}
+
+pub type Result<T> = std::result::Result<T, Error>;

@@ -1,0 +1,86 @@
+//! final.h5: the settled bed in SI units (layout in docs/formats.md).
+//!
+//! /particles/{id, radius, position, velocity, angular_velocity}, root attributes
+//! `config` (the effective scene TOML), `granpack_version`, `step`, `time`.
+
+use super::{commit, temp_path};
+use crate::error::{Error, Result};
+use crate::parallel::GlobalBed;
+use crate::physics::Vec3;
+use hdf5::types::VarLenUnicode;
+use std::path::Path;
+
+fn h5err(path: &Path, e: hdf5::Error) -> Error {
+    Error::run(format!("{}: HDF5 error: {e}", path.display()))
+}
+
+fn flat(v: &[Vec3]) -> Vec<f64> {
+    v.iter().flat_map(|x| [x.x, x.y, x.z]).collect()
+}
+
+/// Write the bed to `path` (via a temporary file).
+pub fn write_final(
+    path: &Path,
+    bed: &GlobalBed,
+    config_text: &str,
+    step: u64,
+    time: f64,
+) -> Result<()> {
+    let tmp = temp_path(path);
+    let e = |err| h5err(path, err);
+    {
+        let file = hdf5::File::create(&tmp).map_err(e)?;
+        let text: VarLenUnicode = config_text
+            .parse()
+            .map_err(|_| Error::run("config text is not valid for HDF5".to_string()))?;
+        file.new_attr::<VarLenUnicode>()
+            .create("config")
+            .map_err(e)?
+            .write_scalar(&text)
+            .map_err(e)?;
+        let version: VarLenUnicode = env!("CARGO_PKG_VERSION").parse().expect("ascii version");
+        file.new_attr::<VarLenUnicode>()
+            .create("granpack_version")
+            .map_err(e)?
+            .write_scalar(&version)
+            .map_err(e)?;
+        file.new_attr::<u64>()
+            .create("step")
+            .map_err(e)?
+            .write_scalar(&step)
+            .map_err(e)?;
+        file.new_attr::<f64>()
+            .create("time")
+            .map_err(e)?
+            .write_scalar(&time)
+            .map_err(e)?;
+        let g = file.create_group("particles").map_err(e)?;
+        let n = bed.id.len();
+        g.new_dataset::<u64>()
+            .shape(n)
+            .create("id")
+            .map_err(e)?
+            .write_raw(&bed.id)
+            .map_err(e)?;
+        g.new_dataset::<f64>()
+            .shape(n)
+            .create("radius")
+            .map_err(e)?
+            .write_raw(&bed.radius)
+            .map_err(e)?;
+        for (name, data) in [
+            ("position", &bed.x),
+            ("velocity", &bed.v),
+            ("angular_velocity", &bed.omega),
+        ] {
+            g.new_dataset::<f64>()
+                .shape((n, 3))
+                .create(name)
+                .map_err(e)?
+                .write_raw(&flat(data))
+                .map_err(e)?;
+        }
+        file.flush().map_err(e)?;
+    }
+    commit(&tmp, path)
+}

@@ -1,0 +1,62 @@
+//! stats.json: the run summary and the measures of the settled bed (docs/formats.md).
+
+use super::{commit, temp_path};
+use crate::analysis::BedStats;
+use crate::error::{Error, Result};
+use serde::Serialize;
+use std::path::Path;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct EquilibriumReport {
+    pub reached: bool,
+    /// Step at which the criterion was met (null if never).
+    pub step: Option<u64>,
+    pub criterion: String,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct SizeReport {
+    pub distribution: String,
+    pub count: usize,
+    pub mean_diameter_m: f64,
+    pub std_diameter_m: f64,
+    pub min_diameter_m: f64,
+    pub max_diameter_m: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct DampingReport {
+    pub integration: String,
+    /// Largest explicit stability number dt·Σc/m met during the run (limit 2 for explicit).
+    pub max_stability_number: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RunStats {
+    pub granpack_version: String,
+    pub config: String,
+    pub model: String,
+    pub particles: SizeReport,
+    #[serde(flatten)]
+    pub bed: BedStats,
+    pub steps: u64,
+    pub simulated_time_s: f64,
+    pub wall_time_s: f64,
+    pub particle_steps_per_second: f64,
+    pub equilibrium: EquilibriumReport,
+    pub ranks: i32,
+    pub contacts: u64,
+    pub wall_contacts: u64,
+    pub neighbor_rebuilds: u64,
+    pub kinetic_energy_j: f64,
+    pub max_speed_m_s: f64,
+    pub damping: DampingReport,
+}
+
+pub fn write(path: &Path, stats: &RunStats) -> Result<()> {
+    let tmp = temp_path(path);
+    let text = serde_json::to_string_pretty(stats).expect("stats serialise");
+    std::fs::write(&tmp, text + "\n")
+        .map_err(|e| Error::run(format!("{}: cannot write: {e}", tmp.display())))?;
+    commit(&tmp, path)
+}

@@ -1,0 +1,60 @@
+//! `granpack`: MPI start-up, logging, error reporting and exit codes around [`granpack::runner`].
+
+use granpack::cli::{self, Command};
+use granpack::parallel::Comm;
+use granpack::runner;
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let code = {
+        let Some(universe) = mpi::initialize() else {
+            eprintln!("granpack: MPI could not be initialised");
+            std::process::exit(1);
+        };
+        let comm = Comm::new(universe.world());
+        init_logging(comm.rank);
+        let result = cli::parse(&args).and_then(|cmd| match cmd {
+            Command::Help => {
+                if comm.is_root() {
+                    println!("{}", cli::USAGE);
+                }
+                Ok(())
+            }
+            Command::Version => {
+                if comm.is_root() {
+                    println!("granpack {}", env!("CARGO_PKG_VERSION"));
+                }
+                Ok(())
+            }
+            Command::Check { config, sets } => runner::check(&comm, &config, &sets),
+            Command::Run {
+                config,
+                out,
+                overwrite,
+                sets,
+            } => runner::run(&comm, &config, out.as_deref(), overwrite, &sets),
+        });
+        match result {
+            Ok(()) => 0,
+            Err(e) => {
+                if comm.is_root() {
+                    eprintln!("granpack: error: {e}");
+                }
+                e.exit_code()
+            }
+        }
+        // `universe` drops here: MPI_Finalize on every rank, also on errors.
+    };
+    std::process::exit(code);
+}
+
+fn init_logging(rank: i32) {
+    let default = if rank == 0 { "info" } else { "warn" };
+    let mut b =
+        env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(default));
+    if rank != 0 {
+        // Other ranks report problems only; progress is rank 0's job.
+        b.filter_level(log::LevelFilter::Warn);
+    }
+    b.format_timestamp_secs().init();
+}

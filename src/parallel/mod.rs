@@ -1,0 +1,196 @@
+//! MPI: the communicator and the exact reductions every global decision is taken from.
+//!
+//! Only this module talks to MPI. Decisions (rebuild, stop, failure) use exact
+//! reductions (logical or, max of f64, integer sums), never floating-point sums whose
+//! order would depend on the rank count.
+
+use mpi::collective::SystemOperation;
+use mpi::topology::SimpleCommunicator;
+use mpi::traits::*;
+
+/// The ranks of a run. `granpack` always builds it from MPI's world; library tests use
+/// [`Comm::serial`], a one-rank communicator that needs no MPI (MPI can be initialised
+/// once per process, and the test harness runs tests as threads).
+pub struct Comm {
+    world: Option<SimpleCommunicator>,
+    pub rank: i32,
+    pub size: i32,
+}
+
+impl Comm {
+    pub fn new(world: SimpleCommunicator) -> Comm {
+        let rank = world.rank();
+        let size = world.size();
+        Comm {
+            world: Some(world),
+            rank,
+            size,
+        }
+    }
+
+    /// One rank, no MPI.
+    pub fn serial() -> Comm {
+        Comm {
+            world: None,
+            rank: 0,
+            size: 1,
+        }
+    }
+
+    fn mpi(&self) -> &SimpleCommunicator {
+        self.world
+            .as_ref()
+            .expect("multi-rank communicator has an MPI world")
+    }
+
+    pub fn is_root(&self) -> bool {
+        self.rank == 0
+    }
+
+    /// True on every rank if `flag` is true on any rank.
+    pub fn any(&self, flag: bool) -> bool {
+        if self.size == 1 {
+            return flag;
+        }
+        let local = flag as u8;
+        let mut global = 0u8;
+        self.mpi()
+            .all_reduce_into(&local, &mut global, SystemOperation::max());
+        global != 0
+    }
+
+    /// Global maximum (exact: independent of the rank count).
+    pub fn max(&self, v: f64) -> f64 {
+        if self.size == 1 {
+            return v;
+        }
+        let mut g = 0.0f64;
+        self.mpi()
+            .all_reduce_into(&v, &mut g, SystemOperation::max());
+        g
+    }
+
+    /// Global integer sum (exact).
+    pub fn sum_u64(&self, v: u64) -> u64 {
+        if self.size == 1 {
+            return v;
+        }
+        let mut g = 0u64;
+        self.mpi()
+            .all_reduce_into(&v, &mut g, SystemOperation::sum());
+        g
+    }
+
+    /// Floating-point sum for reporting only (its last bits depend on the rank count).
+    pub fn sum_f64(&self, v: f64) -> f64 {
+        if self.size == 1 {
+            return v;
+        }
+        let mut g = 0.0f64;
+        self.mpi()
+            .all_reduce_into(&v, &mut g, SystemOperation::sum());
+        g
+    }
+
+    pub fn barrier(&self) {
+        if let Some(w) = &self.world {
+            w.barrier();
+        }
+    }
+}
+
+/// The whole bed on rank 0: what the analysis and final.h5 need, in global id order.
+#[derive(Debug, Clone, Default)]
+pub struct GlobalBed {
+    pub id: Vec<u64>,
+    pub radius: Vec<f64>,
+    pub x: Vec<crate::physics::Vec3>,
+    pub v: Vec<crate::physics::Vec3>,
+    pub omega: Vec<crate::physics::Vec3>,
+    pub vdw: Vec<crate::physics::Vec3>,
+    pub contact: Vec<crate::physics::Vec3>,
+}
+
+/// Per-particle rows of one rank: id, then 16 f64 (radius, x, v, ω, vdW, contact).
+const ROW: usize = 16;
+
+impl Comm {
+    /// Gather the owned particles of every rank onto rank 0 (None elsewhere), sorted by id.
+    pub fn gather_bed(
+        &self,
+        store: &crate::engine::Store,
+        vdw: &[crate::physics::Vec3],
+        contact: &[crate::physics::Vec3],
+    ) -> Option<GlobalBed> {
+        use crate::physics::Vec3;
+        let n = store.n_owned;
+        let ids: Vec<u64> = store.id[..n].to_vec();
+        let mut rows = Vec::with_capacity(n * ROW);
+        for k in 0..n {
+            rows.push(store.radius[k]);
+            for v in [
+                &store.x[k],
+                &store.v[k],
+                &store.omega[k],
+                &vdw[k],
+                &contact[k],
+            ] {
+                rows.extend_from_slice(v.as_slice());
+            }
+        }
+        let (all_ids, all_rows) = if self.size == 1 {
+            (ids, rows)
+        } else {
+            let root = self.mpi().process_at_rank(0);
+            let count = n as i32;
+            if self.is_root() {
+                let mut counts = vec![0i32; self.size as usize];
+                root.gather_into_root(&count, &mut counts[..]);
+                let displs: Vec<i32> = counts
+                    .iter()
+                    .scan(0, |acc, &c| {
+                        let d = *acc;
+                        *acc += c;
+                        Some(d)
+                    })
+                    .collect();
+                let total: i32 = counts.iter().sum();
+                let mut gid = vec![0u64; total as usize];
+                {
+                    let mut part =
+                        mpi::datatype::PartitionMut::new(&mut gid[..], &counts[..], &displs[..]);
+                    root.gather_varcount_into_root(&ids[..], &mut part);
+                }
+                let rc: Vec<i32> = counts.iter().map(|c| c * ROW as i32).collect();
+                let rd: Vec<i32> = displs.iter().map(|d| d * ROW as i32).collect();
+                let mut grow = vec![0f64; total as usize * ROW];
+                {
+                    let mut part =
+                        mpi::datatype::PartitionMut::new(&mut grow[..], &rc[..], &rd[..]);
+                    root.gather_varcount_into_root(&rows[..], &mut part);
+                }
+                (gid, grow)
+            } else {
+                root.gather_into(&count);
+                root.gather_varcount_into(&ids[..]);
+                root.gather_varcount_into(&rows[..]);
+                return None;
+            }
+        };
+        let mut order: Vec<usize> = (0..all_ids.len()).collect();
+        order.sort_unstable_by_key(|&k| all_ids[k]);
+        let mut bed = GlobalBed::default();
+        let v3 = |r: &[f64], o: usize| Vec3::new(r[o], r[o + 1], r[o + 2]);
+        for k in order {
+            let r = &all_rows[k * ROW..(k + 1) * ROW];
+            bed.id.push(all_ids[k]);
+            bed.radius.push(r[0]);
+            bed.x.push(v3(r, 1));
+            bed.v.push(v3(r, 4));
+            bed.omega.push(v3(r, 7));
+            bed.vdw.push(v3(r, 10));
+            bed.contact.push(v3(r, 13));
+        }
+        Some(bed)
+    }
+}

@@ -1,0 +1,80 @@
+//! Material constants and the quantities derived from them once per scene.
+//!
+//! Particles and walls share one material (Table 1). Mixing rules for identical
+//! materials: Y* = Y / (2 (1 - ν²)), G* = Y / (4 (2 - ν)(1 + ν)) (physics-notes.md).
+
+use std::f64::consts::PI;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Material {
+    pub density: f64,
+    pub youngs: f64,
+    pub poisson: f64,
+    pub restitution: f64,
+    pub mu_s: f64,
+    pub mu_r: f64,
+    /// γ of the present model (s).
+    pub gamma: f64,
+    pub hamaker: f64,
+    /// Y* = Y / (2(1-ν²)).
+    pub y_eff: f64,
+    /// G* = Y / (4(2-ν)(1+ν)).
+    pub g_eff: f64,
+    /// β = ln e / sqrt(ln² e + π²) (≤ 0).
+    pub beta: f64,
+    /// ξ_max / δ = μ_s (2-ν) / (2-2ν) (Eq 5).
+    pub xi_max_per_overlap: f64,
+    /// Shear modulus G = Y / (2(1+ν)).
+    pub shear: f64,
+}
+
+impl Material {
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        density: f64,
+        youngs: f64,
+        poisson: f64,
+        restitution: f64,
+        mu_s: f64,
+        mu_r: f64,
+        gamma: f64,
+        hamaker: f64,
+    ) -> Material {
+        let ln_e = restitution.ln();
+        Material {
+            density,
+            youngs,
+            poisson,
+            restitution,
+            mu_s,
+            mu_r,
+            gamma,
+            hamaker,
+            y_eff: youngs / (2.0 * (1.0 - poisson * poisson)),
+            g_eff: youngs / (4.0 * (2.0 - poisson) * (1.0 + poisson)),
+            beta: ln_e / (ln_e * ln_e + PI * PI).sqrt(),
+            xi_max_per_overlap: mu_s * (2.0 - poisson) / (2.0 - 2.0 * poisson),
+            shear: youngs / (2.0 * (1.0 + poisson)),
+        }
+    }
+
+    pub fn mass(&self, radius: f64) -> f64 {
+        4.0 / 3.0 * PI * radius.powi(3) * self.density
+    }
+
+    /// Rayleigh time T_R = π R sqrt(ρ/G) / (0.1631 ν + 0.8766).
+    pub fn rayleigh_time(&self, radius: f64) -> f64 {
+        PI * radius * (self.density / self.shear).sqrt() / (0.1631 * self.poisson + 0.8766)
+    }
+
+    /// Present-model dashpot coefficient c = 1.5 γ K_n at overlap δ (Eqs 2-3).
+    pub fn present_damping(&self, r_eff: f64, overlap: f64) -> f64 {
+        1.5 * self.gamma * 4.0 / 3.0 * self.y_eff * (r_eff * overlap).sqrt()
+    }
+
+    /// Hertz-history normal dashpot γ_n = -2 sqrt(5/6) β sqrt(S_n m*) (Eq 13).
+    pub fn hertz_history_damping(&self, r_eff: f64, m_eff: f64, overlap: f64) -> f64 {
+        let s_n = 2.0 * self.y_eff * (r_eff * overlap).sqrt();
+        -2.0 * (5.0f64 / 6.0).sqrt() * self.beta * (s_n * m_eff).sqrt()
+    }
+}

@@ -1,0 +1,88 @@
+//! Contact laws as pure functions (HOOMD's evaluator pattern).
+//!
+//! A law takes the geometry and kinematics of one contact ([`ContactGeom`]) and the
+//! contact's own history, and returns the forces on particle `i` ([`ContactForce`]) and
+//! the updated history. Laws know nothing of particle stores, neighbor lists or MPI;
+//! the engine owns the loops. Torques are formed by the engine from the tangential force
+//! (Eq 10), rolling friction from `normal_mag` (Eq 9), so each law stays small.
+
+pub mod hertz_history;
+pub mod material;
+pub mod present;
+pub mod vdw;
+
+pub type Vec3 = nalgebra::Vector3<f64>;
+
+/// One contact in its canonical orientation: `i` is the particle with the lower global id
+/// (or the particle, against a wall), `n` points from `j` (or the wall) to `i`.
+#[derive(Debug, Clone, Copy)]
+pub struct ContactGeom {
+    /// Unit normal from j to i.
+    pub n: Vec3,
+    /// Surface gap h = |D| - (R_i + R_j); negative while overlapping (δ = -h).
+    pub gap: f64,
+    pub r_i: f64,
+    /// Radius of j; `f64::INFINITY` for a wall.
+    pub r_j: f64,
+    /// Effective radius R* (R_i against a wall).
+    pub r_eff: f64,
+    /// Effective mass m* (m_i against a wall).
+    pub m_eff: f64,
+    /// Velocity of i's contact point relative to j's:
+    /// (v_i - v_j) - (R_i ω_i + R_j ω_j) × n.
+    pub v_rel: Vec3,
+}
+
+/// Forces on particle i from one contact (j gets the negatives).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ContactForce {
+    /// Normal contact force (elastic + dashpot).
+    pub normal: Vec3,
+    /// Tangential contact force (acts at the contact point: torque -R_i n × F_t).
+    pub tangential: Vec3,
+    /// Van der Waals force.
+    pub vdw: Vec3,
+    /// |F_n| of the contact, the load of rolling friction (0 when not touching).
+    pub normal_mag: f64,
+    /// Nominal dashpot coefficient c (kg/s) of the normal force, for the stability number.
+    pub damping: f64,
+}
+
+impl ContactForce {
+    /// Total force on i (normal + tangential + vdW).
+    #[inline]
+    pub fn total(&self) -> Vec3 {
+        self.normal + self.tangential + self.vdw
+    }
+    /// Contact force on i (normal + tangential), the paper's "contact force".
+    #[inline]
+    pub fn contact(&self) -> Vec3 {
+        self.normal + self.tangential
+    }
+}
+
+/// A contact law. `damp_scale` multiplies the dashpot coefficients (1 for the explicit
+/// dashpot, < 1 when the engine stabilises it); `dt` integrates the tangential history.
+pub trait ContactLaw: Sync {
+    /// Whether the law keeps tangential history (compiled out when false).
+    const TANGENTIAL: bool;
+    /// Whether the law has van der Waals forces beyond contact (compiled out when false).
+    const VDW: bool;
+    /// Surface gap beyond which the law gives zero force (0 = contact only).
+    fn gap_cutoff(&self) -> f64;
+    /// Particle–particle contact.
+    fn pair(&self, g: &ContactGeom, history: &mut Vec3, damp_scale: f64) -> ContactForce;
+    /// Particle–flat wall contact (R* = R_i, m* = m_i).
+    fn wall(&self, g: &ContactGeom, history: &mut Vec3, damp_scale: f64) -> ContactForce;
+}
+
+/// Unit vector of `v`, or zero for a zero-length (or non-normalisable) vector.
+#[inline]
+pub fn unit_or_zero(v: &Vec3) -> Vec3 {
+    let l = v.norm();
+    if l > 0.0 && l.is_finite() {
+        v / l
+    } else {
+        Vec3::zeros()
+    }
+}

@@ -1,0 +1,247 @@
+//! What `granpack run` and `granpack check` do: load, validate, settle, measure, write.
+//!
+//! Collective on every rank: each rank reads the same scene, so input errors are seen
+//! by all of them alike; rank 0 alone logs, checks the output folder and writes files.
+
+use crate::analysis::{self, AnalysisParams, BedInput};
+use crate::config::{self, Scene};
+use crate::engine::init;
+use crate::engine::Simulation;
+use crate::error::{Error, Result};
+use crate::io::{self, stats};
+use crate::parallel::Comm;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+pub fn load_scene(path: &str, sets: &[String]) -> Result<Scene> {
+    let loaded = config::load(path, sets)?;
+    Scene::new(&loaded)
+}
+
+pub fn check(comm: &Comm, path: &str, sets: &[String]) -> Result<()> {
+    let scene = load_scene(path, sets)?;
+    if comm.is_root() {
+        println!("{path}: valid scene");
+        let rows = scene.derived_report();
+        let w = rows.iter().map(|(k, _)| k.len()).max().unwrap_or(0);
+        for (k, v) in rows {
+            println!("  {k:<w$}  {v}");
+        }
+    }
+    Ok(())
+}
+
+fn default_out(path: &str) -> PathBuf {
+    let stem = Path::new(path)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "run".into());
+    Path::new("out").join(stem)
+}
+
+pub fn run(
+    comm: &Comm,
+    path: &str,
+    out: Option<&str>,
+    overwrite: bool,
+    sets: &[String],
+) -> Result<()> {
+    let scene = load_scene(path, sets)?;
+    if comm.size > 1 {
+        return Err(Error::input(format!(
+            "this build runs on one rank; got {} (mpirun -n 1)",
+            comm.size
+        )));
+    }
+    let out_dir = out.map(PathBuf::from).unwrap_or_else(|| default_out(path));
+    let prep = if comm.is_root() {
+        io::prepare_out_dir(&out_dir, overwrite)
+    } else {
+        Ok(())
+    };
+    if comm.any(prep.is_err()) {
+        return Err(prep
+            .err()
+            .unwrap_or_else(|| Error::input("output folder refused on rank 0")));
+    }
+
+    let t0 = Instant::now();
+    let mut sim = Simulation::new(scene.clone(), |_| true)?;
+    let n_total = comm.sum_u64(sim.store.n_owned as u64);
+    let max_steps = scene.max_steps;
+    let log_every = if scene.log_every > 0 {
+        scene.log_every
+    } else {
+        (max_steps / 50).max(1000)
+    };
+    if comm.is_root() {
+        log::info!(
+            "{}: {} particles, model {}, dt {:.3e} s, up to {} steps, output {}",
+            path,
+            n_total,
+            scene.model.name(),
+            scene.dt,
+            max_steps,
+            out_dir.display()
+        );
+    }
+    let t_run = Instant::now();
+    let mut last = (0u64, Instant::now());
+    sim.run(comm, max_steps, |s| {
+        if s.step % log_every == 0 || s.step == max_steps {
+            let ke = comm.sum_f64(s.store.kinetic_energy());
+            let contacts = comm.sum_u64(s.totals.last.contacts);
+            if comm.is_root() {
+                let dt_wall = last.1.elapsed().as_secs_f64().max(1e-9);
+                let rate = (s.step - last.0) as f64 * n_total as f64 / dt_wall;
+                let left = (max_steps - s.step) as f64 * n_total as f64 / rate.max(1e-9);
+                log::info!(
+                    "step {:>9}  t {:.4e} s  KE {:.3e} J  vmax {:.3e} m/s  contacts {:>7}  {:.3e} particle-steps/s  left {:.0} s",
+                    s.step,
+                    s.time,
+                    ke,
+                    s.totals.max_speed,
+                    contacts,
+                    rate,
+                    left
+                );
+            }
+            last = (s.step, Instant::now());
+        }
+    })?;
+    let run_wall = t_run.elapsed().as_secs_f64();
+    let eq = sim.equilibrium;
+    if comm.is_root() {
+        match eq.reached_at {
+            Some(st) => log::info!("static equilibrium at step {st}"),
+            None => log::warn!("no static equilibrium within {} steps", sim.step),
+        }
+    }
+
+    let breakdown = sim.force_breakdown();
+    let ke = comm.sum_f64(sim.store.kinetic_energy());
+    let contacts = comm.sum_u64(sim.totals.last.contacts);
+    let wall_contacts = comm.sum_u64(sim.totals.last.wall_contacts);
+    let bed = comm.gather_bed(&sim.store, &breakdown.vdw, &breakdown.contact);
+    let Some(bed) = bed else { return Ok(()) };
+
+    let a = &scene.config.analysis;
+    let params = AnalysisParams {
+        contact_factor: a.contact_factor,
+        core_margin: a.core_margin,
+        rdf_bin: a.rdf_bin,
+        rdf_max: a.rdf_max,
+        force_bins: a.force_bins,
+        unit_length: a.unit_length,
+        unit_force: a.unit_energy / a.unit_length,
+    };
+    let bed_stats = analysis::analyse(
+        &BedInput {
+            positions: &bed.x,
+            radii: &bed.radius,
+            box_size: scene.box_size,
+            mean_diameter: scene.mean_diameter,
+            vdw_force: &bed.vdw,
+            contact_force: &bed.contact,
+        },
+        &params,
+    );
+    let diam: Vec<f64> = bed.radius.iter().map(|r| 2.0 * r).collect();
+    let (mean_d, std_d) = init::mean_std(&diam);
+    let report = stats::RunStats {
+        granpack_version: env!("CARGO_PKG_VERSION").into(),
+        config: path.into(),
+        model: scene.model.name().into(),
+        particles: stats::SizeReport {
+            distribution: scene.config.particles.distribution.clone(),
+            count: diam.len(),
+            mean_diameter_m: mean_d,
+            std_diameter_m: std_d,
+            min_diameter_m: diam.iter().cloned().fold(f64::INFINITY, f64::min),
+            max_diameter_m: diam.iter().cloned().fold(0.0, f64::max),
+        },
+        bed: bed_stats,
+        steps: sim.step,
+        simulated_time_s: sim.time,
+        wall_time_s: t0.elapsed().as_secs_f64(),
+        particle_steps_per_second: sim.step as f64 * n_total as f64 / run_wall.max(1e-9),
+        equilibrium: stats::EquilibriumReport {
+            reached: eq.reached_at.is_some(),
+            step: eq.reached_at,
+            criterion: format!(
+                "max particle speed < {:e} m/s for {} consecutive steps after t >= {:.4e} s",
+                scene.eq_max_speed, scene.eq_hold_steps, scene.eq_min_time
+            ),
+        },
+        ranks: comm.size,
+        contacts,
+        wall_contacts,
+        neighbor_rebuilds: sim.totals.rebuilds,
+        kinetic_energy_j: ke,
+        max_speed_m_s: sim.totals.max_speed,
+        damping: stats::DampingReport {
+            integration: format!("{:?}", scene.damping).to_lowercase(),
+            max_stability_number: sim.totals.max_damp_number,
+        },
+    };
+    io::hdf5_out::write_final(
+        &out_dir.join("final.h5"),
+        &bed,
+        &scene.config_text,
+        sim.step,
+        sim.time,
+    )?;
+    stats::write(&out_dir.join("stats.json"), &report)?;
+    print_summary(&report, &out_dir);
+    Ok(())
+}
+
+fn print_summary(r: &stats::RunStats, out: &Path) {
+    println!(
+        "granpack {} — {} ({}), {} particles",
+        r.granpack_version, r.config, r.model, r.particles.count
+    );
+    println!(
+        "  steps {}  simulated {:.4e} s  wall {:.1} s  {:.3e} particle-steps/s  ranks {}",
+        r.steps, r.simulated_time_s, r.wall_time_s, r.particle_steps_per_second, r.ranks
+    );
+    println!(
+        "  equilibrium {}  ({})",
+        match r.equilibrium.step {
+            Some(s) => format!("reached at step {s}"),
+            None => "not reached".into(),
+        },
+        r.equilibrium.criterion
+    );
+    println!(
+        "  diameters: mean {:.4e} m  std {:.4e} m",
+        r.particles.mean_diameter_m, r.particles.std_diameter_m
+    );
+    let b = &r.bed;
+    println!("  bed height {:.4e} m", b.bed_height);
+    println!(
+        "  porosity: bed {:.4}  core {:.4}",
+        b.porosity_bed, b.porosity_core
+    );
+    println!(
+        "  coordination number: all {:.3}  core {:.3} ({} particles)",
+        b.coordination_number, b.coordination_number_core, b.core_particles
+    );
+    if let Some((k, g)) = b.rdf.g.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) {
+        println!("  RDF first peak g = {:.3} at r = {:.3} L", g, b.rdf.r[k]);
+    }
+    let f = &b.forces;
+    println!(
+        "  forces (E/L): vdW mean {:.3} std {:.3}; contact mean {:.3} std {:.3}; resultant mean {:.3} std {:.3}",
+        f.vdw.mean, f.vdw.std, f.contact.mean, f.contact.std, f.resultant.mean, f.resultant.std
+    );
+    println!(
+        "  max damping stability number {:.3} ({})",
+        r.damping.max_stability_number, r.damping.integration
+    );
+    println!(
+        "  wrote {}/final.h5 and {}/stats.json",
+        out.display(),
+        out.display()
+    );
+}
