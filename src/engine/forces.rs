@@ -5,15 +5,18 @@
 //! (pairs by ascending partner id, then walls x-, x+, y-, y+, z-, z+, then gravity, then
 //! rolling friction), which makes the result independent of storage order and rank count.
 //!
-//! Dashpot stabilisation (docs/model.md): with `stabilise`, the dashpot of a contact
-//! between i and j is scaled by 1 / (1 + max(s_i, s_j)), where s = dt Σc/m is each
-//! particle's explicit damping stability number from the previous step. Gershgorin's
-//! bound then keeps every eigenvalue of the explicit damping update below 2, so the
-//! dashpot cannot overshoot however dense the bed; for s ≪ 1 the scale is 1 - O(s).
+//! Dashpot stabilisation (docs/model.md): the explicit dashpot is stable while dt·λ < 2
+//! for every eigenvalue λ of M⁻¹C (C the matrix of dashpot coefficients). Gershgorin's
+//! theorem bounds dt·λ by 2·max_i s_i with s_i = dt Σ_k c_k / m_i. With `stabilise`, a
+//! contact between i and j whose s* = max(s_i, s_j, dt c/m_i, dt c/m_j) exceeds 0.5 has
+//! its dashpot scaled by 0.5 / s* (s from the previous step; the last two terms cover a
+//! contact that is new or grew within the step), so dt·λ ≤ 1 however dense the bed: no
+//! mode overshoots.
+//! Contacts below the limit are integrated exactly as printed.
 
 use super::store::{Store, N_WALLS};
 use super::NeighborList;
-use crate::physics::{ContactForce, ContactGeom, ContactLaw, Vec3};
+use crate::physics::{ContactForce, ContactGeom, ContactLaw, Dashpot, Vec3};
 
 /// Settings of the force loop that are not part of the contact law.
 #[derive(Debug, Clone, Copy)]
@@ -110,10 +113,10 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
             m_eff: mi * mj / (mi + mj),
             v_rel,
         };
-        let scale = if p.stabilise {
-            1.0 / (1.0 + store.damp_rate[i].max(store.damp_rate[j]))
-        } else {
-            1.0
+        let dashpot = Dashpot {
+            stabilise: p.stabilise,
+            s: store.damp_rate[i].max(store.damp_rate[j]),
+            dt_inv_m: p.dt * store.inv_mass[i].max(store.inv_mass[j]),
         };
         let mut hist_copy;
         let hist = if frozen_history {
@@ -122,7 +125,7 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
         } else {
             &mut nl.history[k]
         };
-        let cf: ContactForce = law.pair(&g, hist, scale);
+        let cf: ContactForce = law.pair(&g, hist, &dashpot);
         let f = cf.total();
         store.force[i] += f;
         store.force[j] -= f;
@@ -168,13 +171,13 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
                     m_eff: store.mass[k],
                     v_rel: store.v[k] - r * store.omega[k].cross(&nrm),
                 };
-                let scale = if p.stabilise {
-                    1.0 / (1.0 + store.damp_rate[k])
-                } else {
-                    1.0
+                let dashpot = Dashpot {
+                    stabilise: p.stabilise,
+                    s: store.damp_rate[k],
+                    dt_inv_m: p.dt * store.inv_mass[k],
                 };
                 let mut h = store.wall_history[k][w];
-                let cf = law.wall(&g, &mut h, scale);
+                let cf = law.wall(&g, &mut h, &dashpot);
                 if !frozen_history {
                     store.wall_history[k][w] = h;
                 }

@@ -266,14 +266,14 @@ impl Simulation {
         }
         if number >= 2.0 {
             return Err(Error::run(format!(
-                "step {}: explicit dashpot stability number dt·Σc/m = {number:.3} reached the limit 2; the run would blow up. Use contact.damping_integration = \"stabilised\" or a smaller run.dt",
+                "step {}: explicit dashpot stability number dt·Σc/m = {number:.3} reached 2, beyond the stable limit of any contact; the run would blow up. Use contact.damping_integration = \"stabilised\" or a smaller run.dt",
                 self.step
             )));
         }
-        if number > 1.5 && !self.warned_damping {
+        if number > 1.0 && !self.warned_damping {
             self.warned_damping = true;
             log::warn!(
-                "step {}: explicit dashpot stability number dt·Σc/m = {number:.3} approaches its limit 2",
+                "step {}: explicit dashpot stability number dt·Σc/m = {number:.3} exceeds 1: stability is no longer guaranteed (limit between 1 and 2 depending on the mode); contact.damping_integration = \"stabilised\" removes the limit",
                 self.step
             );
         }

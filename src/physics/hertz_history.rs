@@ -12,7 +12,7 @@
 //! uses the radii R_i, R_j (physics-notes.md), LIGGGHTS uses R - δ/2 (an O(δ/R) change).
 
 use super::material::Material;
-use super::{ContactForce, ContactGeom, ContactLaw, Vec3};
+use super::{ContactForce, ContactGeom, ContactLaw, Dashpot, Vec3};
 
 #[derive(Debug, Clone, Copy)]
 pub struct HertzHistory<const TANG: bool> {
@@ -40,7 +40,7 @@ impl<const TANG: bool> HertzHistory<TANG> {
     }
 
     #[inline(always)]
-    fn contact(&self, g: &ContactGeom, xi: &mut Vec3, damp_scale: f64) -> ContactForce {
+    fn contact(&self, g: &ContactGeom, xi: &mut Vec3, dashpot: &Dashpot) -> ContactForce {
         let mut out = ContactForce::default();
         if g.gap >= 0.0 {
             if TANG {
@@ -54,7 +54,8 @@ impl<const TANG: bool> HertzHistory<TANG> {
         let s_n = 2.0 * self.y_eff * root;
         let gamma_n = self.damp_factor * (s_n * g.m_eff).sqrt();
         let v_n = g.v_rel.dot(&g.n);
-        let f_n = kn * delta - damp_scale * gamma_n * v_n;
+        let scale = dashpot.scale(gamma_n);
+        let f_n = kn * delta - scale * gamma_n * v_n;
         out.normal = f_n * g.n;
         out.normal_mag = f_n.abs();
         out.damping = gamma_n;
@@ -73,7 +74,7 @@ impl<const TANG: bool> HertzHistory<TANG> {
                 }
             } else {
                 let gamma_t = self.damp_factor * (kt * g.m_eff).sqrt();
-                out.tangential = -kt * *xi - damp_scale * gamma_t * v_t;
+                out.tangential = -kt * *xi - scale * gamma_t * v_t;
             }
         }
         out
@@ -89,12 +90,12 @@ impl<const TANG: bool> ContactLaw for HertzHistory<TANG> {
     }
 
     #[inline(always)]
-    fn pair(&self, g: &ContactGeom, history: &mut Vec3, damp_scale: f64) -> ContactForce {
-        self.contact(g, history, damp_scale)
+    fn pair(&self, g: &ContactGeom, history: &mut Vec3, dashpot: &Dashpot) -> ContactForce {
+        self.contact(g, history, dashpot)
     }
 
     #[inline(always)]
-    fn wall(&self, g: &ContactGeom, history: &mut Vec3, damp_scale: f64) -> ContactForce {
-        self.contact(g, history, damp_scale)
+    fn wall(&self, g: &ContactGeom, history: &mut Vec3, dashpot: &Dashpot) -> ContactForce {
+        self.contact(g, history, dashpot)
     }
 }

@@ -61,8 +61,51 @@ impl ContactForce {
     }
 }
 
-/// A contact law. `damp_scale` multiplies the dashpot coefficients (1 for the explicit
-/// dashpot, < 1 when the engine stabilises it); `dt` integrates the tangential history.
+/// How the engine wants a contact's dashpot integrated (see `engine::forces`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dashpot {
+    /// Scale the dashpot so that the explicit update cannot overshoot.
+    pub stabilise: bool,
+    /// max(s_i, s_j): the two particles' stability numbers dt·Σc/m from the last step.
+    pub s: f64,
+    /// dt · max(1/m_i, 1/m_j), to include this contact's own current coefficient.
+    pub dt_inv_m: f64,
+}
+
+impl Dashpot {
+    /// The plain explicit dashpot.
+    pub const EXPLICIT: Dashpot = Dashpot {
+        stabilise: false,
+        s: 0.0,
+        dt_inv_m: 0.0,
+    };
+
+    /// Factor on a dashpot of nominal coefficient `c`: with s* = max(s, dt c/m), 1 while
+    /// s* ≤ [`DASHPOT_LIMIT`] (the dashpot as printed, so stable contacts are untouched)
+    /// and DASHPOT_LIMIT / s* above, which keeps dt·λ_max ≤ 2·DASHPOT_LIMIT = 1.
+    #[inline(always)]
+    pub fn scale(&self, c: f64) -> f64 {
+        if self.stabilise {
+            let s = self.s.max(c * self.dt_inv_m);
+            if s > DASHPOT_LIMIT {
+                DASHPOT_LIMIT / s
+            } else {
+                1.0
+            }
+        } else {
+            1.0
+        }
+    }
+}
+
+/// Largest per-particle stability number dt·Σc/m the stabilised dashpot allows. By
+/// Gershgorin's theorem the explicit damping update then has dt·λ ≤ 2·0.5 = 1: every
+/// mode decays without changing sign, so the dashpot never overshoots (an overdamped
+/// contact stops instead of rattling).
+pub const DASHPOT_LIMIT: f64 = 0.5;
+
+/// A contact law. `dashpot` says how to scale the dashpot coefficients (see [`Dashpot`]);
+/// `dt` integrates the tangential history.
 pub trait ContactLaw: Sync {
     /// Whether the law keeps tangential history (compiled out when false).
     const TANGENTIAL: bool;
@@ -71,9 +114,9 @@ pub trait ContactLaw: Sync {
     /// Surface gap beyond which the law gives zero force (0 = contact only).
     fn gap_cutoff(&self) -> f64;
     /// Particle–particle contact.
-    fn pair(&self, g: &ContactGeom, history: &mut Vec3, damp_scale: f64) -> ContactForce;
+    fn pair(&self, g: &ContactGeom, history: &mut Vec3, dashpot: &Dashpot) -> ContactForce;
     /// Particle–flat wall contact (R* = R_i, m* = m_i).
-    fn wall(&self, g: &ContactGeom, history: &mut Vec3, damp_scale: f64) -> ContactForce;
+    fn wall(&self, g: &ContactGeom, history: &mut Vec3, dashpot: &Dashpot) -> ContactForce;
 }
 
 /// Unit vector of `v`, or zero for a zero-length (or non-normalisable) vector.

@@ -15,7 +15,7 @@
 //! `TANG` and `VDW` are compile-time switches, so a component that is off costs nothing.
 
 use super::material::Material;
-use super::{unit_or_zero, vdw, ContactForce, ContactGeom, ContactLaw, Vec3};
+use super::{unit_or_zero, vdw, ContactForce, ContactGeom, ContactLaw, Dashpot, Vec3};
 
 #[derive(Debug, Clone, Copy)]
 pub struct Present<const TANG: bool, const VDW: bool> {
@@ -45,7 +45,7 @@ impl<const TANG: bool, const VDW: bool> Present<TANG, VDW> {
     }
 
     #[inline(always)]
-    fn contact(&self, g: &ContactGeom, history: &mut Vec3, damp_scale: f64) -> ContactForce {
+    fn contact(&self, g: &ContactGeom, history: &mut Vec3, dashpot: &Dashpot) -> ContactForce {
         let mut out = ContactForce::default();
         if g.gap >= 0.0 {
             if TANG {
@@ -57,7 +57,7 @@ impl<const TANG: bool, const VDW: bool> Present<TANG, VDW> {
         let kn = 4.0 / 3.0 * self.y_eff * (g.r_eff * delta).sqrt();
         let v_n = g.v_rel.dot(&g.n);
         let c = self.gamma15 * kn;
-        let f_n = kn * delta - damp_scale * c * v_n;
+        let f_n = kn * delta - dashpot.scale(c) * c * v_n;
         out.normal = f_n * g.n;
         out.normal_mag = f_n.abs();
         out.damping = c;
@@ -114,8 +114,8 @@ impl<const TANG: bool, const VDW: bool> ContactLaw for Present<TANG, VDW> {
     }
 
     #[inline(always)]
-    fn pair(&self, g: &ContactGeom, history: &mut Vec3, damp_scale: f64) -> ContactForce {
-        let mut out = self.contact(g, history, damp_scale);
+    fn pair(&self, g: &ContactGeom, history: &mut Vec3, dashpot: &Dashpot) -> ContactForce {
+        let mut out = self.contact(g, history, dashpot);
         if VDW && g.gap < self.h_cut {
             let h = g.gap.max(self.h_min);
             out.vdw = -vdw::sphere_sphere(h, g.r_i, g.r_j, self.hamaker) * g.n;
@@ -124,8 +124,8 @@ impl<const TANG: bool, const VDW: bool> ContactLaw for Present<TANG, VDW> {
     }
 
     #[inline(always)]
-    fn wall(&self, g: &ContactGeom, history: &mut Vec3, damp_scale: f64) -> ContactForce {
-        let mut out = self.contact(g, history, damp_scale);
+    fn wall(&self, g: &ContactGeom, history: &mut Vec3, dashpot: &Dashpot) -> ContactForce {
+        let mut out = self.contact(g, history, dashpot);
         if VDW && g.gap < self.h_cut {
             let h = g.gap.max(self.h_min);
             out.vdw = -vdw::sphere_wall(h, g.r_i, self.hamaker) * g.n;
