@@ -1,58 +1,352 @@
-// TEMPORARY compile shim, replaced by the analysis helper's module.
+//! Packing analysis: the structure and force statistics of a settled bed (paper
+//! "Results and Discussions": Tables 2–3, Figs 1–10).
+//!
+//! This module owns the definitions of the measured quantities, all documented with their
+//! formulas in `docs/analysis.md`:
+//! - bed height H (mean of per-column maximum particle tops, [`bed_height`]);
+//! - porosity of the bed `[0,Lx]×[0,Ly]×[0,H]` and of a core window away from walls, floor
+//!   and surface, with exact sphere–box intersection volumes ([`sphere_box_volume`]);
+//! - coordination numbers by the paper's criterion `|D| < 1.01 (d₁+d₂)/2` ([`contacts`]);
+//! - the radial distribution function, paper Eq 15 ([`rdf`]);
+//! - histograms of per-particle van der Waals, contact and resultant force magnitudes
+//!   ([`force_stats`]).
+//!
+//! It only reads particle data: it knows nothing of the engine, the force laws or I/O.
+//! Neighbour searches use a cell grid, so [`analyse`] is O(N): measured 0.4 s for 1e5 and
+//! 4 s for 1e6 particles, single-threaded, the RDF taking most of it (docs/analysis.md).
+
+mod coordination;
+mod forces;
+mod grid;
+mod porosity;
+mod rdf;
+mod volume;
+
+pub use coordination::{contacts, coordination_number, coordination_number_in, Contacts};
+pub use forces::{force_stats, histogram, ForceStats, Histogram};
+pub use porosity::{bed_height, core_window, porosity, solid_volume, COLUMN_WIDTH_DIAMETERS};
+pub use rdf::{rdf, Rdf};
+pub use volume::{disk_rect_area, slab_volume, sphere_box_volume};
+
 use crate::physics::Vec3;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+
+/// A snapshot of the bed to analyse. The slices are per particle, in the same order.
+#[derive(Debug, Clone, Copy)]
 pub struct BedInput<'a> {
+    /// Particle centres (m); the box is `[0,Lx]×[0,Ly]×[0,Lz]`, gravity along -z, floor
+    /// at z = 0.
     pub positions: &'a [Vec3],
+    /// Radii (m). Must have the length of `positions`; extra entries of either are ignored.
     pub radii: &'a [f64],
+    /// Box size (m).
     pub box_size: Vec3,
+    /// Mean diameter (m): sets the column width of H and the core margin.
     pub mean_diameter: f64,
+    /// Per particle: vector sum of all van der Waals forces on it (N). May be empty
+    /// (a model without van der Waals forces).
     pub vdw_force: &'a [Vec3],
+    /// Per particle: vector sum of all contact forces (normal + tangential, pairs and
+    /// walls) on it (N).
     pub contact_force: &'a [Vec3],
 }
+
+/// Parameters of the analysis; [`Default`] gives the paper's values.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AnalysisParams {
+    /// Pair in contact when centre distance < `contact_factor · (d₁ + d₂)/2` (1.01).
     pub contact_factor: f64,
+    /// Core window margin, in mean diameters (2.0).
     pub core_margin: f64,
+    /// RDF bin width, in units of L (0.02).
     pub rdf_bin: f64,
+    /// RDF range, in units of L (5.0).
     pub rdf_max: f64,
+    /// Number of bins of the force histograms (40).
     pub force_bins: usize,
+    /// Length unit L (5e-5 m).
     pub unit_length: f64,
+    /// Force unit E/L (2e-8 N).
     pub unit_force: f64,
 }
-#[derive(Serialize, Clone, Debug, Default)]
-pub struct Histogram {
-    pub bins: Vec<f64>,
-    pub counts: Vec<u64>,
-    pub mean: f64,
-    pub std: f64,
+
+impl Default for AnalysisParams {
+    fn default() -> Self {
+        AnalysisParams {
+            contact_factor: 1.01,
+            core_margin: 2.0,
+            rdf_bin: 0.02,
+            rdf_max: 5.0,
+            force_bins: 40,
+            unit_length: 5e-5,
+            unit_force: 2e-8,
+        }
+    }
 }
-#[derive(Serialize, Clone, Debug, Default)]
-pub struct ForceStats {
-    pub vdw: Histogram,
-    pub contact: Histogram,
-    pub resultant: Histogram,
-}
-#[derive(Serialize, Clone, Debug, Default)]
-pub struct Rdf {
-    pub r: Vec<f64>,
-    pub g: Vec<f64>,
-}
-#[derive(Serialize, Clone, Debug, Default)]
+
+/// Axis-aligned measurement box (m). Empty when `hi <= lo` along some axis.
+#[derive(Serialize, Clone, Debug, Default, PartialEq)]
 pub struct Window {
     pub lo: [f64; 3],
     pub hi: [f64; 3],
 }
+
+/// Everything [`analyse`] measures. Undefined values (empty core window, no particles)
+/// are NaN, which serde_json writes as `null`.
 #[derive(Serialize, Clone, Debug, Default)]
 pub struct BedStats {
+    /// Bed height H (m).
     pub bed_height: f64,
+    /// Porosity of `[0,Lx]×[0,Ly]×[0,H]`.
     pub porosity_bed: f64,
+    /// Porosity of the core window.
     pub porosity_core: f64,
     pub core_window: Window,
+    /// `2 · pairs / N` over all particles.
     pub coordination_number: f64,
+    /// Mean contact count of the particles whose centre is in the core window.
     pub coordination_number_core: f64,
+    /// Number of particles whose centre is in the core window.
     pub core_particles: usize,
+    /// Number of particles analysed (N). (Not `particles`: stats.json flattens this
+    /// struct next to its own `particles` field.)
+    pub analysed_particles: usize,
+    /// Number of contacting pairs.
+    pub contact_pairs: usize,
+    /// Number of particles with centre below H (the RDF's N).
+    pub rdf_particles: usize,
     pub rdf: Rdf,
     pub forces: ForceStats,
 }
-pub fn analyse(_i: &BedInput, _p: &AnalysisParams) -> BedStats {
-    BedStats::default()
+
+/// Measures a bed snapshot. See the module documentation and docs/analysis.md.
+pub fn analyse(input: &BedInput, params: &AnalysisParams) -> BedStats {
+    let n = input.positions.len().min(input.radii.len());
+    let positions = &input.positions[..n];
+    let radii = &input.radii[..n];
+    let b = input.box_size;
+
+    let h = bed_height(positions, radii, b, input.mean_diameter);
+    let bed = Window::from_origin([b.x, b.y, h]);
+    let core = core_window(b, h, params.core_margin * input.mean_diameter);
+
+    let c = contacts(positions, radii, params.contact_factor);
+    let (cn_core, core_particles) = coordination_number_in(positions, &c, &core);
+
+    // Eq 15 with V the bed volume and N the particles inside it (centre below H); above
+    // H are only the few tops of the ragged surface (and any stray particle).
+    let below: Vec<Vec3> = positions.iter().copied().filter(|p| p.z < h).collect();
+    let g = rdf(
+        &below,
+        bed.volume(),
+        params.unit_length,
+        params.rdf_bin,
+        params.rdf_max,
+    );
+
+    BedStats {
+        bed_height: h,
+        porosity_bed: porosity(positions, radii, &bed),
+        porosity_core: porosity(positions, radii, &core),
+        core_window: core,
+        coordination_number: coordination_number(&c),
+        coordination_number_core: cn_core,
+        core_particles,
+        analysed_particles: n,
+        contact_pairs: c.pairs,
+        rdf_particles: below.len(),
+        rdf: g,
+        forces: force_stats(
+            input.vdw_force,
+            input.contact_force,
+            params.unit_force,
+            params.force_bins,
+        ),
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod test_util {
+    //! Deterministic helpers for the tests (no RNG crate needed).
+    use crate::physics::Vec3;
+
+    /// SplitMix64: small, fast, good enough for test point clouds.
+    pub struct Rng(u64);
+    impl Rng {
+        pub fn new(seed: u64) -> Self {
+            Rng(seed)
+        }
+        pub fn next_u64(&mut self) -> u64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^ (z >> 31)
+        }
+        /// Uniform in [0, 1).
+        pub fn uniform(&mut self) -> f64 {
+            (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// FCC lattice of cube side `a` over unit cells `from..to` (per axis), touching
+    /// spheres of radius `a / (2√2)`.
+    pub fn fcc_lattice(a: f64, from: [i32; 3], to: [i32; 3]) -> (Vec<Vec3>, Vec<f64>) {
+        let basis = [
+            [0.0, 0.0, 0.0],
+            [0.5, 0.5, 0.0],
+            [0.5, 0.0, 0.5],
+            [0.0, 0.5, 0.5],
+        ];
+        let mut p = Vec::new();
+        for i in from[0]..to[0] {
+            for j in from[1]..to[1] {
+                for k in from[2]..to[2] {
+                    for q in &basis {
+                        p.push(Vec3::new(i as f64 + q[0], j as f64 + q[1], k as f64 + q[2]) * a);
+                    }
+                }
+            }
+        }
+        let r = a / (2.0 * 2f64.sqrt());
+        let n = p.len();
+        (p, vec![r; n])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::test_util::{fcc_lattice, Rng};
+    use super::*;
+    use std::f64::consts::PI;
+
+    fn run(p: &[Vec3], r: &[f64], b: Vec3, d: f64) -> BedStats {
+        let zero = vec![Vec3::zeros(); p.len()];
+        let input = BedInput {
+            positions: p,
+            radii: r,
+            box_size: b,
+            mean_diameter: d,
+            vdw_force: &zero,
+            contact_force: &zero,
+        };
+        analyse(&input, &AnalysisParams::default())
+    }
+
+    #[test]
+    fn simple_cubic_bed_end_to_end() {
+        // 10×10×8 touching spheres filling the box: H is the top, porosity 1 - π/6 in the
+        // bed and the core, CN 6 in the core. d = 1.01 L puts the spacing mid-bin.
+        let d = 5.05e-5;
+        let (nx, nz) = (10, 8);
+        let mut p = Vec::new();
+        for i in 0..nx {
+            for j in 0..nx {
+                for k in 0..nz {
+                    p.push(Vec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * d);
+                }
+            }
+        }
+        let r = vec![d / 2.0; p.len()];
+        let b = Vec3::new(nx as f64 * d, nx as f64 * d, 2.0 * nz as f64 * d);
+        let s = run(&p, &r, b, d);
+        let want = 1.0 - PI / 6.0;
+        assert!((s.bed_height - nz as f64 * d).abs() < 1e-12 * d);
+        assert!((s.porosity_bed - want).abs() < 1e-9, "{}", s.porosity_bed);
+        assert!((s.porosity_core - want).abs() < 1e-9, "{}", s.porosity_core);
+        assert_eq!(s.core_particles, (nx - 4) * (nx - 4) * (nz - 4));
+        assert_eq!(s.coordination_number_core, 6.0);
+        assert_eq!(s.contact_pairs, 2 * nx * (nx - 1) * nz + nx * nx * (nz - 1));
+        assert_eq!(s.rdf_particles, p.len());
+        // First RDF peak in the bin holding the spacing d = 1.01 L: [1.00, 1.02) L, with
+        // nothing closer. (In SC the √2 d shell is about as high: 12 neighbours in twice
+        // the shell volume, so "first peak" is the first non-empty bin, not the maximum.)
+        let first = s.rdf.g.iter().position(|&x| x > 0.0).unwrap_or(usize::MAX);
+        assert_eq!(first, 50, "first non-empty bin");
+        assert!((s.rdf.r[first] - 1.01).abs() < 1e-9);
+        assert!(s.rdf.g[first] > s.rdf.g[first + 1] && s.rdf.g[first + 1] == 0.0);
+        assert_eq!(s.forces.vdw.counts.iter().sum::<u64>(), p.len() as u64);
+    }
+
+    #[test]
+    fn fcc_bed_core_coordination_is_twelve() {
+        // FCC of touching spheres d = a/√2 = 50 µm standing on the floor.
+        let d = 5e-5;
+        let a = d * 2f64.sqrt();
+        let (mut p, r) = fcc_lattice(a, [0, 0, 0], [8, 8, 8]);
+        for q in &mut p {
+            *q += Vec3::new(d / 2.0, d / 2.0, d / 2.0);
+        }
+        let b = Vec3::new(8.0 * a, 8.0 * a, 16.0 * a);
+        let s = run(&p, &r, b, d);
+        assert!(s.core_particles >= 400, "{}", s.core_particles);
+        assert_eq!(s.coordination_number_core, 12.0);
+        // Bed porosity is above the lattice value (walls, surface), core within a cut
+        // window of non-whole periods: both near 1 - π/(3√2) = 0.2595.
+        assert!((s.porosity_core - (1.0 - PI / (3.0 * 2f64.sqrt()))).abs() < 0.03);
+        assert!(s.porosity_bed > s.porosity_core);
+    }
+
+    #[test]
+    fn empty_and_shallow_beds_do_not_panic() {
+        let s = run(&[], &[], Vec3::new(1e-3, 1e-3, 1e-3), 5e-5);
+        assert_eq!(s.bed_height, 0.0);
+        assert!(s.porosity_bed.is_nan() && s.porosity_core.is_nan());
+        assert!(s.coordination_number.is_nan());
+        let json = serde_json::to_string(&s).unwrap_or_default();
+        assert!(json.contains("\"porosity_core\":null"));
+        // One layer: the core window (2 d from floor and surface) is empty.
+        let p = vec![Vec3::new(1e-4, 1e-4, 2.5e-5)];
+        let s = run(&p, &[2.5e-5], Vec3::new(2e-4, 2e-4, 1e-3), 5e-5);
+        assert_eq!(s.core_particles, 0);
+        assert!(s.porosity_core.is_nan());
+        assert!((s.porosity_bed - (1.0 - PI / 6.0 * 1.25e-13 / (4e-8 * 5e-5))).abs() < 1e-12);
+    }
+
+    /// Timing on uniform random particles at a packing's number density:
+    /// `cargo test --release -- --ignored --nocapture timing`.
+    #[test]
+    #[ignore]
+    fn timing_random_particles() {
+        for &n in &[100_000usize, 1_000_000] {
+            let d: f64 = 5e-5;
+            // Number density of a bed of porosity 0.4: 0.6 / (π d³ / 6).
+            let vol = n as f64 * (PI / 6.0 * d.powi(3)) / 0.6;
+            let side = (vol / 1.2).cbrt();
+            let b = Vec3::new(side, side, 1.2 * side);
+            let mut rng = Rng::new(1);
+            let p: Vec<Vec3> = (0..n)
+                .map(|_| {
+                    Vec3::new(
+                        rng.uniform() * b.x,
+                        rng.uniform() * b.y,
+                        rng.uniform() * b.z,
+                    )
+                })
+                .collect();
+            let r: Vec<f64> = (0..n)
+                .map(|_| d / 2.0 * (0.7 + 0.6 * rng.uniform()))
+                .collect();
+            let f: Vec<Vec3> = (0..n)
+                .map(|_| Vec3::new(rng.uniform(), 0.0, rng.uniform()) * 1e-7)
+                .collect();
+            let input = BedInput {
+                positions: &p,
+                radii: &r,
+                box_size: b,
+                mean_diameter: d,
+                vdw_force: &f,
+                contact_force: &f,
+            };
+            let t = std::time::Instant::now();
+            let s = analyse(&input, &AnalysisParams::default());
+            println!(
+                "N = {n}: analyse {:.2} s (H = {:.3e}, porosity {:.3}, CN {:.2})",
+                t.elapsed().as_secs_f64(),
+                s.bed_height,
+                s.porosity_bed,
+                s.coordination_number
+            );
+        }
+    }
 }

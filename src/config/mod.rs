@@ -284,10 +284,11 @@ pub fn from_text(text: &str, source: &str, overrides: &[String]) -> Result<Loade
         }
     })?;
     let schema = schema();
-    check_keys(&value, &schema, "", source)?;
+    check_keys(&mut value, &schema, "", source)?;
     for o in overrides {
         apply_override(&mut value, &schema, o, source)?;
     }
+    check_keys(&mut value, &schema, "", &format!("{source} (with --set)"))?;
     let config: Config = value.clone().try_into().map_err(|e: toml::de::Error| {
         Error::input(format!("{source}: {}", e.message().replace('\n', " ")))
     })?;
@@ -299,36 +300,89 @@ pub fn from_text(text: &str, source: &str, overrides: &[String]) -> Result<Loade
     })
 }
 
-fn check_keys(value: &Value, schema: &Value, prefix: &str, source: &str) -> Result<()> {
-    if let (Value::Table(t), Value::Table(s)) = (value, schema) {
-        for (k, v) in t {
-            let path = if prefix.is_empty() {
-                k.clone()
+/// Check `value` against the schema: unknown keys and value types, naming the key.
+/// Integers are accepted where a float is expected (`density = 2504`) and converted.
+fn check_keys(value: &mut Value, schema: &Value, prefix: &str, source: &str) -> Result<()> {
+    let (Value::Table(t), Value::Table(s)) = (value, schema) else {
+        return Ok(());
+    };
+    for (k, v) in t.iter_mut() {
+        let path = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        let Some(sub) = s.get(k) else {
+            let allowed: Vec<&str> = s.keys().map(|k| k.as_str()).collect();
+            let place = if prefix.is_empty() {
+                "top level".to_string()
             } else {
-                format!("{prefix}.{k}")
+                format!("[{prefix}]")
             };
-            match s.get(k) {
-                None => {
-                    let allowed: Vec<&str> = s.keys().map(|k| k.as_str()).collect();
-                    let place = if prefix.is_empty() {
-                        "top level".to_string()
-                    } else {
-                        format!("[{prefix}]")
-                    };
-                    return Err(Error::input(format!(
-                        "{source}: unknown key `{path}` (allowed in {place}: {})",
-                        allowed.join(", ")
-                    )));
-                }
-                Some(sub) => {
-                    if sub.is_table() && !v.is_table() {
-                        return Err(Error::input(format!(
-                            "{source}: key `{path}` must be a table ([{path}])"
-                        )));
-                    }
-                    check_keys(v, sub, &path, source)?
-                }
+            return Err(Error::input(format!(
+                "{source}: unknown key `{path}` (allowed in {place}: {})",
+                allowed.join(", ")
+            )));
+        };
+        if sub.is_table() {
+            if !v.is_table() {
+                return Err(Error::input(format!(
+                    "{source}: key `{path}` must be a table ([{path}])"
+                )));
             }
+            check_keys(v, sub, &path, source)?;
+        } else {
+            check_type(v, sub, &path, source)?;
+        }
+    }
+    Ok(())
+}
+
+fn kind(v: &Value) -> &'static str {
+    match v {
+        Value::String(_) => "a string",
+        Value::Integer(_) => "an integer",
+        Value::Float(_) => "a number",
+        Value::Boolean(_) => "true or false",
+        Value::Datetime(_) => "a date",
+        Value::Array(_) => "an array",
+        Value::Table(_) => "a table",
+    }
+}
+
+fn check_type(v: &mut Value, schema: &Value, path: &str, source: &str) -> Result<()> {
+    if let (Value::Integer(i), Value::Float(_)) = (&*v, schema) {
+        *v = Value::Float(*i as f64);
+        return Ok(());
+    }
+    if let (Value::Array(items), Value::Array(proto)) = (&mut *v, schema) {
+        if items.len() != proto.len() {
+            return Err(Error::input(format!(
+                "{source}: {path}: expected an array of {} values, got {}",
+                proto.len(),
+                items.len()
+            )));
+        }
+        for (item, p) in items.iter_mut().zip(proto) {
+            check_type(item, p, path, source)?;
+        }
+        return Ok(());
+    }
+    if std::mem::discriminant(&*v) != std::mem::discriminant(schema) {
+        let got = match &*v {
+            Value::String(s) => format!("the string \"{s}\""),
+            other => format!("{} ({other})", kind(other)),
+        };
+        return Err(Error::input(format!(
+            "{source}: {path}: expected {}, got {got}",
+            kind(schema)
+        )));
+    }
+    if let (Value::Integer(i), Value::Integer(_)) = (&*v, schema) {
+        if *i < 0 {
+            return Err(Error::input(format!(
+                "{source}: {path}: must be >= 0, got {i}"
+            )));
         }
     }
     Ok(())

@@ -1,0 +1,265 @@
+//! The binary as a user meets it: bad input (one line, exit 2, nothing overwritten), a
+//! short run with its output files, and a run under `mpirun -n 1`.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_granpack");
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+fn granpack(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .current_dir(ROOT)
+        .output()
+        .expect("granpack starts")
+}
+
+fn assert_one_line_error(out: &Output, expect: &str, what: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{what}: exit code, stderr: {stderr}"
+    );
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "{what}: one line, got {stderr}");
+    assert!(
+        lines[0].starts_with("granpack: error: "),
+        "{what}: {stderr}"
+    );
+    assert!(
+        lines[0].contains(expect),
+        "{what}: expected `{expect}` in `{}`",
+        lines[0]
+    );
+    assert!(!stderr.contains("panicked"), "{what}: no panic");
+}
+
+#[test]
+fn every_bad_config_gets_its_message() {
+    let dir = Path::new(ROOT).join("tests/bad");
+    let mut n = 0;
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    for f in files
+        .iter()
+        .filter(|f| f.extension().is_some_and(|e| e == "toml"))
+    {
+        let text = std::fs::read_to_string(f).unwrap();
+        let expect = text
+            .lines()
+            .next()
+            .and_then(|l| l.strip_prefix("# expect: "))
+            .unwrap_or_else(|| panic!("{} has no `# expect:` line", f.display()));
+        let path = f.to_string_lossy();
+        assert_one_line_error(
+            &granpack(&["check", &path]),
+            expect,
+            &format!("check {}", f.display()),
+        );
+        // `run` refuses before it creates anything.
+        let out_dir = tmp("bad");
+        let d = out_dir.to_string_lossy().to_string();
+        assert_one_line_error(
+            &granpack(&["run", &path, "--out", &d]),
+            expect,
+            &format!("run {}", f.display()),
+        );
+        assert!(
+            !out_dir.exists(),
+            "bad input must not create the output folder"
+        );
+        n += 1;
+    }
+    assert!(n >= 10, "the bad-config folder holds the cases ({n})");
+}
+
+#[test]
+fn bad_command_lines() {
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &["check", "tests/bad/does-not-exist.toml"],
+            "cannot read config file",
+        ),
+        (
+            &["check", "configs/default.toml", "--set", "run.max_stepz=3"],
+            "--set run.max_stepz: no such key in [run]",
+        ),
+        (
+            &["check", "configs/default.toml", "--set", "run"],
+            "expected key.path=value",
+        ),
+        (
+            &["check", "configs/default.toml", "--set", "run=3"],
+            "is a table",
+        ),
+        (
+            &[
+                "check",
+                "configs/default.toml",
+                "--set",
+                "particles.count=-3",
+            ],
+            "particles.count: must be >= 0",
+        ),
+        (
+            &["frobnicate", "configs/default.toml"],
+            "unknown command `frobnicate`",
+        ),
+        (&["run"], "needs a config file"),
+        (
+            &["run", "configs/default.toml", "--fast"],
+            "unknown option `--fast`",
+        ),
+    ];
+    for (args, expect) in cases {
+        assert_one_line_error(&granpack(args), expect, &args.join(" "));
+    }
+}
+
+#[test]
+fn check_prints_the_derived_quantities() {
+    let out = granpack(&["check", "configs/default.toml"]);
+    assert!(out.status.success());
+    let s = String::from_utf8_lossy(&out.stdout);
+    for key in [
+        "particle mass",
+        "Rayleigh time",
+        "dt / T_R",
+        "damping stability number",
+        "vdW Bond number",
+        "expected bed height",
+        "force components",
+    ] {
+        assert!(s.contains(key), "check output lacks `{key}`:\n{s}");
+    }
+    let out = granpack(&[
+        "check",
+        "configs/default.toml",
+        "--set",
+        "contact.model=hertz_history",
+    ]);
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        s.contains("hertz_history") && !s.contains("vdW Bond"),
+        "{s}"
+    );
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("granpack-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+const SHORT: [&str; 6] = [
+    "--set",
+    "particles.count=300",
+    "--set",
+    "run.max_steps=4000",
+    "--set",
+    "run.log_every=1000",
+];
+
+#[test]
+fn a_short_run_writes_final_h5_and_stats_json() {
+    let dir = tmp("run");
+    let d = dir.to_string_lossy().to_string();
+    let mut args = vec!["run", "configs/default.toml", "--out", &d];
+    args.extend_from_slice(&SHORT);
+    let out = granpack(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let log = String::from_utf8_lossy(&out.stderr);
+    for key in ["step", "KE", "vmax", "contacts", "particle-steps/s", "left"] {
+        assert!(log.contains(key), "progress line lacks `{key}`: {log}");
+    }
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("stats.json")).unwrap()).unwrap();
+    for key in [
+        "porosity_bed",
+        "porosity_core",
+        "coordination_number",
+        "coordination_number_core",
+        "rdf",
+        "forces",
+        "steps",
+        "simulated_time_s",
+        "wall_time_s",
+        "particle_steps_per_second",
+        "equilibrium",
+        "ranks",
+    ] {
+        assert!(stats.get(key).is_some(), "stats.json lacks {key}");
+    }
+    for f in ["vdw", "contact", "resultant"] {
+        for k in ["bins", "counts", "mean", "std"] {
+            assert!(stats["forces"][f].get(k).is_some(), "forces.{f}.{k}");
+        }
+    }
+    assert_eq!(stats["steps"], 4000);
+    assert!(stats["equilibrium"]["criterion"]
+        .as_str()
+        .unwrap()
+        .contains("m/s"));
+    let f = hdf5::File::open(dir.join("final.h5")).unwrap();
+    let id: Vec<u64> = f.dataset("particles/id").unwrap().read_raw().unwrap();
+    assert_eq!(id, (0..300).collect::<Vec<u64>>());
+    for name in ["position", "velocity", "angular_velocity"] {
+        let ds = f.dataset(&format!("particles/{name}")).unwrap();
+        assert_eq!(ds.shape(), vec![300, 3], "{name}");
+    }
+    let r: Vec<f64> = f.dataset("particles/radius").unwrap().read_raw().unwrap();
+    assert!(r.iter().all(|&x| x == 25e-6));
+    let cfg: hdf5::types::VarLenUnicode = f.attr("config").unwrap().read_scalar().unwrap();
+    assert!(
+        cfg.as_str().contains("count = 300"),
+        "the effective config is stored"
+    );
+
+    // A second run into the same folder is refused and leaves the results alone.
+    let before = std::fs::read(dir.join("stats.json")).unwrap();
+    let out = granpack(&args);
+    assert_one_line_error(&out, "already holds results", "rerun");
+    assert_eq!(std::fs::read(dir.join("stats.json")).unwrap(), before);
+    // Bad input never touches them either.
+    let out = granpack(&[
+        "run",
+        "tests/bad/unknown_key.toml",
+        "--out",
+        &d,
+        "--overwrite",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(std::fs::read(dir.join("stats.json")).unwrap(), before);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn runs_under_mpirun() {
+    let dir = tmp("mpirun");
+    let d = dir.to_string_lossy().to_string();
+    let mut args = vec!["-n", "1", BIN, "run", "configs/default.toml", "--out", &d];
+    args.extend_from_slice(&SHORT);
+    let out = Command::new("mpirun")
+        .args(&args)
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .current_dir(ROOT)
+        .output()
+        .expect("mpirun is installed (scripts/setup.sh)");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(dir.join("stats.json").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
