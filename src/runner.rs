@@ -96,11 +96,12 @@ pub fn run(
                 let rate = (s.step - last.0) as f64 * n_total as f64 / dt_wall;
                 let left = (max_steps - s.step) as f64 * n_total as f64 / rate.max(1e-9);
                 log::info!(
-                    "step {:>9}  t {:.4e} s  KE {:.3e} J  vmax {:.3e} m/s  contacts {:>7}  {:.3e} particle-steps/s  left {:.0} s",
+                    "step {:>9}  t {:.4e} s  KE {:.3e} J  vmax {:.3e} m/s  moving {:>6}  contacts {:>7}  {:.3e} particle-steps/s  left {:.0} s",
                     s.step,
                     s.time,
                     ke,
                     s.totals.max_speed,
+                    s.totals.moving,
                     contacts,
                     rate,
                     left
@@ -169,9 +170,15 @@ pub fn run(
             reached: eq.reached_at.is_some(),
             step: eq.reached_at,
             criterion: format!(
-                "max particle speed < {:e} m/s for {} consecutive steps after t >= {:.4e} s",
-                scene.eq_max_speed, scene.eq_hold_steps, scene.eq_min_time
+                "at most {} particles ({} of {}) faster than {:e} m/s for {} consecutive steps after t >= {:.4e} s",
+                scene.eq_moving_allowed,
+                scene.config.equilibrium.moving_fraction,
+                n_total,
+                scene.eq_max_speed,
+                scene.eq_hold_steps,
+                scene.eq_min_time
             ),
+            moving_particles: sim.totals.moving,
         },
         ranks: comm.size,
         contacts,

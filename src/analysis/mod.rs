@@ -216,7 +216,7 @@ pub(crate) mod test_util {
 
 #[cfg(test)]
 mod tests {
-    use super::test_util::{fcc_lattice, Rng};
+    use super::test_util::fcc_lattice;
     use super::*;
     use std::f64::consts::PI;
 
@@ -301,52 +301,5 @@ mod tests {
         assert_eq!(s.core_particles, 0);
         assert!(s.porosity_core.is_nan());
         assert!((s.porosity_bed - (1.0 - PI / 6.0 * 1.25e-13 / (4e-8 * 5e-5))).abs() < 1e-12);
-    }
-
-    /// Timing on uniform random particles at a packing's number density:
-    /// `cargo test --release -- --ignored --nocapture timing`.
-    #[test]
-    #[ignore]
-    fn timing_random_particles() {
-        for &n in &[100_000usize, 1_000_000] {
-            let d: f64 = 5e-5;
-            // Number density of a bed of porosity 0.4: 0.6 / (π d³ / 6).
-            let vol = n as f64 * (PI / 6.0 * d.powi(3)) / 0.6;
-            let side = (vol / 1.2).cbrt();
-            let b = Vec3::new(side, side, 1.2 * side);
-            let mut rng = Rng::new(1);
-            let p: Vec<Vec3> = (0..n)
-                .map(|_| {
-                    Vec3::new(
-                        rng.uniform() * b.x,
-                        rng.uniform() * b.y,
-                        rng.uniform() * b.z,
-                    )
-                })
-                .collect();
-            let r: Vec<f64> = (0..n)
-                .map(|_| d / 2.0 * (0.7 + 0.6 * rng.uniform()))
-                .collect();
-            let f: Vec<Vec3> = (0..n)
-                .map(|_| Vec3::new(rng.uniform(), 0.0, rng.uniform()) * 1e-7)
-                .collect();
-            let input = BedInput {
-                positions: &p,
-                radii: &r,
-                box_size: b,
-                mean_diameter: d,
-                vdw_force: &f,
-                contact_force: &f,
-            };
-            let t = std::time::Instant::now();
-            let s = analyse(&input, &AnalysisParams::default());
-            println!(
-                "N = {n}: analyse {:.2} s (H = {:.3e}, porosity {:.3}, CN {:.2})",
-                t.elapsed().as_secs_f64(),
-                s.bed_height,
-                s.porosity_bed,
-                s.coordination_number
-            );
-        }
     }
 }

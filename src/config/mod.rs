@@ -15,7 +15,7 @@ use toml::Value;
 
 pub use scene::Scene;
 
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct Config {
     pub run: RunCfg,
@@ -118,8 +118,10 @@ pub struct NeighborCfg {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct EquilibriumCfg {
-    /// Static when the fastest particle is slower than this (m/s) ...
+    /// Static when no more than `moving_fraction` of the particles are faster than
+    /// `max_speed` (m/s) ...
     pub max_speed: f64,
+    pub moving_fraction: f64,
     /// ... for this many consecutive steps ...
     pub hold_steps: u64,
     /// ... and at least this much time has passed (s; 0: the free-fall time from the box top).
@@ -214,6 +216,7 @@ impl Default for EquilibriumCfg {
     fn default() -> Self {
         EquilibriumCfg {
             max_speed: 1e-3,
+            moving_fraction: 0.01,
             hold_steps: 10_000,
             min_time: 0.0,
         }
@@ -230,20 +233,6 @@ impl Default for AnalysisCfg {
             unit_length: 5e-5,
             unit_mass: 1e-10,
             unit_energy: 1e-12,
-        }
-    }
-}
-impl Default for Config {
-    fn default() -> Self {
-        Config {
-            run: RunCfg::default(),
-            particles: ParticlesCfg::default(),
-            material: MaterialCfg::default(),
-            domain: BoxCfg::default(),
-            contact: ContactCfg::default(),
-            neighbor: NeighborCfg::default(),
-            equilibrium: EquilibriumCfg::default(),
-            analysis: AnalysisCfg::default(),
         }
     }
 }

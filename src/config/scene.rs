@@ -89,6 +89,8 @@ pub struct Scene {
     pub vdw_cutoff: f64,
     pub skin: f64,
     pub eq_max_speed: f64,
+    /// Particles allowed above eq_max_speed at equilibrium (floor of moving_fraction · count).
+    pub eq_moving_allowed: u64,
     pub eq_hold_steps: u64,
     pub eq_min_time: f64,
 }
@@ -337,6 +339,17 @@ impl Scene {
             vdw_cutoff: if components.vdw { vdw_cutoff } else { 0.0 },
             skin,
             eq_max_speed: positive(s, "equilibrium.max_speed", eq.max_speed)?,
+            eq_moving_allowed: {
+                let f = eq.moving_fraction;
+                if !(0.0..1.0).contains(&f) {
+                    return Err(bad(
+                        s,
+                        "equilibrium.moving_fraction",
+                        format!("must be in [0, 1), got {f}"),
+                    ));
+                }
+                (f * count as f64).floor() as u64
+            },
             eq_hold_steps: eq.hold_steps,
             eq_min_time,
         })

@@ -16,14 +16,19 @@ pub fn first_half(s: &mut Store, dt: f64) {
     }
 }
 
-/// Second half kick; returns the largest squared speed of the owned particles.
-pub fn second_half(s: &mut Store, dt: f64) -> f64 {
+/// Second half kick; returns the largest squared speed of the owned particles and how
+/// many of them are faster than `v_slow`.
+pub fn second_half(s: &mut Store, dt: f64, v_slow: f64) -> (f64, u64) {
     let h = 0.5 * dt;
+    let slow2 = v_slow * v_slow;
     let mut vmax2 = 0.0f64;
+    let mut moving = 0u64;
     for k in 0..s.n_owned {
         s.v[k] += (h * s.inv_mass[k]) * s.force[k];
         s.omega[k] += (h * s.inv_inertia[k]) * s.torque[k];
-        vmax2 = vmax2.max(s.v[k].norm_squared());
+        let v2 = s.v[k].norm_squared();
+        vmax2 = vmax2.max(v2);
+        moving += (v2 > slow2) as u64;
     }
-    vmax2
+    (vmax2, moving)
 }

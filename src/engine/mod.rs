@@ -73,9 +73,11 @@ pub fn with_law<V: LawVisitor>(scene: &Scene, v: V) -> V::Output {
     }
 }
 
-/// Static-equilibrium detector: the fastest particle slower than `max_speed` for
-/// `hold_steps` consecutive steps, after `min_time`. Decided from an exact max
-/// reduction, so every rank count takes the same decision at the same step.
+/// Static-equilibrium detector: at most `moving_fraction` of the particles faster than
+/// `max_speed`, for `hold_steps` consecutive steps, after `min_time`. A fraction rather
+/// than all particles, because a few surface spheres roll on for a long time under a
+/// rolling friction of 2e-3 while the bed is static. Decided from an exact integer count,
+/// so every rank count takes the same decision at the same step.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Equilibrium {
     pub calm_steps: u64,
@@ -89,6 +91,8 @@ pub struct RunTotals {
     pub max_damp_number: f64,
     pub last: ForceStats,
     pub max_speed: f64,
+    /// Particles faster than `equilibrium.max_speed` after the last step.
+    pub moving: u64,
 }
 
 /// A scene in progress on this rank.
@@ -239,13 +243,16 @@ impl Simulation {
                 self.rebuild(comm)?;
             }
             let fs = forces::compute::<L, ROLL>(law, &p, &mut self.store, &mut self.nlist, None);
-            let vmax2 = integrate::second_half(&mut self.store, dt);
+            let (vmax2, moving) =
+                integrate::second_half(&mut self.store, dt, self.scene.eq_max_speed);
             self.step += 1;
             self.time = self.step as f64 * dt;
             let vmax = comm.max(vmax2).sqrt();
+            let moving = comm.sum_u64(moving);
             let damp_number = comm.max(fs.max_damp_number);
             self.totals.last = fs;
             self.totals.max_speed = vmax;
+            self.totals.moving = moving;
             self.totals.max_damp_number = self.totals.max_damp_number.max(damp_number);
             self.check_damping(damp_number)?;
             if !vmax.is_finite() {
@@ -254,7 +261,7 @@ impl Simulation {
                     self.step
                 )));
             }
-            self.update_equilibrium(vmax);
+            self.update_equilibrium(moving);
             on_step(self);
         }
         Ok(())
@@ -280,11 +287,11 @@ impl Simulation {
         Ok(())
     }
 
-    fn update_equilibrium(&mut self, vmax: f64) {
+    fn update_equilibrium(&mut self, moving: u64) {
         if self.equilibrium.reached_at.is_some() {
             return;
         }
-        if self.time >= self.scene.eq_min_time && vmax < self.scene.eq_max_speed {
+        if self.time >= self.scene.eq_min_time && moving <= self.scene.eq_moving_allowed {
             self.equilibrium.calm_steps += 1;
             if self.equilibrium.calm_steps >= self.scene.eq_hold_steps {
                 self.equilibrium.reached_at = Some(self.step);

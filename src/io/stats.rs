@@ -12,6 +12,8 @@ pub struct EquilibriumReport {
     /// Step at which the criterion was met (null if never).
     pub step: Option<u64>,
     pub criterion: String,
+    /// Particles faster than the criterion's speed at the end of the run.
+    pub moving_particles: u64,
 }
 
 #[derive(Debug, Clone, Serialize)]

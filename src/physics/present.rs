@@ -88,7 +88,7 @@ impl<const TANG: bool, const VDW: bool> Present<TANG, VDW> {
         let xi_max = self.xi_max_per_overlap * delta;
         let len = x.norm();
         let limit = self.mu_s * f_n;
-        if len == 0.0 || !(xi_max > 0.0) {
+        if len == 0.0 || xi_max.is_nan() || xi_max <= 0.0 {
             // No displacement, or a grazing contact with no elastic range: nothing to resist.
             *xi = if xi_max > 0.0 { x } else { Vec3::zeros() };
             return Vec3::zeros();
