@@ -47,10 +47,12 @@ pub fn run(
     sets: &[String],
 ) -> Result<()> {
     let scene = load_scene(path, sets)?;
-    if comm.size > 1 {
+    let max_ranks = scene.max_ranks();
+    if comm.size as usize > max_ranks {
         return Err(Error::input(format!(
-            "this build runs on one rank; got {} (mpirun -n 1)",
-            comm.size
+            "{path}: {} ranks are more than the box can be cut into along {} ({max_ranks} slabs: one mean diameter each); use at most {max_ranks} ranks or another parallel.slab_axis",
+            comm.size,
+            ["x", "y", "z"][scene.slab_axis]
         )));
     }
     let out_dir = out.map(PathBuf::from).unwrap_or_else(|| default_out(path));
@@ -66,7 +68,7 @@ pub fn run(
     }
 
     let t0 = Instant::now();
-    let mut sim = Simulation::new(scene.clone(), |_| true)?;
+    let mut sim = Simulation::new(scene.clone(), comm)?;
     let n_total = comm.sum_u64(sim.store.n_owned as u64);
     let max_steps = scene.max_steps;
     let log_every = if scene.log_every > 0 {
@@ -119,8 +121,7 @@ pub fn run(
         }
     }
 
-    let breakdown = sim.force_breakdown();
-    let ke = comm.sum_f64(sim.store.kinetic_energy());
+    let breakdown = sim.force_breakdown(comm);
     let contacts = comm.sum_u64(sim.totals.last.contacts);
     let wall_contacts = comm.sum_u64(sim.totals.last.wall_contacts);
     let bed = comm.gather_bed(&sim.store, &breakdown.vdw, &breakdown.contact);
@@ -147,6 +148,14 @@ pub fn run(
         },
         &params,
     );
+    // From the gathered bed in id order: the same bits on any rank count.
+    let ke: f64 = (0..bed.id.len())
+        .map(|k| {
+            let m = scene.material.mass(bed.radius[k]);
+            let inertia = 0.4 * m * bed.radius[k] * bed.radius[k];
+            0.5 * m * bed.v[k].norm_squared() + 0.5 * inertia * bed.omega[k].norm_squared()
+        })
+        .sum();
     let diam: Vec<f64> = bed.radius.iter().map(|r| 2.0 * r).collect();
     let (mean_d, std_d) = init::mean_std(&diam);
     let report = stats::RunStats {
@@ -186,6 +195,15 @@ pub fn run(
         neighbor_rebuilds: sim.totals.rebuilds,
         kinetic_energy_j: ke,
         max_speed_m_s: sim.totals.max_speed,
+        load_balance: stats::BalanceReport {
+            slab_axis: ["x", "y", "z"][scene.slab_axis].into(),
+            slab_bounds_m: sim.slabs.bounds.clone(),
+            rebalances: sim.balance.rebalances,
+            migrations: sim.balance.migrations,
+            imbalance_max: sim.balance.imbalance_max,
+            imbalance_mean: sim.balance.imbalance_sum / sim.balance.samples.max(1) as f64,
+            imbalance_final: sim.balance.imbalance_last,
+        },
         damping: stats::DampingReport {
             integration: format!("{:?}", scene.damping).to_lowercase(),
             max_stability_number: sim.totals.max_damp_number,

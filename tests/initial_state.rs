@@ -98,7 +98,8 @@ fn check_placement(radii: &[f64], pos: &[Vec3], b: Vec3) {
 fn placement_of_the_paper_scenes_has_no_contact_and_is_reproducible() {
     for dist in ["monosized", "uniform", "gaussian"] {
         let sc = scene(&[&format!("particles.distribution={dist}")]);
-        let sim = Simulation::new(sc.clone(), |_| true).expect("placement succeeds");
+        let sim = Simulation::new(sc.clone(), &granpack::parallel::Comm::serial())
+            .expect("placement succeeds");
         let s = &sim.store;
         assert_eq!(s.n_owned, 4500);
         check_placement(&s.radius, &s.x, sc.box_size);

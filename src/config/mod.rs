@@ -27,6 +27,26 @@ pub struct Config {
     pub neighbor: NeighborCfg,
     pub equilibrium: EquilibriumCfg,
     pub analysis: AnalysisCfg,
+    pub parallel: ParallelCfg,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ParallelCfg {
+    /// auto | x | y | z: the axis the box is cut into slabs along (auto: the longest
+    /// horizontal axis, since the settled bed fills the bottom of the box).
+    pub slab_axis: String,
+    /// Slab boundaries move when a rank holds more than (1 + this) × the mean count.
+    pub rebalance_tolerance: f64,
+}
+
+impl Default for ParallelCfg {
+    fn default() -> Self {
+        ParallelCfg {
+            slab_axis: "auto".into(),
+            rebalance_tolerance: 0.1,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

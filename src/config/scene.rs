@@ -93,6 +93,9 @@ pub struct Scene {
     pub eq_moving_allowed: u64,
     pub eq_hold_steps: u64,
     pub eq_min_time: f64,
+    /// Slab axis (0, 1, 2).
+    pub slab_axis: usize,
+    pub rebalance_tolerance: f64,
 }
 
 /// Largest volume fraction random sequential placement is asked to reach.
@@ -314,7 +317,34 @@ impl Scene {
             return Err(bad(s, "analysis.force_bins", "must be >= 1"));
         }
 
+        let slab_axis = match c.parallel.slab_axis.as_str() {
+            "auto" => {
+                if box_size.y > box_size.x {
+                    1
+                } else {
+                    0
+                }
+            }
+            "x" => 0,
+            "y" => 1,
+            "z" => 2,
+            other => {
+                return Err(bad(
+                    s,
+                    "parallel.slab_axis",
+                    format!("unknown axis `{other}` (allowed: auto, x, y, z)"),
+                ))
+            }
+        };
+        let rebalance_tolerance = positive(
+            s,
+            "parallel.rebalance_tolerance",
+            c.parallel.rebalance_tolerance,
+        )?;
+
         Ok(Scene {
+            slab_axis,
+            rebalance_tolerance,
             config: c.clone(),
             config_text: loaded.text.clone(),
             source: loaded.source.clone(),
@@ -353,6 +383,17 @@ impl Scene {
             eq_hold_steps: eq.hold_steps,
             eq_min_time,
         })
+    }
+
+    /// Most ranks the box can be cut into along the slab axis: one mean diameter of slab
+    /// per rank on average.
+    pub fn max_ranks(&self) -> usize {
+        ((self.box_size[self.slab_axis] / self.mean_diameter).floor() as usize).max(1)
+    }
+
+    /// Width of the ghost layer: largest interaction range plus the skin.
+    pub fn ghost_width(&self) -> f64 {
+        self.interaction_range() + self.skin
     }
 
     /// Largest centre distance at which two particles interact (without skin).

@@ -16,6 +16,8 @@ pub use store::Store;
 
 use crate::config::scene::{DampingIntegration, Model, Scene};
 use crate::error::{Error, Result};
+use crate::parallel::decomp::Slabs;
+use crate::parallel::exchange::{self, GhostPlan};
 use crate::parallel::Comm;
 use crate::physics::hertz_history::HertzHistory;
 use crate::physics::present::Present;
@@ -84,6 +86,18 @@ pub struct Equilibrium {
     pub reached_at: Option<u64>,
 }
 
+/// Load balance over the run (performance only: the result does not depend on it).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Balance {
+    pub rebalances: u64,
+    pub migrations: u64,
+    /// Per-rank particle count max/mean - 1, after each rebuild.
+    pub imbalance_max: f64,
+    pub imbalance_sum: f64,
+    pub samples: u64,
+    pub imbalance_last: f64,
+}
+
 /// What the run measured along the way.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct RunTotals {
@@ -104,13 +118,16 @@ pub struct Simulation {
     pub time: f64,
     pub equilibrium: Equilibrium,
     pub totals: RunTotals,
+    pub slabs: Slabs,
+    pub balance: Balance,
+    ghosts: GhostPlan,
     warned_damping: bool,
 }
 
 impl Simulation {
     /// The initial state: sizes and positions from the seed, all at rest. Every rank
-    /// generates the same global state and keeps the particles `keep` accepts.
-    pub fn new(scene: Scene, keep: impl Fn(&Vec3) -> bool) -> Result<Simulation> {
+    /// generates the same global state and keeps the particles of its slab.
+    pub fn new(scene: Scene, comm: &Comm) -> Result<Simulation> {
         let d = init::diameters(
             scene.distribution,
             scene.mean_diameter,
@@ -119,17 +136,28 @@ impl Simulation {
         );
         let radii: Vec<f64> = d.iter().map(|x| 0.5 * x).collect();
         let pos = init::place(&radii, scene.box_size, scene.seed)?;
+        let axis = scene.slab_axis;
+        let slabs = Slabs::uniform(axis, scene.box_size[axis], comm.size as usize);
         let mut store = Store::default();
         for (i, (r, x)) in radii.iter().zip(&pos).enumerate() {
-            if keep(x) {
+            if slabs.owner(x[axis]) == comm.rank as usize {
                 store.push_owned(i as u64, *r, scene.material.mass(*r), *x);
             }
         }
-        Ok(Simulation::from_store(scene, store))
+        let mut sim = Simulation::from_store(scene, store);
+        sim.slabs = slabs;
+        Ok(sim)
     }
 
+    /// A simulation of the particles in `store` (owned by this rank, for one rank or for a
+    /// test), with equal slabs until the first rebuild balances them.
     pub fn from_store(scene: Scene, store: Store) -> Simulation {
+        let axis = scene.slab_axis;
+        let slabs = Slabs::uniform(axis, scene.box_size[axis], 1);
         Simulation {
+            slabs,
+            balance: Balance::default(),
+            ghosts: GhostPlan::default(),
             scene,
             store,
             nlist: NeighborList::default(),
@@ -161,9 +189,10 @@ impl Simulation {
         self.scene.vdw_cutoff + self.scene.skin
     }
 
-    /// Neighbor list rebuild, with the checks that belong to it: finite positions and no
-    /// particle lost through a wall.
+    /// Neighbor list rebuild, with what belongs to it: the checks for finite positions and
+    /// lost particles, migration, load balancing, ghosts.
     fn rebuild(&mut self, comm: &Comm) -> Result<()> {
+        self.store.truncate_ghosts();
         let b = self.scene.box_size;
         let lost = self.store.x[..self.store.n_owned]
             .iter()
@@ -183,10 +212,55 @@ impl Simulation {
             };
             return Err(Error::run(msg));
         }
+        let p = comm.size as usize;
+        if self.slabs.ranks() != p {
+            self.slabs = Slabs::uniform(self.slabs.axis, self.slabs.length, p);
+        }
+        let (mut carried, moved) = exchange::migrate(
+            comm,
+            &self.slabs,
+            &mut self.store,
+            &self.nlist.keys,
+            &self.nlist.history,
+        );
+        self.balance.migrations += comm.sum_u64(moved);
+        let mut imbalance = Slabs::imbalance(&Slabs::counts(comm, &self.store));
+        if imbalance > self.scene.rebalance_tolerance {
+            self.slabs = self.slabs.balanced(comm, &self.store);
+            // Histories that arrived a moment ago may have to move on with their particle.
+            let mut known: Vec<((u64, u64), Vec3)> = self
+                .nlist
+                .keys
+                .iter()
+                .cloned()
+                .zip(self.nlist.history.iter().cloned())
+                .collect();
+            known.extend(carried.iter().cloned());
+            known.sort_by_key(|e| e.0);
+            known.dedup_by_key(|e| e.0);
+            let (k, h): (Vec<_>, Vec<_>) = known.into_iter().unzip();
+            let (more, moved) = exchange::migrate(comm, &self.slabs, &mut self.store, &k, &h);
+            carried.extend(more);
+            self.balance.migrations += comm.sum_u64(moved);
+            self.balance.rebalances += 1;
+            imbalance = Slabs::imbalance(&Slabs::counts(comm, &self.store));
+        }
+        let b = &mut self.balance;
+        b.imbalance_last = imbalance;
+        b.imbalance_max = b.imbalance_max.max(imbalance);
+        b.imbalance_sum += imbalance;
+        b.samples += 1;
         self.store.sort_owned_by_id();
+        self.ghosts =
+            exchange::build_ghosts(comm, &self.slabs, &mut self.store, self.scene.ghost_width());
         let reach = self.reach();
-        self.nlist
-            .build(&self.store, Vec3::zeros(), self.scene.box_size, reach);
+        self.nlist.build(
+            &self.store,
+            Vec3::zeros(),
+            self.scene.box_size,
+            reach,
+            &mut carried,
+        );
         self.totals.rebuilds += 1;
         Ok(())
     }
@@ -241,6 +315,8 @@ impl Simulation {
             integrate::first_half(&mut self.store, dt);
             if comm.any(self.nlist.local_needs_rebuild(&self.store, skin)) {
                 self.rebuild(comm)?;
+            } else {
+                exchange::update_ghosts(comm, &self.ghosts, &mut self.store);
             }
             let fs = forces::compute::<L, ROLL>(law, &p, &mut self.store, &mut self.nlist, None);
             let (vmax2, moving) =
@@ -302,8 +378,10 @@ impl Simulation {
     }
 
     /// The forces of the current state split into vdW and contact parts per owned
-    /// particle (history untouched).
-    pub fn force_breakdown(&mut self) -> Breakdown {
+    /// particle (history untouched). Collective: ghosts are refreshed first, so that they
+    /// carry the same state as their owners.
+    pub fn force_breakdown(&mut self, comm: &Comm) -> Breakdown {
+        exchange::update_ghosts(comm, &self.ghosts, &mut self.store);
         struct B<'a>(&'a mut Simulation);
         impl LawVisitor for B<'_> {
             type Output = Breakdown;

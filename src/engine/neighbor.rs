@@ -39,7 +39,15 @@ impl NeighborList {
 
     /// Rebuild from the store's current positions; `reach` = gap cutoff + skin.
     /// Histories of pairs present before are kept, new pairs start at zero.
-    pub fn build(&mut self, store: &Store, box_lo: Vec3, box_hi: Vec3, reach: f64) {
+    /// `carried`: histories that arrived with migrating particles, merged with the old ones.
+    pub fn build(
+        &mut self,
+        store: &Store,
+        box_lo: Vec3,
+        box_hi: Vec3,
+        reach: f64,
+        carried: &mut Vec<((u64, u64), Vec3)>,
+    ) {
         let n = store.len();
         let r_max = store.radius.iter().cloned().fold(0.0, f64::max);
         let cell = (2.0 * r_max + reach).max(1e-30);
@@ -123,7 +131,23 @@ impl NeighborList {
             .iter()
             .map(|&(i, j)| (store.id[i as usize], store.id[j as usize]))
             .collect();
-        let history = carry_history(&self.keys, &self.history, &keys);
+        let history = if carried.is_empty() {
+            carry_history(&self.keys, &self.history, &keys)
+        } else {
+            // Copies of one pair's history on two ranks are bitwise equal (both ranks
+            // evaluate the pair from the same data), so a duplicate may be dropped.
+            let mut all: Vec<((u64, u64), Vec3)> = self
+                .keys
+                .iter()
+                .cloned()
+                .zip(self.history.iter().cloned())
+                .collect();
+            all.append(carried);
+            all.sort_by_key(|e| e.0);
+            all.dedup_by_key(|e| e.0);
+            let (k, h): (Vec<_>, Vec<_>) = all.into_iter().unzip();
+            carry_history(&k, &h, &keys)
+        };
         self.pairs = pairs;
         self.keys = keys;
         self.history = history;

@@ -42,7 +42,6 @@ impl Store {
 
     /// Append an owned particle at rest (call before any ghost is added).
     pub fn push_owned(&mut self, id: u64, radius: f64, mass: f64, x: Vec3) {
-        debug_assert_eq!(self.n_owned, self.len(), "owned particles precede ghosts");
         self.id.push(id);
         self.radius.push(radius);
         self.mass.push(mass);
@@ -56,6 +55,59 @@ impl Store {
         self.damp_rate.push(0.0);
         self.wall_history.push([Vec3::zeros(); N_WALLS]);
         self.n_owned += 1;
+    }
+
+    /// Append a ghost copy of another rank's particle (state filled in by the caller).
+    pub fn push_ghost(&mut self, id: u64, radius: f64, mass: f64) {
+        let n_owned = self.n_owned;
+        self.push_owned(id, radius, mass, Vec3::zeros());
+        self.n_owned = n_owned;
+    }
+
+    /// Drop all ghosts.
+    pub fn truncate_ghosts(&mut self) {
+        let n = self.n_owned;
+        self.id.truncate(n);
+        self.radius.truncate(n);
+        self.mass.truncate(n);
+        self.inv_mass.truncate(n);
+        self.inv_inertia.truncate(n);
+        self.x.truncate(n);
+        self.v.truncate(n);
+        self.omega.truncate(n);
+        self.force.truncate(n);
+        self.torque.truncate(n);
+        self.damp_rate.truncate(n);
+        self.wall_history.truncate(n);
+    }
+
+    /// Keep the owned particles with `keep[k]` (no ghosts may be attached).
+    pub fn retain_owned(&mut self, keep: &[bool]) {
+        assert_eq!(
+            self.n_owned,
+            self.len(),
+            "retain before ghosts are attached"
+        );
+        fn retain<T>(v: &mut Vec<T>, keep: &[bool]) {
+            let mut i = 0;
+            v.retain(|_| {
+                i += 1;
+                keep[i - 1]
+            });
+        }
+        retain(&mut self.id, keep);
+        retain(&mut self.radius, keep);
+        retain(&mut self.mass, keep);
+        retain(&mut self.inv_mass, keep);
+        retain(&mut self.inv_inertia, keep);
+        retain(&mut self.x, keep);
+        retain(&mut self.v, keep);
+        retain(&mut self.omega, keep);
+        retain(&mut self.force, keep);
+        retain(&mut self.torque, keep);
+        retain(&mut self.damp_rate, keep);
+        retain(&mut self.wall_history, keep);
+        self.n_owned = self.id.len();
     }
 
     /// Reorder the owned particles by global id (ghosts must be absent), so that loops and

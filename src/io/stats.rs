@@ -33,6 +33,21 @@ pub struct DampingReport {
     pub max_stability_number: f64,
 }
 
+/// How the work was spread over the ranks (performance figures, not physics).
+#[derive(Debug, Clone, Serialize)]
+pub struct BalanceReport {
+    pub slab_axis: String,
+    /// Slab boundaries along the axis at the end (m).
+    pub slab_bounds_m: Vec<f64>,
+    pub rebalances: u64,
+    /// Particles that changed rank.
+    pub migrations: u64,
+    /// Per-rank particle count max/mean - 1 after each rebuild: largest, mean, last.
+    pub imbalance_max: f64,
+    pub imbalance_mean: f64,
+    pub imbalance_final: f64,
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct RunStats {
     pub granpack_version: String,
@@ -52,6 +67,7 @@ pub struct RunStats {
     pub neighbor_rebuilds: u64,
     pub kinetic_energy_j: f64,
     pub max_speed_m_s: f64,
+    pub load_balance: BalanceReport,
     pub damping: DampingReport,
 }
 

@@ -1,8 +1,11 @@
 //! MPI: the communicator and the exact reductions every global decision is taken from.
 //!
-//! Only this module talks to MPI. Decisions (rebuild, stop, failure) use exact
+//! Only this module talks to MPI. `decomp` owns the slabs, `exchange` moves particles. Decisions (rebuild, stop, failure) use exact
 //! reductions (logical or, max of f64, integer sums), never floating-point sums whose
 //! order would depend on the rank count.
+
+pub mod decomp;
+pub mod exchange;
 
 use mpi::collective::SystemOperation;
 use mpi::topology::SimpleCommunicator;
@@ -90,6 +93,51 @@ impl Comm {
         self.mpi()
             .all_reduce_into(&v, &mut g, SystemOperation::sum());
         g
+    }
+
+    /// Element-wise exact sum of an integer array over ranks (in place).
+    pub fn sum_u64_slice(&self, v: &mut [u64]) {
+        if self.size == 1 {
+            return;
+        }
+        let local = v.to_vec();
+        self.mpi()
+            .all_reduce_into(&local[..], v, SystemOperation::sum());
+    }
+
+    /// All-to-all of f64 buffers: `send[r]` goes to rank r; returns what each rank sent
+    /// here, indexed by source.
+    pub fn exchange(&self, send: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
+        if self.size == 1 {
+            return send;
+        }
+        let p = self.size as usize;
+        let counts: Vec<i32> = send.iter().map(|b| b.len() as i32).collect();
+        let mut recv_counts = vec![0i32; p];
+        self.mpi()
+            .all_to_all_into(&counts[..], &mut recv_counts[..]);
+        let displs = |c: &[i32]| -> Vec<i32> {
+            c.iter()
+                .scan(0, |acc, &x| {
+                    let d = *acc;
+                    *acc += x;
+                    Some(d)
+                })
+                .collect()
+        };
+        let sd = displs(&counts);
+        let rd = displs(&recv_counts);
+        let flat: Vec<f64> = send.concat();
+        let total: i32 = recv_counts.iter().sum();
+        let mut recv = vec![0.0f64; total as usize];
+        {
+            let sp = mpi::datatype::Partition::new(&flat[..], &counts[..], &sd[..]);
+            let mut rp = mpi::datatype::PartitionMut::new(&mut recv[..], &recv_counts[..], &rd[..]);
+            self.mpi().all_to_all_varcount_into(&sp, &mut rp);
+        }
+        (0..p)
+            .map(|r| recv[rd[r] as usize..(rd[r] + recv_counts[r]) as usize].to_vec())
+            .collect()
     }
 
     pub fn barrier(&self) {

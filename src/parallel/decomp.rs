@@ -1,0 +1,110 @@
+//! The slab decomposition: which rank owns which part of the box.
+//!
+//! Rank r owns the particles whose coordinate along `axis` lies in
+//! `[bounds[r], bounds[r+1])` (the first and last slab extend to ±∞, so a particle pressed
+//! into a wall stays owned). Boundaries are moved at neighbor rebuilds so that particle
+//! counts stay within a tolerance of the mean; the choice comes from an integer histogram
+//! summed over ranks, so it is exact and the same on every rank. Where the boundaries lie
+//! changes only the speed, never the result (docs/parallel.md).
+
+use super::Comm;
+use crate::engine::Store;
+
+/// Bins of the balance histogram along the slab axis.
+const BALANCE_BINS: usize = 4096;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Slabs {
+    pub axis: usize,
+    pub length: f64,
+    /// P + 1 boundaries, bounds[0] = 0, bounds[P] = length.
+    pub bounds: Vec<f64>,
+}
+
+impl Slabs {
+    /// Equal-width slabs.
+    pub fn uniform(axis: usize, length: f64, ranks: usize) -> Slabs {
+        Slabs {
+            axis,
+            length,
+            bounds: (0..=ranks)
+                .map(|r| length * r as f64 / ranks as f64)
+                .collect(),
+        }
+    }
+
+    pub fn ranks(&self) -> usize {
+        self.bounds.len() - 1
+    }
+
+    /// The rank owning coordinate `c` along the axis.
+    #[inline]
+    pub fn owner(&self, c: f64) -> usize {
+        // Interior boundaries only: below bounds[1] is rank 0, at or above bounds[P-1] the last.
+        let inner = &self.bounds[1..self.ranks()];
+        inner.partition_point(|&b| b <= c)
+    }
+
+    /// Ranks whose slab widened by `w` on both sides contains `c` (a contiguous range).
+    #[inline]
+    pub fn ranks_near(&self, c: f64, w: f64) -> std::ops::RangeInclusive<usize> {
+        self.owner(c - w)..=self.owner(c + w)
+    }
+
+    /// Particle count of every rank (exact integer reduction).
+    pub fn counts(comm: &Comm, store: &Store) -> Vec<u64> {
+        let mut counts = vec![0u64; comm.size as usize];
+        counts[comm.rank as usize] = store.n_owned as u64;
+        comm.sum_u64_slice(&mut counts);
+        counts
+    }
+
+    /// Imbalance of per-rank counts: max / mean - 1.
+    pub fn imbalance(counts: &[u64]) -> f64 {
+        let total: u64 = counts.iter().sum();
+        if total == 0 {
+            return 0.0;
+        }
+        let max = *counts.iter().max().unwrap_or(&0) as f64;
+        max * counts.len() as f64 / total as f64 - 1.0
+    }
+
+    /// Boundaries that split the owned particles of all ranks into equal counts, at the
+    /// edges of a fine histogram along the axis.
+    pub fn balanced(&self, comm: &Comm, store: &Store) -> Slabs {
+        let p = self.ranks();
+        let mut hist = vec![0u64; BALANCE_BINS];
+        let scale = BALANCE_BINS as f64 / self.length;
+        for x in &store.x[..store.n_owned] {
+            let b = (x[self.axis] * scale).floor();
+            let b = if b.is_finite() && b > 0.0 {
+                (b as usize).min(BALANCE_BINS - 1)
+            } else {
+                0
+            };
+            hist[b] += 1;
+        }
+        comm.sum_u64_slice(&mut hist);
+        let total: u64 = hist.iter().sum();
+        let mut bounds = vec![0.0; p + 1];
+        bounds[p] = self.length;
+        let mut cum = 0u64;
+        let mut r = 1;
+        for (k, &h) in hist.iter().enumerate() {
+            cum += h;
+            // Boundary r goes after the first bin where the cumulative count reaches r/P.
+            while r < p && cum * p as u64 >= total * r as u64 {
+                bounds[r] = (k + 1) as f64 / scale;
+                r += 1;
+            }
+        }
+        for b in bounds.iter_mut().take(p).skip(r) {
+            *b = self.length;
+        }
+        Slabs {
+            axis: self.axis,
+            length: self.length,
+            bounds,
+        }
+    }
+}
