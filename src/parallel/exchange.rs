@@ -61,8 +61,7 @@ pub fn migrate(
     let mut hrows: Vec<Vec<f64>> = vec![Vec::new(); p];
     // Which ids leave, and to where (sorted for the history lookup).
     let mut leaving: Vec<(u64, usize)> = Vec::new();
-    for k in 0..n {
-        let d = dest[k];
+    for (k, &d) in dest.iter().enumerate() {
         if d == me {
             continue;
         }
