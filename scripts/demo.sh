@@ -8,6 +8,6 @@ source "$(dirname "$0")/env.sh"
 "$ROOT/scripts/setup.sh"
 cd "$ROOT"
 cargo build --release --quiet
-RANKS="${GRANPACK_RANKS:-1}"
+RANKS="${GRANPACK_RANKS:-2}"
 OUT="out/default-$(date +%Y%m%d-%H%M%S)"
 mpirun -n "$RANKS" target/release/granpack run configs/default.toml --out "$OUT" "$@"

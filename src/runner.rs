@@ -89,7 +89,9 @@ pub fn run(
     }
     let t_run = Instant::now();
     let mut last = (0u64, Instant::now());
+    let mut tracer = Tracer::new(comm, &scene.trace_ids, &out_dir)?;
     sim.run(comm, max_steps, |s| {
+        tracer.record(comm, s);
         if s.step % log_every == 0 || s.step == max_steps {
             let ke = comm.sum_f64(s.store.kinetic_energy());
             let contacts = comm.sum_u64(s.totals.last.contacts);
@@ -219,6 +221,66 @@ pub fn run(
     stats::write(&out_dir.join("stats.json"), &report)?;
     print_summary(&report, &out_dir);
     Ok(())
+}
+
+/// `run.trace_ids`: force, torque, velocity and the pair history with the next traced id
+/// of each traced particle, every step, as exact f64 bit patterns in DIR/trace.txt.
+struct Tracer {
+    ids: Vec<u64>,
+    out: Option<std::io::BufWriter<std::fs::File>>,
+}
+
+const TRACE_ROW: usize = 12;
+
+impl Tracer {
+    fn new(comm: &Comm, ids: &[u64], dir: &Path) -> Result<Tracer> {
+        let mut ids = ids.to_vec();
+        ids.sort_unstable();
+        ids.dedup();
+        let out = if comm.is_root() && !ids.is_empty() {
+            let path = dir.join("trace.txt");
+            let f = std::fs::File::create(&path)
+                .map_err(|e| Error::run(format!("{}: cannot create: {e}", path.display())))?;
+            Some(std::io::BufWriter::new(f))
+        } else {
+            None
+        };
+        Ok(Tracer { ids, out })
+    }
+
+    fn record(&mut self, comm: &Comm, sim: &Simulation) {
+        use std::io::Write;
+        if self.ids.is_empty() {
+            return;
+        }
+        let st = &sim.store;
+        let mut ids = Vec::new();
+        let mut rows = Vec::new();
+        for k in 0..st.n_owned {
+            let Ok(pos) = self.ids.binary_search(&st.id[k]) else {
+                continue;
+            };
+            ids.push(st.id[k]);
+            for v in [&st.force[k], &st.torque[k], &st.v[k]] {
+                rows.extend_from_slice(v.as_slice());
+            }
+            let partner = self.ids.get(pos + 1).copied();
+            let hist = partner
+                .and_then(|p| sim.nlist.keys.binary_search(&(st.id[k], p)).ok())
+                .map(|i| sim.nlist.history[i])
+                .unwrap_or_default();
+            rows.extend_from_slice(hist.as_slice());
+        }
+        if let Some((ids, rows)) = comm.gather_rows(&ids, &rows, TRACE_ROW) {
+            if let Some(out) = self.out.as_mut() {
+                for (id, r) in ids.iter().zip(rows.chunks_exact(TRACE_ROW)) {
+                    let hex: Vec<String> =
+                        r.iter().map(|x| format!("{:016x}", x.to_bits())).collect();
+                    let _ = writeln!(out, "{} {id} {}", sim.step, hex.join(" "));
+                }
+            }
+        }
+    }
 }
 
 fn print_summary(r: &stats::RunStats, out: &Path) {

@@ -64,6 +64,9 @@ pub struct RunCfg {
     pub stop_at_equilibrium: bool,
     /// Gravitational acceleration vector (m/s^2).
     pub gravity: [f64; 3],
+    /// Particles whose force, torque and pair history are written every step to
+    /// DIR/trace.txt (exact f64 bits), for checking runs against each other.
+    pub trace_ids: Vec<u64>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -82,6 +85,9 @@ pub struct ParticlesCfg {
     pub truncation_sigmas: f64,
     /// Particle density (kg/m^3).
     pub density: f64,
+    /// distribution = "explicit": one row per particle,
+    /// [diameter, x, y, z, vx, vy, vz, wx, wy, wz] in SI units (the box is not scaled).
+    pub explicit: Vec<Vec<f64>>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -175,6 +181,7 @@ impl Default for RunCfg {
             log_every: 0,
             stop_at_equilibrium: true,
             gravity: [0.0, 0.0, -9.81],
+            trace_ids: Vec::new(),
         }
     }
 }
@@ -188,6 +195,7 @@ impl Default for ParticlesCfg {
             diameter_step: 1e-6,
             truncation_sigmas: 2.0,
             density: 2504.0,
+            explicit: Vec::new(),
         }
     }
 }
@@ -365,6 +373,26 @@ fn check_type(v: &mut Value, schema: &Value, path: &str, source: &str) -> Result
         return Ok(());
     }
     if let (Value::Array(items), Value::Array(proto)) = (&mut *v, schema) {
+        if proto.is_empty() {
+            // A list of any length (trace ids, explicit particle rows): numbers or rows of them.
+            for item in items.iter_mut() {
+                match item {
+                    Value::Array(row) => {
+                        for x in row.iter_mut() {
+                            check_type(x, &Value::Float(0.0), path, source)?;
+                        }
+                    }
+                    Value::Integer(_) => {}
+                    other => {
+                        return Err(Error::input(format!(
+                            "{source}: {path}: expected numbers, got {}",
+                            kind(other)
+                        )))
+                    }
+                }
+            }
+            return Ok(());
+        }
         if items.len() != proto.len() {
             return Err(Error::input(format!(
                 "{source}: {path}: expected an array of {} values, got {}",

@@ -40,6 +40,8 @@ pub enum Distribution {
         sigma: f64,
         trunc: f64,
     },
+    /// Sizes, positions and velocities listed in `particles.explicit`.
+    Explicit,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -93,6 +95,9 @@ pub struct Scene {
     pub eq_moving_allowed: u64,
     pub eq_hold_steps: u64,
     pub eq_min_time: f64,
+    /// Rows of `particles.explicit` ([d, x, v, ω]).
+    pub explicit: Vec<[f64; 10]>,
+    pub trace_ids: Vec<u64>,
     /// Slab axis (0, 1, 2).
     pub slab_axis: usize,
     pub rebalance_tolerance: f64,
@@ -163,15 +168,48 @@ impl Scene {
                 }
                 Distribution::Gaussian { sigma, trunc }
             }
+            "explicit" => {
+                if p.explicit.is_empty() {
+                    return Err(bad(s, "particles.explicit", "distribution = \"explicit\" needs rows [d, x, y, z, vx, vy, vz, wx, wy, wz]"));
+                }
+                for (i, row) in p.explicit.iter().enumerate() {
+                    if row.len() != 10 || row[0].is_nan() || row[0] <= 0.0 || !row.iter().all(|x| x.is_finite()) {
+                        return Err(bad(
+                            s,
+                            "particles.explicit",
+                            format!("row {i}: expected [d > 0, x, y, z, vx, vy, vz, wx, wy, wz], got {row:?}"),
+                        ));
+                    }
+                }
+                Distribution::Explicit
+            }
             other => {
                 return Err(bad(
                     s,
                     "particles.distribution",
                     format!(
-                        "unknown distribution `{other}` (allowed: monosized, uniform, gaussian)"
+                        "unknown distribution `{other}` (allowed: monosized, uniform, gaussian, explicit)"
                     ),
                 ))
             }
+        };
+        let explicit: Vec<[f64; 10]> = if distribution == Distribution::Explicit {
+            p.explicit
+                .iter()
+                .map(|r| std::array::from_fn(|k| r[k]))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let count = if explicit.is_empty() {
+            count
+        } else {
+            explicit.len()
+        };
+        let mean_d = if explicit.is_empty() {
+            mean_d
+        } else {
+            explicit.iter().map(|r| r[0]).sum::<f64>() / count as f64
         };
         let (min_d, max_d) = match distribution {
             Distribution::Monosized => (mean_d, mean_d),
@@ -182,6 +220,11 @@ impl Scene {
             Distribution::Gaussian { sigma, trunc } => {
                 (mean_d - trunc * sigma, mean_d + trunc * sigma)
             }
+            Distribution::Explicit => explicit
+                .iter()
+                .fold((f64::INFINITY, 0.0f64), |(lo, hi), r| {
+                    (lo.min(r[0]), hi.max(r[0]))
+                }),
         };
 
         let y = positive(s, "material.youngs_modulus", m.youngs_modulus)?;
@@ -273,7 +316,12 @@ impl Scene {
         let ref_d = positive(s, "box.reference_diameter", c.domain.reference_diameter)?;
         let mut box_size = Vec3::zeros();
         for k in 0..3 {
-            box_size[k] = positive(s, "box.size", c.domain.size[k])? * mean_d / ref_d;
+            let scale = if explicit.is_empty() {
+                mean_d / ref_d
+            } else {
+                1.0
+            };
+            box_size[k] = positive(s, "box.size", c.domain.size[k])? * scale;
         }
         if max_d >= box_size.min() {
             return Err(bad(
@@ -285,7 +333,20 @@ impl Scene {
                 ),
             ));
         }
-        let solid = count as f64 * mean_particle_volume(distribution, mean_d);
+        for (i, r) in explicit.iter().enumerate() {
+            if !(0..3).all(|k| r[1 + k] > 0.0 && r[1 + k] < box_size[k]) {
+                return Err(bad(
+                    s,
+                    "particles.explicit",
+                    format!("row {i}: centre outside the box"),
+                ));
+            }
+        }
+        let solid = if explicit.is_empty() {
+            count as f64 * mean_particle_volume(distribution, mean_d)
+        } else {
+            explicit.iter().map(|r| PI / 6.0 * r[0].powi(3)).sum()
+        };
         let fraction = solid / (box_size.x * box_size.y * box_size.z);
         if fraction > MAX_PLACEMENT_FRACTION {
             return Err(bad(
@@ -343,6 +404,8 @@ impl Scene {
         )?;
 
         Ok(Scene {
+            explicit,
+            trace_ids: c.run.trace_ids.clone(),
             slab_axis,
             rebalance_tolerance,
             config: c.clone(),
@@ -551,5 +614,6 @@ pub fn mean_particle_volume(d: Distribution, mean_d: f64) -> f64 {
         Distribution::Gaussian { sigma, .. } => {
             PI / 6.0 * (mean_d.powi(3) + 3.0 * mean_d * sigma * sigma)
         }
+        Distribution::Explicit => v(mean_d),
     }
 }

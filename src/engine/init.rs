@@ -37,6 +37,7 @@ pub fn diameters(dist: Distribution, mean: f64, n: usize, seed: u64) -> Vec<f64>
                 }
             })
             .collect(),
+        Distribution::Explicit => unreachable!("explicit sizes come with their rows"),
     }
 }
 

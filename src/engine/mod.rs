@@ -128,20 +128,32 @@ impl Simulation {
     /// The initial state: sizes and positions from the seed, all at rest. Every rank
     /// generates the same global state and keeps the particles of its slab.
     pub fn new(scene: Scene, comm: &Comm) -> Result<Simulation> {
-        let d = init::diameters(
-            scene.distribution,
-            scene.mean_diameter,
-            scene.count,
-            scene.seed,
-        );
-        let radii: Vec<f64> = d.iter().map(|x| 0.5 * x).collect();
-        let pos = init::place(&radii, scene.box_size, scene.seed)?;
+        let (radii, pos): (Vec<f64>, Vec<Vec3>) = if scene.explicit.is_empty() {
+            let d = init::diameters(
+                scene.distribution,
+                scene.mean_diameter,
+                scene.count,
+                scene.seed,
+            );
+            let radii: Vec<f64> = d.iter().map(|x| 0.5 * x).collect();
+            let pos = init::place(&radii, scene.box_size, scene.seed)?;
+            (radii, pos)
+        } else {
+            let e = &scene.explicit;
+            let pos = e.iter().map(|r| Vec3::new(r[1], r[2], r[3])).collect();
+            (e.iter().map(|r| 0.5 * r[0]).collect(), pos)
+        };
         let axis = scene.slab_axis;
         let slabs = Slabs::uniform(axis, scene.box_size[axis], comm.size as usize);
         let mut store = Store::default();
         for (i, (r, x)) in radii.iter().zip(&pos).enumerate() {
             if slabs.owner(x[axis]) == comm.rank as usize {
                 store.push_owned(i as u64, *r, scene.material.mass(*r), *x);
+                if let Some(row) = scene.explicit.get(i) {
+                    let k = store.n_owned - 1;
+                    store.v[k] = Vec3::new(row[4], row[5], row[6]);
+                    store.omega[k] = Vec3::new(row[7], row[8], row[9]);
+                }
             }
         }
         let mut sim = Simulation::from_store(scene, store);

@@ -163,6 +163,61 @@ pub struct GlobalBed {
 const ROW: usize = 16;
 
 impl Comm {
+    /// Gather rows of `width` f64 keyed by global id from every rank onto rank 0, sorted
+    /// by id (None on the other ranks).
+    pub fn gather_rows(
+        &self,
+        ids: &[u64],
+        rows: &[f64],
+        width: usize,
+    ) -> Option<(Vec<u64>, Vec<f64>)> {
+        let (all_ids, all_rows) = if self.size == 1 {
+            (ids.to_vec(), rows.to_vec())
+        } else {
+            let root = self.mpi().process_at_rank(0);
+            let count = ids.len() as i32;
+            if !self.is_root() {
+                root.gather_into(&count);
+                root.gather_varcount_into(ids);
+                root.gather_varcount_into(rows);
+                return None;
+            }
+            let mut counts = vec![0i32; self.size as usize];
+            root.gather_into_root(&count, &mut counts[..]);
+            let displs: Vec<i32> = counts
+                .iter()
+                .scan(0, |acc, &c| {
+                    let d = *acc;
+                    *acc += c;
+                    Some(d)
+                })
+                .collect();
+            let total: i32 = counts.iter().sum();
+            let mut gid = vec![0u64; total as usize];
+            {
+                let mut part =
+                    mpi::datatype::PartitionMut::new(&mut gid[..], &counts[..], &displs[..]);
+                root.gather_varcount_into_root(ids, &mut part);
+            }
+            let rc: Vec<i32> = counts.iter().map(|c| c * width as i32).collect();
+            let rd: Vec<i32> = displs.iter().map(|d| d * width as i32).collect();
+            let mut grow = vec![0f64; total as usize * width];
+            {
+                let mut part = mpi::datatype::PartitionMut::new(&mut grow[..], &rc[..], &rd[..]);
+                root.gather_varcount_into_root(rows, &mut part);
+            }
+            (gid, grow)
+        };
+        let mut order: Vec<usize> = (0..all_ids.len()).collect();
+        order.sort_unstable_by_key(|&k| all_ids[k]);
+        let ids = order.iter().map(|&k| all_ids[k]).collect();
+        let rows = order
+            .iter()
+            .flat_map(|&k| all_rows[k * width..(k + 1) * width].iter().cloned())
+            .collect();
+        Some((ids, rows))
+    }
+
     /// Gather the owned particles of every rank onto rank 0 (None elsewhere), sorted by id.
     pub fn gather_bed(
         &self,
@@ -172,7 +227,6 @@ impl Comm {
     ) -> Option<GlobalBed> {
         use crate::physics::Vec3;
         let n = store.n_owned;
-        let ids: Vec<u64> = store.id[..n].to_vec();
         let mut rows = Vec::with_capacity(n * ROW);
         for k in 0..n {
             rows.push(store.radius[k]);
@@ -186,52 +240,11 @@ impl Comm {
                 rows.extend_from_slice(v.as_slice());
             }
         }
-        let (all_ids, all_rows) = if self.size == 1 {
-            (ids, rows)
-        } else {
-            let root = self.mpi().process_at_rank(0);
-            let count = n as i32;
-            if self.is_root() {
-                let mut counts = vec![0i32; self.size as usize];
-                root.gather_into_root(&count, &mut counts[..]);
-                let displs: Vec<i32> = counts
-                    .iter()
-                    .scan(0, |acc, &c| {
-                        let d = *acc;
-                        *acc += c;
-                        Some(d)
-                    })
-                    .collect();
-                let total: i32 = counts.iter().sum();
-                let mut gid = vec![0u64; total as usize];
-                {
-                    let mut part =
-                        mpi::datatype::PartitionMut::new(&mut gid[..], &counts[..], &displs[..]);
-                    root.gather_varcount_into_root(&ids[..], &mut part);
-                }
-                let rc: Vec<i32> = counts.iter().map(|c| c * ROW as i32).collect();
-                let rd: Vec<i32> = displs.iter().map(|d| d * ROW as i32).collect();
-                let mut grow = vec![0f64; total as usize * ROW];
-                {
-                    let mut part =
-                        mpi::datatype::PartitionMut::new(&mut grow[..], &rc[..], &rd[..]);
-                    root.gather_varcount_into_root(&rows[..], &mut part);
-                }
-                (gid, grow)
-            } else {
-                root.gather_into(&count);
-                root.gather_varcount_into(&ids[..]);
-                root.gather_varcount_into(&rows[..]);
-                return None;
-            }
-        };
-        let mut order: Vec<usize> = (0..all_ids.len()).collect();
-        order.sort_unstable_by_key(|&k| all_ids[k]);
+        let (ids, rows) = self.gather_rows(&store.id[..n], &rows, ROW)?;
         let mut bed = GlobalBed::default();
         let v3 = |r: &[f64], o: usize| Vec3::new(r[o], r[o + 1], r[o + 2]);
-        for k in order {
-            let r = &all_rows[k * ROW..(k + 1) * ROW];
-            bed.id.push(all_ids[k]);
+        for (id, r) in ids.into_iter().zip(rows.chunks_exact(ROW)) {
+            bed.id.push(id);
             bed.radius.push(r[0]);
             bed.x.push(v3(r, 1));
             bed.v.push(v3(r, 4));

@@ -1,0 +1,243 @@
+//! Domain decomposition through `mpirun`: results must not depend on the rank count, bit
+//! for bit (`f64::to_bits`), with migrations, rebalancing, particles crossing slabs
+//! between rebuilds, ranks that own nothing and contact history across rank boundaries.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_granpack");
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+fn mpirun(n: usize, args: &[&str]) -> Output {
+    Command::new("mpirun")
+        .args(["--oversubscribe", "-n", &n.to_string(), BIN])
+        .args(args)
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .env("RUST_LOG", "warn")
+        .current_dir(ROOT)
+        .output()
+        .expect("mpirun is installed (scripts/setup.sh)")
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("granpack-mpi-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// Run `config` with `sets` on `n` ranks into a fresh folder; returns it.
+fn run(n: usize, name: &str, config: &str, sets: &[&str]) -> PathBuf {
+    let dir = out_dir(&format!("{name}-{n}"));
+    let d = dir.to_string_lossy().to_string();
+    let mut args = vec!["run", config, "--out", &d];
+    for s in sets {
+        args.push("--set");
+        args.push(s);
+    }
+    let out = mpirun(n, &args);
+    assert!(
+        out.status.success(),
+        "{name} on {n} ranks failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    dir
+}
+
+fn stats(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("stats.json")).unwrap()).unwrap()
+}
+
+/// Every dataset of final.h5, as raw bits.
+fn state_bits(dir: &Path) -> Vec<(String, Vec<u64>)> {
+    let f = hdf5::File::open(dir.join("final.h5")).unwrap();
+    let mut out = vec![(
+        "id".to_string(),
+        f.dataset("particles/id")
+            .unwrap()
+            .read_raw::<u64>()
+            .unwrap(),
+    )];
+    for name in ["radius", "position", "velocity", "angular_velocity"] {
+        let v: Vec<f64> = f
+            .dataset(&format!("particles/{name}"))
+            .unwrap()
+            .read_raw()
+            .unwrap();
+        out.push((name.to_string(), v.iter().map(|x| x.to_bits()).collect()));
+    }
+    out
+}
+
+/// The physics figures of stats.json: everything but timings, rank count and balance.
+fn physics(mut s: serde_json::Value) -> serde_json::Value {
+    let o = s.as_object_mut().unwrap();
+    for k in [
+        "wall_time_s",
+        "particle_steps_per_second",
+        "ranks",
+        "load_balance",
+    ] {
+        o.remove(k);
+    }
+    s
+}
+
+fn assert_same(a: &Path, b: &Path, what: &str) {
+    let (sa, sb) = (state_bits(a), state_bits(b));
+    for ((name, x), (_, y)) in sa.iter().zip(&sb) {
+        assert_eq!(x.len(), y.len(), "{what}: {name} length");
+        let diff = x.iter().zip(y).filter(|(p, q)| p != q).count();
+        assert_eq!(
+            diff, 0,
+            "{what}: {diff} values of {name} differ in their bits"
+        );
+    }
+    assert_eq!(
+        physics(stats(a)),
+        physics(stats(b)),
+        "{what}: stats.json physics figures"
+    );
+}
+
+#[test]
+fn dense_polydisperse_bed_is_bit_identical_on_1_and_2_ranks() {
+    for model in ["present", "hertz_history"] {
+        // Slabs along z while the bed falls: particles migrate all the time; a tolerance of
+        // 0.1% rebalances at nearly every rebuild.
+        let sets = [
+            "particles.distribution=gaussian",
+            &format!("contact.model={model}"),
+            "run.max_steps=30000",
+            "parallel.slab_axis=z",
+            "parallel.rebalance_tolerance=0.001",
+        ];
+        let one = run(1, &format!("dense-{model}"), "configs/default.toml", &sets);
+        let two = run(2, &format!("dense-{model}"), "configs/default.toml", &sets);
+        let lb = &stats(&two)["load_balance"];
+        assert!(
+            lb["migrations"].as_u64().unwrap() > 100,
+            "{model}: migrations {lb}"
+        );
+        assert!(
+            lb["rebalances"].as_u64().unwrap() >= 1,
+            "{model}: rebalances {lb}"
+        );
+        let st = stats(&two);
+        let touching = st["contacts"].as_u64().unwrap() + st["wall_contacts"].as_u64().unwrap();
+        assert!(
+            touching > 100,
+            "{model}: the bed must be in contact ({touching})"
+        );
+        assert_same(&one, &two, &format!("{model}, 1 vs 2 ranks"));
+        let _ = std::fs::remove_dir_all(&one);
+        let _ = std::fs::remove_dir_all(&two);
+    }
+}
+
+#[test]
+fn contact_history_is_continuous_across_a_slab_boundary() {
+    // tests/scenes/sliding_pair.toml: a touching pair drifts across x = 0.5 mm while its
+    // tangential history evolves; a fast sphere crosses slabs between rebuilds; on 4 ranks
+    // some ranks own nothing for most of the run.
+    let scene = "tests/scenes/sliding_pair.toml";
+    let one = run(1, "pair", scene, &[]);
+    let trace1 = std::fs::read_to_string(one.join("trace.txt")).unwrap();
+    // Not vacuous: the pair touches and carries tangential history all along.
+    let rows0: Vec<&str> = trace1
+        .lines()
+        .filter(|l| l.split(' ').nth(1) == Some("0"))
+        .collect();
+    assert_eq!(rows0.len(), 3000);
+    let with_history = rows0
+        .iter()
+        .filter(|l| {
+            l.split(' ')
+                .skip(11)
+                .any(|h| u64::from_str_radix(h, 16).unwrap() << 1 != 0)
+        })
+        .count();
+    assert!(
+        with_history > 2900,
+        "pair history non-zero in {with_history} of 3000 steps"
+    );
+    for n in [2, 4] {
+        let dir = run(n, "pair", scene, &[]);
+        let trace = std::fs::read_to_string(dir.join("trace.txt")).unwrap();
+        let first_diff = trace1.lines().zip(trace.lines()).position(|(a, b)| a != b);
+        assert_eq!(
+            first_diff, None,
+            "{n} ranks: trace differs from 1 rank at line {first_diff:?}"
+        );
+        assert_eq!(trace1.lines().count(), trace.lines().count());
+        let lb = &stats(&dir)["load_balance"];
+        assert!(
+            lb["migrations"].as_u64().unwrap() >= 2,
+            "{n} ranks: the pair and the fast sphere migrate: {lb}"
+        );
+        assert_same(&one, &dir, &format!("sliding pair, 1 vs {n} ranks"));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    let _ = std::fs::remove_dir_all(&one);
+}
+
+#[test]
+fn default_scene_on_2_ranks_matches_1_rank() {
+    let one = run(1, "default", "configs/default.toml", &[]);
+    let two = run(2, "default", "configs/default.toml", &[]);
+    let s = stats(&two);
+    assert_eq!(s["ranks"], 2);
+    assert_eq!(
+        s["equilibrium"]["reached"], true,
+        "settles to static equilibrium"
+    );
+    assert_same(&one, &two, "default scene, 1 vs 2 ranks");
+    let _ = std::fs::remove_dir_all(&one);
+    let _ = std::fs::remove_dir_all(&two);
+}
+
+#[test]
+fn bad_decompositions_are_refused() {
+    let out = mpirun(
+        3,
+        &[
+            "run",
+            "configs/default.toml",
+            "--set",
+            "particles.count=20",
+            "--set",
+            "box.size=[0.1e-3, 1e-3, 1.2e-3]",
+            "--set",
+            "parallel.slab_axis=x",
+            "--out",
+            "/tmp/granpack-never-written",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("3 ranks are more than the box can be cut into along x (2 slabs"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"));
+    let out = mpirun(
+        2,
+        &[
+            "check",
+            "configs/default.toml",
+            "--set",
+            "parallel.slab_axis=w",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("parallel.slab_axis: unknown axis `w` (allowed: auto, x, y, z)"),
+        "{err}"
+    );
+    assert_eq!(
+        err.lines().filter(|l| l.contains("error")).count(),
+        1,
+        "one line, from rank 0: {err}"
+    );
+}
