@@ -135,6 +135,60 @@ fn dense_polydisperse_bed_is_bit_identical_on_1_and_2_ranks() {
     }
 }
 
+/// The hard case of tests/dynamics.rs as a scene file: 600 spheres with Gaussian diameters
+/// on an 82 µm lattice collapsing onto the floor, where small spheres between large ones
+/// push the dashpot stability number to ~10 and the stabilised dashpot (which reads the
+/// ghosts' stability numbers) acts on contacts across the slab boundary. Slabs along z:
+/// after the first rebalance the boundary runs through the middle of the collapsing bed.
+fn hard_bed_scene(dir: &Path) -> String {
+    let mut rows = String::new();
+    let mut seed = 12345u64;
+    let mut uniform = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for n in 0..600 {
+        let (i, j, k) = (n % 10, (n / 10) % 10, n / 100);
+        // Diameters 20–80 µm, denser towards the middle (sum of two uniforms).
+        let d = 20e-6 + 30e-6 * (uniform() + uniform());
+        let a = 82e-6;
+        rows.push_str(&format!(
+            "  [{d:e}, {:e}, {:e}, {:e}, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],\n",
+            a * (i as f64 + 0.5),
+            a * (j as f64 + 0.5),
+            a * (k as f64 + 0.5)
+        ));
+    }
+    let text = format!(
+        "[run]\nmax_steps = 30000\nstop_at_equilibrium = false\n[particles]\ndistribution = \"explicit\"\nexplicit = [\n{rows}]\n[box]\nsize = [0.82e-3, 0.82e-3, 1.2e-3]\n[parallel]\nslab_axis = \"z\"\n"
+    );
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join("hard_bed.toml");
+    std::fs::write(&path, text).unwrap();
+    path.to_string_lossy().to_string()
+}
+
+#[test]
+fn hard_bed_with_the_stabilised_dashpot_is_bit_identical_on_1_and_2_ranks() {
+    let scenes = out_dir("hard-scene");
+    let scene = hard_bed_scene(&scenes);
+    let one = run(1, "hard", &scene, &[]);
+    let two = run(2, "hard", &scene, &[]);
+    let number = stats(&two)["damping"]["max_stability_number"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        number > 2.0,
+        "the stabiliser must be active: dt·Σc/m = {number}"
+    );
+    assert_same(&one, &two, "hard bed, 1 vs 2 ranks");
+    for d in [one, two, scenes] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
 #[test]
 fn contact_history_is_continuous_across_a_slab_boundary() {
     // tests/scenes/sliding_pair.toml: a touching pair drifts across x = 0.5 mm while its
