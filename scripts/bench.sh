@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Benchmark (not a test): the default scene settling for a fixed number of steps.
-#  1. granpack, contact.model=hertz_history, 1 rank;
-#  2. LIGGGHTS 3.8 on ../shared/reference/liggghts/in.mono50_hertz_history, same steps
-#     (when `liggghts` is installed: GRANPACK_WITH_LIGGGHTS=1 scripts/setup.sh);
-#  3. granpack, present model (the paper's), 1 rank.
-# Prints particle-steps/s of each and the granpack/LIGGGHTS ratio, measured in one run.
+#  1. granpack and LIGGGHTS 3.8 (../shared/reference/liggghts/in.mono50_hertz_history,
+#     when `liggghts` is installed: GRANPACK_WITH_LIGGGHTS=1 scripts/setup.sh), Hertz-history
+#     model, on 1 rank and on 2 ranks (LIGGGHTS split along x: -var px 2);
+#  2. granpack, present model (the paper's), 1 and 2 ranks.
+# Prints particle-steps/s of each and the ratios, measured in one run.
 # BENCH_STEPS (default 200000: pouring and settling of the whole bed).
 set -euo pipefail
 source "$(dirname "$0")/env.sh"
@@ -20,28 +20,41 @@ stat() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))[sys.arg
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)"
 echo "steps: $STEPS, particles: $N"
 
-run_gp() { # name, extra --set args...
-  local name="$1"; shift
-  RUST_LOG=warn target/release/granpack run configs/default.toml --out "$TMP/$name" \
+run_gp() { # ranks, name, extra --set args...
+  local ranks="$1" name="$2"; shift 2
+  RUST_LOG=warn mpirun -n "$ranks" target/release/granpack run configs/default.toml --out "$TMP/$name" \
     --set run.max_steps="$STEPS" --set run.stop_at_equilibrium=false "$@" >/dev/null
   stat "$TMP/$name/stats.json" particle_steps_per_second
 }
-
-GP_HH=$(run_gp hh --set contact.model=hertz_history)
-printf 'granpack  hertz_history 1 rank : %.4g particle-steps/s\n' "$GP_HH"
+ratio() { python3 -c "print(f'{$1/$2:.3f}')"; }
 
 LIG_IN="$ROOT/../shared/reference/liggghts/in.mono50_hertz_history"
-if command -v liggghts >/dev/null && [ -f "$LIG_IN" ]; then
-  mkdir -p "$TMP/lig" && cp "$LIG_IN" "$TMP/lig/in.scene"
-  (cd "$TMP/lig" && liggghts -var nsteps "$STEPS" -in in.scene -log log.lammps >/dev/null)
+run_lig() { # ranks
+  local dir="$TMP/lig$1"
+  mkdir -p "$dir" && cp "$LIG_IN" "$dir/in.scene"
+  (cd "$dir" && mpirun -n "$1" liggghts -var px "$1" -var nsteps "$STEPS" -in in.scene -log log.lammps >/dev/null)
   # The second "Loop time" is the settling run (the first is the 1-step insertion).
-  LIG_T=$(grep "^Loop time" "$TMP/lig/log.lammps" | tail -1 | awk '{print $4}')
-  LIG=$(python3 -c "print($STEPS*$N/$LIG_T)")
-  printf 'LIGGGHTS  hertz_history 1 rank : %.4g particle-steps/s\n' "$LIG"
-  printf 'ratio granpack / LIGGGHTS      : %.3f\n' "$(python3 -c "print($GP_HH/$LIG)")"
+  local t
+  t=$(grep "^Loop time" "$dir/log.lammps" | tail -1 | awk '{print $4}')
+  python3 -c "print($STEPS*$N/$t)"
+}
+
+HH1=$(run_gp 1 hh1 --set contact.model=hertz_history)
+HH2=$(run_gp 2 hh2 --set contact.model=hertz_history)
+printf 'granpack  hertz_history 1 rank  : %.4g particle-steps/s\n' "$HH1"
+printf 'granpack  hertz_history 2 ranks : %.4g particle-steps/s  (speed-up %s)\n' "$HH2" "$(ratio "$HH2" "$HH1")"
+if command -v liggghts >/dev/null && [ -f "$LIG_IN" ]; then
+  L1=$(run_lig 1)
+  L2=$(run_lig 2)
+  printf 'LIGGGHTS  hertz_history 1 rank  : %.4g particle-steps/s\n' "$L1"
+  printf 'LIGGGHTS  hertz_history 2 ranks : %.4g particle-steps/s  (speed-up %s)\n' "$L2" "$(ratio "$L2" "$L1")"
+  echo "ratio granpack / LIGGGHTS, 1 rank  : $(ratio "$HH1" "$L1")"
+  echo "ratio granpack / LIGGGHTS, 2 ranks : $(ratio "$HH2" "$L2")"
 else
   echo "LIGGGHTS not installed: no ratio (GRANPACK_WITH_LIGGGHTS=1 scripts/setup.sh)"
 fi
 
-GP_PR=$(run_gp present)
-printf 'granpack  present       1 rank : %.4g particle-steps/s\n' "$GP_PR"
+P1=$(run_gp 1 p1)
+P2=$(run_gp 2 p2)
+printf 'granpack  present       1 rank  : %.4g particle-steps/s\n' "$P1"
+printf 'granpack  present       2 ranks : %.4g particle-steps/s  (speed-up %s)\n' "$P2" "$(ratio "$P2" "$P1")"

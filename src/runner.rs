@@ -87,6 +87,7 @@ pub fn run(
             out_dir.display()
         );
     }
+    sim.report_every = log_every;
     let t_run = Instant::now();
     let mut last = (0u64, Instant::now());
     let mut tracer = Tracer::new(comm, &scene.trace_ids, &out_dir)?;

@@ -109,6 +109,14 @@ pub struct RunTotals {
     pub moving: u64,
 }
 
+/// This rank's share of the totals, reduced over ranks only for reports.
+#[derive(Debug, Clone, Copy, Default)]
+struct LocalTotals {
+    vmax2: f64,
+    moving: u64,
+    damp_max: f64,
+}
+
 /// A scene in progress on this rank.
 pub struct Simulation {
     pub scene: Scene,
@@ -120,6 +128,9 @@ pub struct Simulation {
     pub totals: RunTotals,
     pub slabs: Slabs,
     pub balance: Balance,
+    /// Steps between reductions of the reported totals (max speed, moving particles).
+    pub report_every: u64,
+    local: LocalTotals,
     ghosts: GhostPlan,
     warned_damping: bool,
 }
@@ -169,6 +180,8 @@ impl Simulation {
         Simulation {
             slabs,
             balance: Balance::default(),
+            report_every: 1,
+            local: LocalTotals::default(),
             ghosts: GhostPlan::default(),
             scene,
             store,
@@ -335,22 +348,42 @@ impl Simulation {
                 integrate::second_half(&mut self.store, dt, self.scene.eq_max_speed);
             self.step += 1;
             self.time = self.step as f64 * dt;
-            let vmax = comm.max(vmax2).sqrt();
-            let moving = comm.sum_u64(moving);
-            let damp_number = comm.max(fs.max_damp_number);
+            // Only what a decision needs is reduced every step (communication is the cost
+            // of a step on many ranks); the rest is kept locally and reduced for reports.
+            self.local = LocalTotals {
+                vmax2,
+                moving,
+                damp_max: self.local.damp_max.max(fs.max_damp_number),
+            };
             self.totals.last = fs;
-            self.totals.max_speed = vmax;
-            self.totals.moving = moving;
-            self.totals.max_damp_number = self.totals.max_damp_number.max(damp_number);
-            self.check_damping(damp_number)?;
-            if !vmax.is_finite() {
-                return Err(Error::run(format!(
-                    "step {}: non-finite velocity; the run is unstable (try a smaller run.dt)",
-                    self.step
-                )));
+            if self.scene.damping == DampingIntegration::Explicit {
+                self.check_damping(comm.max(fs.max_damp_number))?;
             }
-            self.update_equilibrium(moving);
+            if self.equilibrium.reached_at.is_none() && self.time >= self.scene.eq_min_time {
+                let moving = comm.sum_u64(moving);
+                self.update_equilibrium(moving);
+            }
+            let done = self.equilibrium.reached_at.is_some() && self.scene.stop_at_equilibrium;
+            if self.step % self.report_every.max(1) == 0 || done {
+                self.reduce_totals(comm)?;
+            }
             on_step(self);
+        }
+        // A state that turned non-finite in the last steps (between rebuilds) is an error.
+        self.reduce_totals(comm)
+    }
+
+    /// Global totals from the local ones (collective): max speed, moving particles, the
+    /// largest damping number; fails if the state is no longer finite.
+    pub fn reduce_totals(&mut self, comm: &Comm) -> Result<()> {
+        self.totals.max_speed = comm.max(self.local.vmax2).sqrt();
+        self.totals.moving = comm.sum_u64(self.local.moving);
+        self.totals.max_damp_number = comm.max(self.local.damp_max);
+        if !self.totals.max_speed.is_finite() {
+            return Err(Error::run(format!(
+                "step {}: non-finite velocity; the run is unstable (try a smaller run.dt)",
+                self.step
+            )));
         }
         Ok(())
     }
@@ -376,10 +409,7 @@ impl Simulation {
     }
 
     fn update_equilibrium(&mut self, moving: u64) {
-        if self.equilibrium.reached_at.is_some() {
-            return;
-        }
-        if self.time >= self.scene.eq_min_time && moving <= self.scene.eq_moving_allowed {
+        if moving <= self.scene.eq_moving_allowed {
             self.equilibrium.calm_steps += 1;
             if self.equilibrium.calm_steps >= self.scene.eq_hold_steps {
                 self.equilibrium.reached_at = Some(self.step);

@@ -25,7 +25,8 @@ pub struct NeighborList {
 }
 
 impl NeighborList {
-    /// Whether any owned particle moved more than skin/2 since the last build.
+    /// Whether any owned particle moved more than skin/2 since the last build (or holds a
+    /// non-finite position: the rebuild's checks then report it).
     pub fn local_needs_rebuild(&self, store: &Store, skin: f64) -> bool {
         if self.x_at_build.len() != store.n_owned {
             return true;
@@ -34,7 +35,7 @@ impl NeighborList {
         store.x[..store.n_owned]
             .iter()
             .zip(&self.x_at_build)
-            .any(|(x, x0)| (x - x0).norm_squared() > lim)
+            .any(|(x, x0)| !((x - x0).norm_squared() <= lim))
     }
 
     /// Rebuild from the store's current positions; `reach` = gap cutoff + skin.

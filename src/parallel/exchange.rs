@@ -27,6 +27,16 @@ pub struct GhostPlan {
     pub recv: Vec<(usize, usize)>,
 }
 
+impl GhostPlan {
+    /// f64 values arriving from each rank in a per-step update.
+    fn recv_counts(&self) -> Vec<i32> {
+        self.recv
+            .iter()
+            .map(|&(_, n)| (n * GHOST_DYNAMIC) as i32)
+            .collect()
+    }
+}
+
 fn push3(buf: &mut Vec<f64>, v: &Vec3) {
     buf.extend_from_slice(v.as_slice());
 }
@@ -212,7 +222,12 @@ pub fn update_ghosts(comm: &Comm, plan: &GhostPlan, store: &mut Store) {
             buf
         })
         .collect();
-    for (src, r) in comm.exchange(rows).into_iter().enumerate() {
+    // The counts are fixed between rebuilds: one all-to-all, no count exchange.
+    for (src, r) in comm
+        .exchange_known(rows, &plan.recv_counts())
+        .into_iter()
+        .enumerate()
+    {
         let (start, count) = plan.recv[src];
         debug_assert_eq!(r.len(), count * GHOST_DYNAMIC);
         for (i, row) in r.chunks_exact(GHOST_DYNAMIC).enumerate() {

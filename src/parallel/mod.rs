@@ -111,11 +111,20 @@ impl Comm {
         if self.size == 1 {
             return send;
         }
-        let p = self.size as usize;
         let counts: Vec<i32> = send.iter().map(|b| b.len() as i32).collect();
-        let mut recv_counts = vec![0i32; p];
+        let mut recv_counts = vec![0i32; self.size as usize];
         self.mpi()
             .all_to_all_into(&counts[..], &mut recv_counts[..]);
+        self.exchange_known(send, &recv_counts)
+    }
+
+    /// [`Comm::exchange`] when the receiver already knows how much each rank sends.
+    pub fn exchange_known(&self, send: Vec<Vec<f64>>, recv_counts: &[i32]) -> Vec<Vec<f64>> {
+        if self.size == 1 {
+            return send;
+        }
+        let p = self.size as usize;
+        let counts: Vec<i32> = send.iter().map(|b| b.len() as i32).collect();
         let displs = |c: &[i32]| -> Vec<i32> {
             c.iter()
                 .scan(0, |acc, &x| {
@@ -126,13 +135,13 @@ impl Comm {
                 .collect()
         };
         let sd = displs(&counts);
-        let rd = displs(&recv_counts);
+        let rd = displs(recv_counts);
         let flat: Vec<f64> = send.concat();
         let total: i32 = recv_counts.iter().sum();
         let mut recv = vec![0.0f64; total as usize];
         {
             let sp = mpi::datatype::Partition::new(&flat[..], &counts[..], &sd[..]);
-            let mut rp = mpi::datatype::PartitionMut::new(&mut recv[..], &recv_counts[..], &rd[..]);
+            let mut rp = mpi::datatype::PartitionMut::new(&mut recv[..], recv_counts, &rd[..]);
             self.mpi().all_to_all_varcount_into(&sp, &mut rp);
         }
         (0..p)
