@@ -35,7 +35,10 @@ impl NeighborList {
         store.x[..store.n_owned]
             .iter()
             .zip(&self.x_at_build)
-            .any(|(x, x0)| !((x - x0).norm_squared() <= lim))
+            .any(|(x, x0)| {
+                let d2 = (x - x0).norm_squared();
+                d2 > lim || d2.is_nan()
+            })
     }
 
     /// Rebuild from the store's current positions; `reach` = gap cutoff + skin.
