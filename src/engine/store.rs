@@ -114,6 +114,9 @@ impl Store {
     /// sums run in an order that does not depend on how particles reached this rank.
     pub fn sort_owned_by_id(&mut self) {
         assert_eq!(self.n_owned, self.len(), "sort before ghosts are attached");
+        if self.id.windows(2).all(|w| w[0] < w[1]) {
+            return; // the common case between migrations
+        }
         let mut perm: Vec<usize> = (0..self.n_owned).collect();
         perm.sort_unstable_by_key(|&k| self.id[k]);
         fn apply<T: Clone>(v: &mut Vec<T>, perm: &[usize]) {
