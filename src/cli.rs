@@ -25,6 +25,12 @@ pub enum Command {
         config: String,
         sets: Vec<String>,
     },
+    Restart {
+        checkpoint: String,
+        out: Option<String>,
+        overwrite: bool,
+        sets: Vec<String>,
+    },
     Help,
     Version,
 }
@@ -36,11 +42,12 @@ pub fn parse(args: &[String]) -> Result<Command> {
         Some("-V") | Some("--version") => return Ok(Command::Version),
         Some(c) => c.to_string(),
     };
-    if cmd != "run" && cmd != "check" {
+    if cmd != "run" && cmd != "check" && cmd != "restart" {
         return Err(Error::input(format!(
-            "unknown command `{cmd}` (allowed: run, check; see granpack --help)"
+            "unknown command `{cmd}` (allowed: run, check, restart; see granpack --help)"
         )));
     }
+    let writes = cmd != "check";
     let mut config = None;
     let mut out = None;
     let mut overwrite = false;
@@ -52,14 +59,14 @@ pub fn parse(args: &[String]) -> Result<Command> {
                     .ok_or_else(|| Error::input("--set needs key.path=value"))?
                     .clone(),
             ),
-            "--out" if cmd == "run" => {
+            "--out" if writes => {
                 out = Some(
                     it.next()
                         .ok_or_else(|| Error::input("--out needs a folder"))?
                         .clone(),
                 )
             }
-            "--overwrite" if cmd == "run" => overwrite = true,
+            "--overwrite" if writes => overwrite = true,
             s if s.starts_with("--set=") => sets.push(s["--set=".len()..].to_string()),
             s if s.starts_with('-') => {
                 return Err(Error::input(format!(
@@ -76,10 +83,21 @@ pub fn parse(args: &[String]) -> Result<Command> {
             }
         }
     }
-    let config = config.ok_or_else(|| {
-        Error::input(format!("`{cmd}` needs a config file (see granpack --help)"))
-    })?;
-    Ok(if cmd == "run" {
+    let what = if cmd == "restart" {
+        "a checkpoint file"
+    } else {
+        "a config file"
+    };
+    let config = config
+        .ok_or_else(|| Error::input(format!("`{cmd}` needs {what} (see granpack --help)")))?;
+    Ok(if cmd == "restart" {
+        Command::Restart {
+            checkpoint: config,
+            out,
+            overwrite,
+            sets,
+        }
+    } else if cmd == "run" {
         Command::Run {
             config,
             out,

@@ -12,6 +12,8 @@ pub enum Error {
     Input(String),
     /// The run itself failed: non-finite values, lost particles, I/O during the run.
     Run(String),
+    /// The run was stopped by a signal (SIGTERM, SIGUSR1) after writing a checkpoint.
+    Stopped(String),
 }
 
 impl Error {
@@ -26,6 +28,7 @@ impl Error {
         match self {
             Error::Input(_) => 2,
             Error::Run(_) => 1,
+            Error::Stopped(_) => STOPPED_EXIT_CODE,
         }
     }
 }
@@ -33,7 +36,7 @@ impl Error {
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Error::Input(m) | Error::Run(m) => write!(f, "{m}"),
+            Error::Input(m) | Error::Run(m) | Error::Stopped(m) => write!(f, "{m}"),
         }
     }
 }
@@ -41,3 +44,7 @@ impl fmt::Display for Error {
 impl std::error::Error for Error {}
 
 pub type Result<T> = std::result::Result<T, Error>;
+
+/// Exit code after SIGTERM/SIGUSR1: the step finished and a checkpoint was written
+/// (75 = EX_TEMPFAIL, "try again": restart from the checkpoint).
+pub const STOPPED_EXIT_CODE: i32 = 75;

@@ -33,12 +33,21 @@ fn main() {
                 overwrite,
                 sets,
             } => runner::run(&comm, &config, out.as_deref(), overwrite, &sets),
+            Command::Restart {
+                checkpoint,
+                out,
+                overwrite,
+                sets,
+            } => runner::restart(&comm, &checkpoint, out.as_deref(), overwrite, &sets),
         });
         match result {
             Ok(()) => 0,
             Err(e) => {
                 if comm.is_root() {
-                    eprintln!("granpack: error: {e}");
+                    match e {
+                        granpack::error::Error::Stopped(_) => eprintln!("granpack: stopped: {e}"),
+                        _ => eprintln!("granpack: error: {e}"),
+                    }
                 }
                 e.exit_code()
             }

@@ -8,7 +8,7 @@ use crate::config::{self, Scene};
 use crate::engine::init;
 use crate::engine::Simulation;
 use crate::error::{Error, Result};
-use crate::io::{self, stats};
+use crate::io::{self, checkpoint, stats};
 use crate::parallel::Comm;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -39,25 +39,22 @@ fn default_out(path: &str) -> PathBuf {
     Path::new("out").join(stem)
 }
 
-pub fn run(
-    comm: &Comm,
-    path: &str,
-    out: Option<&str>,
-    overwrite: bool,
-    sets: &[String],
-) -> Result<()> {
-    let scene = load_scene(path, sets)?;
+fn check_ranks(comm: &Comm, scene: &Scene, source: &str) -> Result<()> {
     let max_ranks = scene.max_ranks();
     if comm.size as usize > max_ranks {
         return Err(Error::input(format!(
-            "{path}: {} ranks are more than the box can be cut into along {} ({max_ranks} slabs: one mean diameter each); use at most {max_ranks} ranks or another parallel.slab_axis",
+            "{source}: {} ranks are more than the box can be cut into along {} ({max_ranks} slabs: one mean diameter each); use at most {max_ranks} ranks or another parallel.slab_axis",
             comm.size,
             ["x", "y", "z"][scene.slab_axis]
         )));
     }
-    let out_dir = out.map(PathBuf::from).unwrap_or_else(|| default_out(path));
+    Ok(())
+}
+
+/// Rank 0 checks (and creates) the output folder; every rank learns the verdict.
+fn prepare_out(comm: &Comm, out_dir: &Path, overwrite: bool) -> Result<()> {
     let prep = if comm.is_root() {
-        io::prepare_out_dir(&out_dir, overwrite)
+        io::prepare_out_dir(out_dir, overwrite)
     } else {
         Ok(())
     };
@@ -66,9 +63,93 @@ pub fn run(
             .err()
             .unwrap_or_else(|| Error::input("output folder refused on rank 0")));
     }
+    Ok(())
+}
 
+pub fn run(
+    comm: &Comm,
+    path: &str,
+    out: Option<&str>,
+    overwrite: bool,
+    sets: &[String],
+) -> Result<()> {
+    let scene = load_scene(path, sets)?;
+    check_ranks(comm, &scene, path)?;
+    let out_dir = out.map(PathBuf::from).unwrap_or_else(|| default_out(path));
+    prepare_out(comm, &out_dir, overwrite)?;
     let t0 = Instant::now();
-    let mut sim = Simulation::new(scene.clone(), comm)?;
+    let sim = Simulation::new(scene, comm)?;
+    settle(comm, sim, path, &out_dir, t0)
+}
+
+/// Settings a restart may change: they do not touch the physics of the trajectory.
+pub const RESTART_KEYS: [&str; 7] = [
+    "run.max_steps",
+    "run.log_every",
+    "run.stop_at_equilibrium",
+    "run.trace_ids",
+    "run.checkpoint_every",
+    "run.checkpoint_interval",
+    "run.checkpoint_keep",
+];
+
+pub fn restart(
+    comm: &Comm,
+    checkpoint: &str,
+    out: Option<&str>,
+    overwrite: bool,
+    sets: &[String],
+) -> Result<()> {
+    let t0 = Instant::now();
+    let path = Path::new(checkpoint);
+    let ck = crate::io::checkpoint::read(path)?;
+    if comm.is_root() {
+        log::info!("{checkpoint}: read in {:.3} s", t0.elapsed().as_secs_f64());
+    }
+    for spec in sets {
+        let key = spec.split_once('=').map(|(k, _)| k.trim()).unwrap_or(spec);
+        if !RESTART_KEYS.contains(&key) {
+            return Err(Error::input(format!(
+                "--set {key}: a restart cannot change `{key}`, it would change the physics of the run (allowed: {})",
+                RESTART_KEYS.join(", ")
+            )));
+        }
+    }
+    let loaded = config::from_text(&ck.header.config, checkpoint, sets)?;
+    let scene = Scene::new(&loaded)?;
+    if scene.model.name() != ck.header.model || scene.dt != ck.header.dt {
+        return Err(Error::input(format!(
+            "{checkpoint}: inconsistent checkpoint: it was written by model {} with dt {:e}, its config says model {} with dt {:e}",
+            ck.header.model,
+            ck.header.dt,
+            scene.model.name(),
+            scene.dt
+        )));
+    }
+    check_ranks(comm, &scene, checkpoint)?;
+    let out_dir = out.map(PathBuf::from).unwrap_or_else(|| {
+        path.parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from("."))
+    });
+    prepare_out(comm, &out_dir, overwrite)?;
+    if comm.is_root() {
+        log::info!(
+            "{checkpoint}: restarting at step {} on {} ranks",
+            ck.header.step,
+            comm.size
+        );
+    }
+    let sim = Simulation::restore(scene, comm, ck);
+    settle(comm, sim, checkpoint, &out_dir, t0)
+}
+
+/// Steps between wall-clock checks for `run.checkpoint_interval`.
+const CLOCK_CHECK_STEPS: u64 = 100;
+
+/// Run `sim` to equilibrium or `run.max_steps`, with checkpoints, then measure and write.
+fn settle(comm: &Comm, mut sim: Simulation, path: &str, out_dir: &Path, t0: Instant) -> Result<()> {
+    let scene = sim.scene.clone();
     let n_total = comm.sum_u64(sim.store.n_owned as u64);
     let max_steps = scene.max_steps;
     let log_every = if scene.log_every > 0 {
@@ -78,43 +159,82 @@ pub fn run(
     };
     if comm.is_root() {
         log::info!(
-            "{}: {} particles, model {}, dt {:.3e} s, up to {} steps, output {}",
+            "{}: {} particles, model {}, dt {:.3e} s, steps {} to {}, output {}",
             path,
             n_total,
             scene.model.name(),
             scene.dt,
+            sim.step,
             max_steps,
             out_dir.display()
         );
     }
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGUSR1] {
+        signal_hook::flag::register(sig, stop.clone())
+            .map_err(|e| Error::run(format!("cannot install the signal handler: {e}")))?;
+    }
+    sim.stop_flag = Some(stop);
     sim.report_every = log_every;
+    let run = &scene.config.run;
+    let keep = run.checkpoint_keep.max(1) as usize;
     let t_run = Instant::now();
-    let mut last = (0u64, Instant::now());
-    let mut tracer = Tracer::new(comm, &scene.trace_ids, &out_dir)?;
-    sim.run(comm, max_steps, |s| {
-        tracer.record(comm, s);
-        if s.step % log_every == 0 || s.step == max_steps {
-            let ke = comm.sum_f64(s.store.kinetic_energy());
-            let contacts = comm.sum_u64(s.totals.last.contacts);
-            if comm.is_root() {
-                let dt_wall = last.1.elapsed().as_secs_f64().max(1e-9);
-                let rate = (s.step - last.0) as f64 * n_total as f64 / dt_wall;
-                let left = (max_steps - s.step) as f64 * n_total as f64 / rate.max(1e-9);
-                log::info!(
-                    "step {:>9}  t {:.4e} s  KE {:.3e} J  vmax {:.3e} m/s  moving {:>6}  contacts {:>7}  {:.3e} particle-steps/s  left {:.0} s",
-                    s.step,
-                    s.time,
-                    ke,
-                    s.totals.max_speed,
-                    s.totals.moving,
-                    contacts,
-                    rate,
-                    left
-                );
-            }
-            last = (s.step, Instant::now());
+    let first_step = sim.step;
+    let mut last = (sim.step, Instant::now());
+    let mut last_checkpoint = Instant::now();
+    let mut tracer = Tracer::new(comm, &scene.trace_ids, out_dir)?;
+    loop {
+        let stopped = sim.equilibrium.reached_at.is_some() && scene.stop_at_equilibrium;
+        if sim.step >= max_steps || stopped {
+            break;
         }
-    })?;
+        let mut target = (sim.step + CLOCK_CHECK_STEPS).min(max_steps);
+        if let Some(k) = sim.step.checked_div(run.checkpoint_every) {
+            target = target.min((k + 1) * run.checkpoint_every);
+        }
+        sim.run(comm, target - sim.step, |s| {
+            tracer.record(comm, s);
+            if s.step % log_every == 0 || s.step == max_steps {
+                let ke = comm.sum_f64(s.store.kinetic_energy());
+                let contacts = comm.sum_u64(s.totals.last.contacts);
+                if comm.is_root() {
+                    let dt_wall = last.1.elapsed().as_secs_f64().max(1e-9);
+                    let rate = (s.step - last.0) as f64 * n_total as f64 / dt_wall;
+                    let left = (max_steps - s.step) as f64 * n_total as f64 / rate.max(1e-9);
+                    log::info!(
+                        "step {:>9}  t {:.4e} s  KE {:.3e} J  vmax {:.3e} m/s  moving {:>6}  contacts {:>7}  {:.3e} particle-steps/s  left {:.0} s",
+                        s.step,
+                        s.time,
+                        ke,
+                        s.totals.max_speed,
+                        s.totals.moving,
+                        contacts,
+                        rate,
+                        left
+                    );
+                }
+                last = (s.step, Instant::now());
+            }
+        })?;
+        if sim.interrupted {
+            let ck = checkpoint::write(comm, &sim, out_dir, keep)?;
+            return Err(Error::Stopped(format!(
+                "signal received: finished step {}, wrote {}; continue with `granpack restart {}`",
+                sim.step,
+                ck.display(),
+                ck.display()
+            )));
+        }
+        let due_steps = run.checkpoint_every > 0 && sim.step % run.checkpoint_every == 0;
+        let due_clock = run.checkpoint_interval > 0.0
+            && comm.max(last_checkpoint.elapsed().as_secs_f64()) >= run.checkpoint_interval;
+        if (due_steps || due_clock) && sim.step < max_steps {
+            checkpoint::write(comm, &sim, out_dir, keep)?;
+            last_checkpoint = Instant::now();
+        }
+    }
+    checkpoint::write(comm, &sim, out_dir, keep)?;
+    let steps_run = sim.step - first_step;
     let run_wall = t_run.elapsed().as_secs_f64();
     let eq = sim.equilibrium;
     if comm.is_root() {
@@ -177,7 +297,7 @@ pub fn run(
         steps: sim.step,
         simulated_time_s: sim.time,
         wall_time_s: t0.elapsed().as_secs_f64(),
-        particle_steps_per_second: sim.step as f64 * n_total as f64 / run_wall.max(1e-9),
+        particle_steps_per_second: steps_run as f64 * n_total as f64 / run_wall.max(1e-9),
         equilibrium: stats::EquilibriumReport {
             reached: eq.reached_at.is_some(),
             step: eq.reached_at,
@@ -220,7 +340,7 @@ pub fn run(
         sim.time,
     )?;
     stats::write(&out_dir.join("stats.json"), &report)?;
-    print_summary(&report, &out_dir);
+    print_summary(&report, out_dir);
     Ok(())
 }
 

@@ -2,103 +2,8 @@
 //! for bit (`f64::to_bits`), with migrations, rebalancing, particles crossing slabs
 //! between rebuilds, ranks that own nothing and contact history across rank boundaries.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-const BIN: &str = env!("CARGO_BIN_EXE_granpack");
-const ROOT: &str = env!("CARGO_MANIFEST_DIR");
-
-fn mpirun(n: usize, args: &[&str]) -> Output {
-    Command::new("mpirun")
-        .args(["--oversubscribe", "-n", &n.to_string(), BIN])
-        .args(args)
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-        .env("RUST_LOG", "warn")
-        .current_dir(ROOT)
-        .output()
-        .expect("mpirun is installed (scripts/setup.sh)")
-}
-
-fn out_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("granpack-mpi-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-/// Run `config` with `sets` on `n` ranks into a fresh folder; returns it.
-fn run(n: usize, name: &str, config: &str, sets: &[&str]) -> PathBuf {
-    let dir = out_dir(&format!("{name}-{n}"));
-    let d = dir.to_string_lossy().to_string();
-    let mut args = vec!["run", config, "--out", &d];
-    for s in sets {
-        args.push("--set");
-        args.push(s);
-    }
-    let out = mpirun(n, &args);
-    assert!(
-        out.status.success(),
-        "{name} on {n} ranks failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    dir
-}
-
-fn stats(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("stats.json")).unwrap()).unwrap()
-}
-
-/// Every dataset of final.h5, as raw bits.
-fn state_bits(dir: &Path) -> Vec<(String, Vec<u64>)> {
-    let f = hdf5::File::open(dir.join("final.h5")).unwrap();
-    let mut out = vec![(
-        "id".to_string(),
-        f.dataset("particles/id")
-            .unwrap()
-            .read_raw::<u64>()
-            .unwrap(),
-    )];
-    for name in ["radius", "position", "velocity", "angular_velocity"] {
-        let v: Vec<f64> = f
-            .dataset(&format!("particles/{name}"))
-            .unwrap()
-            .read_raw()
-            .unwrap();
-        out.push((name.to_string(), v.iter().map(|x| x.to_bits()).collect()));
-    }
-    out
-}
-
-/// The physics figures of stats.json: everything but timings, rank count and balance.
-fn physics(mut s: serde_json::Value) -> serde_json::Value {
-    let o = s.as_object_mut().unwrap();
-    for k in [
-        "wall_time_s",
-        "particle_steps_per_second",
-        "ranks",
-        "load_balance",
-    ] {
-        o.remove(k);
-    }
-    s
-}
-
-fn assert_same(a: &Path, b: &Path, what: &str) {
-    let (sa, sb) = (state_bits(a), state_bits(b));
-    for ((name, x), (_, y)) in sa.iter().zip(&sb) {
-        assert_eq!(x.len(), y.len(), "{what}: {name} length");
-        let diff = x.iter().zip(y).filter(|(p, q)| p != q).count();
-        assert_eq!(
-            diff, 0,
-            "{what}: {diff} values of {name} differ in their bits"
-        );
-    }
-    assert_eq!(
-        physics(stats(a)),
-        physics(stats(b)),
-        "{what}: stats.json physics figures"
-    );
-}
+mod common;
+use common::{assert_same, hard_bed_scene, mpirun, out_dir, run, stats};
 
 #[test]
 fn dense_polydisperse_bed_is_bit_identical_on_1_and_2_ranks() {
@@ -133,41 +38,6 @@ fn dense_polydisperse_bed_is_bit_identical_on_1_and_2_ranks() {
         let _ = std::fs::remove_dir_all(&one);
         let _ = std::fs::remove_dir_all(&two);
     }
-}
-
-/// The hard case of tests/dynamics.rs as a scene file: 600 spheres with Gaussian diameters
-/// on an 82 µm lattice collapsing onto the floor, where small spheres between large ones
-/// push the dashpot stability number to ~10 and the stabilised dashpot (which reads the
-/// ghosts' stability numbers) acts on contacts across the slab boundary. Slabs along z:
-/// after the first rebalance the boundary runs through the middle of the collapsing bed.
-fn hard_bed_scene(dir: &Path) -> String {
-    let mut rows = String::new();
-    let mut seed = 12345u64;
-    let mut uniform = || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64
-    };
-    for n in 0..600 {
-        let (i, j, k) = (n % 10, (n / 10) % 10, n / 100);
-        // Diameters 20–80 µm, denser towards the middle (sum of two uniforms).
-        let d = 20e-6 + 30e-6 * (uniform() + uniform());
-        let a = 82e-6;
-        rows.push_str(&format!(
-            "  [{d:e}, {:e}, {:e}, {:e}, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],\n",
-            a * (i as f64 + 0.5),
-            a * (j as f64 + 0.5),
-            a * (k as f64 + 0.5)
-        ));
-    }
-    let text = format!(
-        "[run]\nmax_steps = 30000\nstop_at_equilibrium = false\n[particles]\ndistribution = \"explicit\"\nexplicit = [\n{rows}]\n[box]\nsize = [0.82e-3, 0.82e-3, 1.2e-3]\n[parallel]\nslab_axis = \"z\"\n"
-    );
-    std::fs::create_dir_all(dir).unwrap();
-    let path = dir.join("hard_bed.toml");
-    std::fs::write(&path, text).unwrap();
-    path.to_string_lossy().to_string()
 }
 
 #[test]

@@ -67,6 +67,13 @@ pub struct RunCfg {
     /// Particles whose force, torque and pair history are written every step to
     /// DIR/trace.txt (exact f64 bits), for checking runs against each other.
     pub trace_ids: Vec<u64>,
+    /// Write a checkpoint every this many steps (0: off) ...
+    pub checkpoint_every: u64,
+    /// ... and/or every this many seconds of wall time (0: off); always at the end and on
+    /// SIGTERM/SIGUSR1.
+    pub checkpoint_interval: f64,
+    /// Checkpoints kept in the output folder (the newest).
+    pub checkpoint_keep: u64,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -182,6 +189,9 @@ impl Default for RunCfg {
             stop_at_equilibrium: true,
             gravity: [0.0, 0.0, -9.81],
             trace_ids: Vec::new(),
+            checkpoint_every: 0,
+            checkpoint_interval: 1800.0,
+            checkpoint_keep: 2,
         }
     }
 }

@@ -132,6 +132,14 @@ pub struct Simulation {
     pub report_every: u64,
     local: LocalTotals,
     ghosts: GhostPlan,
+    /// Pair histories to merge at the next list build (from a checkpoint).
+    pending_history: Vec<((u64, u64), Vec3)>,
+    /// Forces and torques of the current state are known (restored), do not recompute.
+    restored: bool,
+    /// Set from a signal handler; checked (collectively) once a step.
+    pub stop_flag: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// The last `run` ended early because of `stop_flag`.
+    pub interrupted: bool,
     warned_damping: bool,
 }
 
@@ -172,6 +180,53 @@ impl Simulation {
         Ok(sim)
     }
 
+    /// Continue from a checkpoint: this rank keeps the particles of its slab (the saved
+    /// boundaries on the same rank count, equal slabs otherwise; the first rebuild
+    /// rebalances) and the pair histories they take part in.
+    pub fn restore(scene: Scene, comm: &Comm, ck: crate::io::checkpoint::Loaded) -> Simulation {
+        let h = ck.header;
+        let axis = h.slab_axis as usize;
+        let p = comm.size as usize;
+        let slabs = if h.slab_bounds.len() == p + 1 {
+            Slabs {
+                axis,
+                length: scene.box_size[axis],
+                bounds: h.slab_bounds.clone(),
+            }
+        } else {
+            Slabs::uniform(axis, scene.box_size[axis], p)
+        };
+        let all = ck.store;
+        let keep: Vec<bool> = all
+            .x
+            .iter()
+            .map(|x| slabs.owner(x[axis]) == comm.rank as usize)
+            .collect();
+        let mut store = all;
+        store.retain_owned(&keep);
+        store.sort_owned_by_id();
+        let owned = store.id.clone();
+        let mine = |id: &u64| owned.binary_search(id).is_ok();
+        let pending = ck
+            .pairs
+            .into_iter()
+            .filter(|(k, _)| mine(&k.0) || mine(&k.1))
+            .collect();
+        let mut sim = Simulation::from_store(scene, store);
+        sim.slabs = slabs;
+        sim.step = h.step;
+        sim.time = h.time;
+        sim.equilibrium = h.equilibrium;
+        sim.totals.rebuilds = h.counters[0];
+        sim.balance.migrations = h.counters[1];
+        sim.balance.rebalances = h.counters[2];
+        sim.totals.max_damp_number = h.max_damp_number;
+        sim.local.damp_max = h.max_damp_number;
+        sim.pending_history = pending;
+        sim.restored = true;
+        sim
+    }
+
     /// A simulation of the particles in `store` (owned by this rank, for one rank or for a
     /// test), with equal slabs until the first rebuild balances them.
     pub fn from_store(scene: Scene, store: Store) -> Simulation {
@@ -183,6 +238,10 @@ impl Simulation {
             report_every: 1,
             local: LocalTotals::default(),
             ghosts: GhostPlan::default(),
+            pending_history: Vec::new(),
+            restored: false,
+            stop_flag: None,
+            interrupted: false,
             scene,
             store,
             nlist: NeighborList::default(),
@@ -241,13 +300,15 @@ impl Simulation {
         if self.slabs.ranks() != p {
             self.slabs = Slabs::uniform(self.slabs.axis, self.slabs.length, p);
         }
-        let (mut carried, moved) = exchange::migrate(
+        let mut carried = std::mem::take(&mut self.pending_history);
+        let (arrived, moved) = exchange::migrate(
             comm,
             &self.slabs,
             &mut self.store,
             &self.nlist.keys,
             &self.nlist.history,
         );
+        carried.extend(arrived);
         self.balance.migrations += comm.sum_u64(moved);
         let mut imbalance = Slabs::imbalance(&Slabs::counts(comm, &self.store));
         if imbalance > self.scene.rebalance_tolerance {
@@ -330,15 +391,27 @@ impl Simulation {
         let skin = self.scene.skin;
         if self.nlist.builds == 0 {
             self.rebuild(comm)?;
-            self.totals.last =
-                forces::compute::<L, ROLL>(law, &p, &mut self.store, &mut self.nlist, None);
+            if !self.restored {
+                self.totals.last =
+                    forces::compute::<L, ROLL>(law, &p, &mut self.store, &mut self.nlist, None);
+            }
         }
+        self.interrupted = false;
         for _ in 0..n {
             if self.equilibrium.reached_at.is_some() && self.scene.stop_at_equilibrium {
                 break;
             }
             integrate::first_half(&mut self.store, dt);
-            if comm.any(self.nlist.local_needs_rebuild(&self.store, skin)) {
+            // One reduction carries both the rebuild decision and a pending signal.
+            let signal = self
+                .stop_flag
+                .as_ref()
+                .is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed));
+            let local =
+                self.nlist.local_needs_rebuild(&self.store, skin) as u8 | (signal as u8) << 1;
+            let flags = comm.or_bits(local);
+            self.interrupted = flags & 2 != 0;
+            if flags & 1 != 0 {
                 self.rebuild(comm)?;
             } else {
                 exchange::update_ghosts(comm, &self.ghosts, &mut self.store);
@@ -368,6 +441,9 @@ impl Simulation {
                 self.reduce_totals(comm)?;
             }
             on_step(self);
+            if self.interrupted {
+                break;
+            }
         }
         // A state that turned non-finite in the last steps (between rebuilds) is an error.
         self.reduce_totals(comm)

@@ -82,5 +82,6 @@ pub fn write_final(
         }
         file.flush().map_err(e)?;
     }
-    commit(&tmp, path)
+    commit(&tmp, path)?;
+    super::xdmf::write_sidecar(path, bed.id.len(), "particles")
 }

@@ -1,8 +1,10 @@
 //! Output files: final.h5 (HDF5) and stats.json, written so that a failure never
 //! destroys earlier results (temporary name, then rename).
 
+pub mod checkpoint;
 pub mod hdf5_out;
 pub mod stats;
+pub mod xdmf;
 
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};

@@ -95,6 +95,32 @@ impl Comm {
         g
     }
 
+    /// The MPI world, if this is a multi-process run (None for [`Comm::serial`]).
+    pub fn raw_world(&self) -> Option<&SimpleCommunicator> {
+        self.world.as_ref()
+    }
+
+    /// `v` from every rank, indexed by rank.
+    pub fn all_gather_u64(&self, v: u64) -> Vec<u64> {
+        if self.size == 1 {
+            return vec![v];
+        }
+        let mut out = vec![0u64; self.size as usize];
+        self.mpi().all_gather_into(&v, &mut out[..]);
+        out
+    }
+
+    /// Logical or of bit flags over ranks.
+    pub fn or_bits(&self, flags: u8) -> u8 {
+        if self.size == 1 {
+            return flags;
+        }
+        let mut g = 0u8;
+        self.mpi()
+            .all_reduce_into(&flags, &mut g, SystemOperation::bitwise_or());
+        g
+    }
+
     /// Element-wise exact sum of an integer array over ranks (in place).
     pub fn sum_u64_slice(&self, v: &mut [u64]) {
         if self.size == 1 {

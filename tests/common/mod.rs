@@ -6,6 +6,8 @@ use granpack::config::{self, Scene};
 use granpack::engine::{Simulation, Store};
 use granpack::parallel::Comm;
 use granpack::physics::Vec3;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 
 pub fn default_text() -> String {
     std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/default.toml"))
@@ -67,4 +69,153 @@ pub fn with(base: &[&str], more: &[&str]) -> Vec<String> {
 pub fn scene_s(sets: &[String]) -> Scene {
     let v: Vec<&str> = sets.iter().map(|s| s.as_str()).collect();
     scene(&v)
+}
+
+/// The hard case of tests/dynamics.rs as a scene file: 600 spheres with Gaussian diameters
+/// on a jittered 82 µm lattice (max diameter 80 µm: no overlap) collapsing onto the floor, where small spheres between large ones
+/// push the dashpot stability number to ~10 and the stabilised dashpot (which reads the
+/// ghosts' stability numbers) acts on contacts across the slab boundary. Slabs along z:
+/// after the first rebalance the boundary runs through the middle of the collapsing bed.
+pub fn hard_bed_scene(dir: &std::path::Path) -> String {
+    let mut rows = String::new();
+    let mut seed = 12345u64;
+    let mut uniform = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for n in 0..600 {
+        let (i, j, k) = (n % 10, (n / 10) % 10, n / 100);
+        // Diameters 20–80 µm, denser towards the middle (sum of two uniforms).
+        let d = 20e-6 + 30e-6 * (uniform() + uniform());
+        let a = 82e-6;
+        // A little disorder (±0.9 µm, ±0.02 m/s, spin) breaks the lattice's symmetry so
+        // that contacts carry tangential history.
+        let mut jitter = |scale: f64| scale * (2.0 * uniform() - 1.0);
+        let (jx, jy) = (jitter(0.9e-6), jitter(0.9e-6));
+        let (vx, vy, vz) = (jitter(0.02), jitter(0.02), jitter(0.02));
+        let (wx, wy) = (jitter(500.0), jitter(500.0));
+        rows.push_str(&format!(
+            "  [{d:e}, {:e}, {:e}, {:e}, {vx:e}, {vy:e}, {vz:e}, {wx:e}, {wy:e}, 0.0],\n",
+            a * (i as f64 + 0.5) + jx,
+            a * (j as f64 + 0.5) + jy,
+            a * (k as f64 + 0.5)
+        ));
+    }
+    let text = format!(
+        "[run]\nmax_steps = 30000\nstop_at_equilibrium = false\n[particles]\ndistribution = \"explicit\"\nexplicit = [\n{rows}]\n[box]\nsize = [0.82e-3, 0.82e-3, 1.2e-3]\n[parallel]\nslab_axis = \"z\"\n"
+    );
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join("hard_bed.toml");
+    std::fs::write(&path, text).unwrap();
+    path.to_string_lossy().to_string()
+}
+
+// ---- running the binary (through mpirun) ----
+
+pub const BIN: &str = env!("CARGO_BIN_EXE_granpack");
+pub const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+pub fn mpirun(n: usize, args: &[&str]) -> Output {
+    Command::new("mpirun")
+        .args(["--oversubscribe", "-n", &n.to_string(), BIN])
+        .args(args)
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .env("RUST_LOG", "warn")
+        .current_dir(ROOT)
+        .output()
+        .expect("mpirun is installed (scripts/setup.sh)")
+}
+
+pub fn out_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("granpack-mpi-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// Run `config` with `sets` on `n` ranks into a fresh folder; returns it.
+pub fn run(n: usize, name: &str, config: &str, sets: &[&str]) -> PathBuf {
+    let dir = out_dir(&format!("{name}-{n}"));
+    let d = dir.to_string_lossy().to_string();
+    let mut args = vec!["run", config, "--out", &d];
+    for s in sets {
+        args.push("--set");
+        args.push(s);
+    }
+    let out = mpirun(n, &args);
+    assert!(
+        out.status.success(),
+        "{name} on {n} ranks failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    dir
+}
+
+pub fn stats(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("stats.json")).unwrap()).unwrap()
+}
+
+/// Every dataset of final.h5, as raw bits.
+pub fn state_bits(dir: &Path) -> Vec<(String, Vec<u64>)> {
+    let f = hdf5::File::open(dir.join("final.h5")).unwrap();
+    let mut out = vec![(
+        "id".to_string(),
+        f.dataset("particles/id")
+            .unwrap()
+            .read_raw::<u64>()
+            .unwrap(),
+    )];
+    for name in ["radius", "position", "velocity", "angular_velocity"] {
+        let v: Vec<f64> = f
+            .dataset(&format!("particles/{name}"))
+            .unwrap()
+            .read_raw()
+            .unwrap();
+        out.push((name.to_string(), v.iter().map(|x| x.to_bits()).collect()));
+    }
+    out
+}
+
+/// The physics figures of stats.json: everything but timings, rank count, balance, the
+/// number of list rebuilds (a restart adds one) and the name of the input.
+pub fn physics(mut s: serde_json::Value) -> serde_json::Value {
+    let o = s.as_object_mut().unwrap();
+    for k in [
+        "wall_time_s",
+        "particle_steps_per_second",
+        "ranks",
+        "load_balance",
+        "neighbor_rebuilds",
+        "config",
+    ] {
+        o.remove(k);
+    }
+    s
+}
+
+/// final.h5 bit for bit and the physics figures of stats.json, naming what differs.
+pub fn assert_same(a: &Path, b: &Path, what: &str) {
+    let (sa, sb) = (state_bits(a), state_bits(b));
+    for ((name, x), (_, y)) in sa.iter().zip(&sb) {
+        assert_eq!(x.len(), y.len(), "{what}: {name} length");
+        let diff = x.iter().zip(y).filter(|(p, q)| p != q).count();
+        assert_eq!(
+            diff, 0,
+            "{what}: {diff} values of {name} differ in their bits"
+        );
+    }
+    let (pa, pb) = (physics(stats(a)), physics(stats(b)));
+    let differ: Vec<&String> = pa
+        .as_object()
+        .unwrap()
+        .iter()
+        .filter(|(k, v)| pb.get(k.as_str()) != Some(v))
+        .map(|(k, _)| k)
+        .collect();
+    assert!(
+        differ.is_empty(),
+        "{what}: stats.json figures differ: {differ:?}"
+    );
 }
