@@ -58,3 +58,26 @@ P1=$(run_gp 1 p1)
 P2=$(run_gp 2 p2)
 printf 'granpack  present       1 rank  : %.4g particle-steps/s\n' "$P1"
 printf 'granpack  present       2 ranks : %.4g particle-steps/s  (speed-up %s)\n' "$P2" "$(ratio "$P2" "$P1")"
+
+# Checkpoints (issue 4): write and read times on 2 ranks, and the cost of a cadence.
+ck_times() { # name, particles -> "write_s read_s"
+  local name="$1" n="$2" dir="$TMP/$1"
+  RUST_LOG=info mpirun -n 2 target/release/granpack run configs/default.toml --out "$dir" \
+    --set particles.count="$n" --set run.max_steps=1 --set box.size="[$3, $3, $4]" 2>"$dir.log" >/dev/null
+  local w r ck
+  w=$(grep -o "written in [0-9.]*" "$dir.log" | tail -1 | awk '{print $3}')
+  ck=$(ls "$dir"/checkpoint_*.h5 | tail -1)
+  RUST_LOG=info mpirun -n 2 target/release/granpack restart "$ck" --out "$dir-r" --set run.max_steps=1 2>"$dir-r.log" >/dev/null
+  r=$(grep -o "read in [0-9.]*" "$dir-r.log" | tail -1 | awk '{print $3}')
+  echo "$w $r $(du -h "$ck" | cut -f1)"
+}
+read -r W R S <<<"$(ck_times ck4500 4500 1.0e-3 1.2e-3)"
+echo "checkpoint, default scene (4500), 2 ranks : write ${W} s, read ${R} s, ${S}"
+# 1e6 spheres at the default scene's initial volume fraction: box scaled by (1e6/4500)^(1/3).
+read -r W R S <<<"$(ck_times ck1m 1000000 6.057e-3 7.268e-3)"
+echo "checkpoint, 1e6 particles, 2 ranks       : write ${W} s, read ${R} s, ${S}"
+# Cadence cost on a settling run: 60000 steps with and without a checkpoint every 6000.
+C0=$(run_gp 2 cad0 --set run.max_steps=60000 --set run.checkpoint_interval=0)
+C1=$(run_gp 2 cad1 --set run.max_steps=60000 --set run.checkpoint_interval=0 --set run.checkpoint_every=6000)
+echo "settling run, 2 ranks, 10 checkpoints in 60000 steps: overhead $(python3 -c "print(f'{100*($C0/$C1-1):.2f}')") %"
+echo "default cadence (run.checkpoint_interval = 1800 s): one write per 1800 s of run, i.e. write time / 1800 s"
