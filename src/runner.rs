@@ -250,16 +250,7 @@ fn settle(comm: &Comm, mut sim: Simulation, path: &str, out_dir: &Path, t0: Inst
     let bed = comm.gather_bed(&sim.store, &breakdown.vdw, &breakdown.contact);
     let Some(bed) = bed else { return Ok(()) };
 
-    let a = &scene.config.analysis;
-    let params = AnalysisParams {
-        contact_factor: a.contact_factor,
-        core_margin: a.core_margin,
-        rdf_bin: a.rdf_bin,
-        rdf_max: a.rdf_max,
-        force_bins: a.force_bins,
-        unit_length: a.unit_length,
-        unit_force: a.unit_energy / a.unit_length,
-    };
+    let params = AnalysisParams::from_config(&scene.config.analysis);
     let bed_stats = analysis::analyse(
         &BedInput {
             positions: &bed.x,

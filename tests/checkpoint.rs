@@ -3,7 +3,7 @@
 //! refused with one line and exit 2, touching no file.
 
 mod common;
-use common::{assert_same, hard_bed_scene, mpirun, out_dir, run, BIN, ROOT};
+use common::{assert_same, hard_bed_scene, launch, mpirun, out_dir, run, BIN, ROOT};
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -15,20 +15,7 @@ fn checkpoint(dir: &Path, step: u64) -> String {
 }
 
 fn restart(n: usize, name: &str, ck: &str, sets: &[&str]) -> PathBuf {
-    let dir = out_dir(&format!("{name}-{n}"));
-    let d = dir.to_string_lossy().to_string();
-    let mut args = vec!["restart", ck, "--out", &d];
-    for s in sets {
-        args.push("--set");
-        args.push(s);
-    }
-    let out = mpirun(n, &args);
-    assert!(
-        out.status.success(),
-        "restart of {ck} on {n} ranks: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    dir
+    launch(n, name, "restart", ck, sets)
 }
 
 #[test]

@@ -70,17 +70,25 @@ pub struct AnalysisParams {
     pub unit_force: f64,
 }
 
-impl Default for AnalysisParams {
-    fn default() -> Self {
+impl AnalysisParams {
+    /// The parameters of a scene's `[analysis]` table.
+    pub fn from_config(a: &crate::config::AnalysisCfg) -> Self {
         AnalysisParams {
-            contact_factor: 1.01,
-            core_margin: 2.0,
-            rdf_bin: 0.02,
-            rdf_max: 5.0,
-            force_bins: 40,
-            unit_length: 5e-5,
-            unit_force: 2e-8,
+            contact_factor: a.contact_factor,
+            core_margin: a.core_margin,
+            rdf_bin: a.rdf_bin,
+            rdf_max: a.rdf_max,
+            force_bins: a.force_bins,
+            unit_length: a.unit_length,
+            unit_force: a.unit_energy / a.unit_length,
         }
+    }
+}
+
+impl Default for AnalysisParams {
+    /// The paper's values (those of the default config).
+    fn default() -> Self {
+        AnalysisParams::from_config(&crate::config::AnalysisCfg::default())
     }
 }
 

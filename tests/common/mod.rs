@@ -137,9 +137,14 @@ pub fn out_dir(name: &str) -> PathBuf {
 
 /// Run `config` with `sets` on `n` ranks into a fresh folder; returns it.
 pub fn run(n: usize, name: &str, config: &str, sets: &[&str]) -> PathBuf {
+    launch(n, name, "run", config, sets)
+}
+
+/// `granpack <command> <input> --out <fresh folder> --set ...` on `n` ranks; must succeed.
+pub fn launch(n: usize, name: &str, command: &str, input: &str, sets: &[&str]) -> PathBuf {
     let dir = out_dir(&format!("{name}-{n}"));
     let d = dir.to_string_lossy().to_string();
-    let mut args = vec!["run", config, "--out", &d];
+    let mut args = vec![command, input, "--out", &d];
     for s in sets {
         args.push("--set");
         args.push(s);
@@ -147,7 +152,7 @@ pub fn run(n: usize, name: &str, config: &str, sets: &[&str]) -> PathBuf {
     let out = mpirun(n, &args);
     assert!(
         out.status.success(),
-        "{name} on {n} ranks failed: {}",
+        "{command} {name} on {n} ranks failed: {}",
         String::from_utf8_lossy(&out.stderr)
     );
     dir
