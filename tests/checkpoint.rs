@@ -3,7 +3,7 @@
 //! refused with one line and exit 2, touching no file.
 
 mod common;
-use common::{assert_same, hard_bed_scene, launch, mpirun, out_dir, run, BIN, ROOT};
+use common::{assert_same, hard_bed_scene, launch, out_dir, run, BIN, ROOT};
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
