@@ -103,9 +103,7 @@ pub fn restart(
     let t0 = Instant::now();
     let path = Path::new(checkpoint);
     let ck = crate::io::checkpoint::read(path)?;
-    if comm.is_root() {
-        log::info!("{checkpoint}: read in {:.3} s", t0.elapsed().as_secs_f64());
-    }
+    let read_time = t0.elapsed().as_secs_f64();
     for spec in sets {
         let key = spec.split_once('=').map(|(k, _)| k.trim()).unwrap_or(spec);
         if !RESTART_KEYS.contains(&key) {
@@ -134,6 +132,8 @@ pub fn restart(
     });
     prepare_out(comm, &out_dir, overwrite)?;
     if comm.is_root() {
+        // Logged only once the file is known to be good: bad input gets one line.
+        log::info!("{checkpoint}: read in {read_time:.3} s");
         log::info!(
             "{checkpoint}: restarting at step {} on {} ranks",
             ck.header.step,

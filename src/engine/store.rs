@@ -147,13 +147,4 @@ impl Store {
             })
             .sum()
     }
-
-    /// Largest speed among the owned particles.
-    pub fn max_speed(&self) -> f64 {
-        self.v[..self.n_owned]
-            .iter()
-            .map(|v| v.norm_squared())
-            .fold(0.0, f64::max)
-            .sqrt()
-    }
 }

@@ -15,7 +15,7 @@
 //! `TANG` and `VDW` are compile-time switches, so a component that is off costs nothing.
 
 use super::material::Material;
-use super::{unit_or_zero, vdw, ContactForce, ContactGeom, ContactLaw, Dashpot, Vec3};
+use super::{vdw, ContactForce, ContactGeom, ContactLaw, Dashpot, Vec3};
 
 #[derive(Debug, Clone, Copy)]
 pub struct Present<const TANG: bool, const VDW: bool> {
@@ -132,11 +132,4 @@ impl<const TANG: bool, const VDW: bool> ContactLaw for Present<TANG, VDW> {
         }
         out
     }
-}
-
-/// The unit vector of the rolling-friction torque on a particle spinning with `omega`
-/// (zero at rest): T_r = -μ_r R |F_n| ω̂ (Eq 9 with the unit vector).
-#[inline]
-pub fn rolling_direction(omega: &Vec3) -> Vec3 {
-    unit_or_zero(omega)
 }
