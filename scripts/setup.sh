@@ -15,5 +15,5 @@ SUDO=""
 echo "setup: installing ${missing[*]}" >&2
 export DEBIAN_FRONTEND=noninteractive
 $SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+$SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
 command -v cargo >/dev/null || { echo "setup: cargo (Rust stable) is required: https://rustup.rs" >&2; exit 1; }

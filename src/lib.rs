@@ -1,6 +1,6 @@
 //! granpack: discrete element method for the packing of microsized spheres.
 //!
-//! Layers (docs/design.md): `config` reads and validates scenes, `physics` holds the
+//! Layers (README.md, "Layout"): `config` reads and validates scenes, `physics` holds the
 //! contact laws as pure functions, `engine` owns the particles, neighbor lists and the
 //! step loop, `parallel` owns MPI, `analysis` measures the settled bed, `io` writes
 //! HDF5 and JSON, `cli` is the command line.
