@@ -10,6 +10,20 @@ use crate::physics::Vec3;
 /// Number of planar walls (x-, x+, y-, y+, z-, z+).
 pub const N_WALLS: usize = 6;
 
+/// Run `$body` with `$c` bound to each per-particle column of `$s` in turn, so that an
+/// operation on whole particles (reorder, truncate, filter) cannot forget a column.
+macro_rules! each_column {
+    ($s:expr, $c:ident => $body:expr) => {{
+        each_column!(@ $s, $c, $body; id radius mass inv_mass inv_inertia x v omega force torque damp_rate wall_history)
+    }};
+    (@ $s:expr, $c:ident, $body:expr; $($field:ident)*) => {{
+        $({
+            let $c = &mut $s.$field;
+            $body;
+        })*
+    }};
+}
+
 #[derive(Debug, Clone, Default)]
 pub struct Store {
     pub n_owned: usize,
@@ -67,18 +81,7 @@ impl Store {
     /// Drop all ghosts.
     pub fn truncate_ghosts(&mut self) {
         let n = self.n_owned;
-        self.id.truncate(n);
-        self.radius.truncate(n);
-        self.mass.truncate(n);
-        self.inv_mass.truncate(n);
-        self.inv_inertia.truncate(n);
-        self.x.truncate(n);
-        self.v.truncate(n);
-        self.omega.truncate(n);
-        self.force.truncate(n);
-        self.torque.truncate(n);
-        self.damp_rate.truncate(n);
-        self.wall_history.truncate(n);
+        each_column!(self, c => c.truncate(n));
     }
 
     /// Keep the owned particles with `keep[k]` (no ghosts may be attached).
@@ -88,25 +91,13 @@ impl Store {
             self.len(),
             "retain before ghosts are attached"
         );
-        fn retain<T>(v: &mut Vec<T>, keep: &[bool]) {
-            let mut i = 0;
-            v.retain(|_| {
-                i += 1;
-                keep[i - 1]
-            });
-        }
-        retain(&mut self.id, keep);
-        retain(&mut self.radius, keep);
-        retain(&mut self.mass, keep);
-        retain(&mut self.inv_mass, keep);
-        retain(&mut self.inv_inertia, keep);
-        retain(&mut self.x, keep);
-        retain(&mut self.v, keep);
-        retain(&mut self.omega, keep);
-        retain(&mut self.force, keep);
-        retain(&mut self.torque, keep);
-        retain(&mut self.damp_rate, keep);
-        retain(&mut self.wall_history, keep);
+        each_column!(self, c => {
+            let mut k = 0;
+            c.retain(|_| {
+                k += 1;
+                keep[k - 1]
+            })
+        });
         self.n_owned = self.id.len();
     }
 
@@ -119,22 +110,10 @@ impl Store {
         }
         let mut perm: Vec<usize> = (0..self.n_owned).collect();
         perm.sort_unstable_by_key(|&k| self.id[k]);
-        fn apply<T: Clone>(v: &mut Vec<T>, perm: &[usize]) {
-            let old = std::mem::take(v);
-            *v = perm.iter().map(|&k| old[k].clone()).collect();
-        }
-        apply(&mut self.id, &perm);
-        apply(&mut self.radius, &perm);
-        apply(&mut self.mass, &perm);
-        apply(&mut self.inv_mass, &perm);
-        apply(&mut self.inv_inertia, &perm);
-        apply(&mut self.x, &perm);
-        apply(&mut self.v, &perm);
-        apply(&mut self.omega, &perm);
-        apply(&mut self.force, &perm);
-        apply(&mut self.torque, &perm);
-        apply(&mut self.damp_rate, &perm);
-        apply(&mut self.wall_history, &perm);
+        each_column!(self, c => {
+            let old = std::mem::take(c);
+            *c = perm.iter().map(|&k| old[k]).collect();
+        });
     }
 
     /// Kinetic energy (translational + rotational) of the owned particles.

@@ -151,17 +151,8 @@ impl Comm {
         }
         let p = self.size as usize;
         let counts: Vec<i32> = send.iter().map(|b| b.len() as i32).collect();
-        let displs = |c: &[i32]| -> Vec<i32> {
-            c.iter()
-                .scan(0, |acc, &x| {
-                    let d = *acc;
-                    *acc += x;
-                    Some(d)
-                })
-                .collect()
-        };
-        let sd = displs(&counts);
-        let rd = displs(recv_counts);
+        let sd = displacements(&counts);
+        let rd = displacements(recv_counts);
         let flat: Vec<f64> = send.concat();
         let total: i32 = recv_counts.iter().sum();
         let mut recv = vec![0.0f64; total as usize];
@@ -194,6 +185,18 @@ pub struct GlobalBed {
     pub contact: Vec<crate::physics::Vec3>,
 }
 
+/// Offsets of consecutive blocks of the given sizes (MPI displacements).
+fn displacements(counts: &[i32]) -> Vec<i32> {
+    counts
+        .iter()
+        .scan(0, |acc, &c| {
+            let d = *acc;
+            *acc += c;
+            Some(d)
+        })
+        .collect()
+}
+
 /// Per-particle rows of one rank: id, then 16 f64 (radius, x, v, ω, vdW, contact).
 const ROW: usize = 16;
 
@@ -219,14 +222,7 @@ impl Comm {
             }
             let mut counts = vec![0i32; self.size as usize];
             root.gather_into_root(&count, &mut counts[..]);
-            let displs: Vec<i32> = counts
-                .iter()
-                .scan(0, |acc, &c| {
-                    let d = *acc;
-                    *acc += c;
-                    Some(d)
-                })
-                .collect();
+            let displs = displacements(&counts);
             let total: i32 = counts.iter().sum();
             let mut gid = vec![0u64; total as usize];
             {
