@@ -247,10 +247,25 @@ fn settle(comm: &Comm, mut sim: Simulation, path: &str, out_dir: &Path, t0: Inst
     let breakdown = sim.force_breakdown(comm);
     let contacts = comm.sum_u64(sim.totals.last.contacts);
     let wall_contacts = comm.sum_u64(sim.totals.last.wall_contacts);
+    // Per-contact normal forces, keyed by the id pair (ids < 2^32), gathered in key order.
+    let keys: Vec<u64> = breakdown
+        .pair_normal
+        .iter()
+        .map(|(k, _)| (k.0 << 32) | k.1)
+        .collect();
+    let normals: Vec<f64> = breakdown.pair_normal.iter().map(|(_, f)| *f).collect();
+    let per_contact = comm.gather_rows(&keys, &normals, 1);
     let bed = comm.gather_bed(&sim.store, &breakdown.vdw, &breakdown.contact);
-    let Some(bed) = bed else { return Ok(()) };
+    let (Some(bed), Some((_, normals))) = (bed, per_contact) else {
+        return Ok(());
+    };
 
     let params = AnalysisParams::from_config(&scene.config.analysis);
+    let unit = params.unit_force;
+    let normal_per_contact = crate::analysis::histogram(
+        &normals.iter().map(|f| f / unit).collect::<Vec<f64>>(),
+        params.force_bins,
+    );
     let bed_stats = analysis::analyse(
         &BedInput {
             positions: &bed.x,
@@ -309,6 +324,7 @@ fn settle(comm: &Comm, mut sim: Simulation, path: &str, out_dir: &Path, t0: Inst
         neighbor_rebuilds: sim.totals.rebuilds,
         kinetic_energy_j: ke,
         max_speed_m_s: sim.totals.max_speed,
+        normal_force_per_contact: normal_per_contact,
         load_balance: stats::BalanceReport {
             slab_axis: ["x", "y", "z"][scene.slab_axis].into(),
             slab_bounds_m: sim.slabs.bounds.clone(),
@@ -433,6 +449,11 @@ fn print_summary(r: &stats::RunStats, out: &Path) {
     println!(
         "  forces (E/L): vdW mean {:.3} std {:.3}; contact mean {:.3} std {:.3}; resultant mean {:.3} std {:.3}",
         f.vdw.mean, f.vdw.std, f.contact.mean, f.contact.std, f.resultant.mean, f.resultant.std
+    );
+    let pc = &r.normal_force_per_contact;
+    println!(
+        "  normal force per contact (E/L): mean {:.3} std {:.3}",
+        pc.mean, pc.std
     );
     println!(
         "  max damping stability number {:.3} ({})",

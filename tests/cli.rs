@@ -196,9 +196,18 @@ fn a_short_run_writes_final_h5_and_stats_json() {
         "particle_steps_per_second",
         "equilibrium",
         "ranks",
+        "normal_force_per_contact",
     ] {
         assert!(stats.get(key).is_some(), "stats.json lacks {key}");
     }
+    // One entry per touching pair.
+    let per_contact: u64 = stats["normal_force_per_contact"]["counts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c.as_u64().unwrap())
+        .sum();
+    assert_eq!(per_contact, stats["contacts"].as_u64().unwrap());
     for f in ["vdw", "contact", "resultant"] {
         for k in ["bins", "counts", "mean", "std"] {
             assert!(stats["forces"][f].get(k).is_some(), "forces.{f}.{k}");

@@ -45,6 +45,9 @@ pub struct ForceStats {
 pub struct Breakdown {
     pub vdw: Vec<Vec3>,
     pub contact: Vec<Vec3>,
+    /// Touching pairs whose lower id this rank owns (each pair once over all ranks):
+    /// (id_lo, id_hi) and the magnitude of the normal contact force (N).
+    pub pair_normal: Vec<((u64, u64), f64)>,
 }
 
 #[inline(always)]
@@ -148,6 +151,10 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
             b.vdw[j] -= cf.vdw;
             b.contact[i] += cf.contact();
             b.contact[j] -= cf.contact();
+            if g.gap < 0.0 && i < owned {
+                b.pair_normal
+                    .push(((store.id[i], store.id[j]), cf.normal.norm()));
+            }
         }
     }
 

@@ -67,6 +67,9 @@ pub struct RunStats {
     pub neighbor_rebuilds: u64,
     pub kinetic_energy_j: f64,
     pub max_speed_m_s: f64,
+    /// Magnitudes of the normal contact force of every touching particle pair, in E/L
+    /// (the paper's contact-force distributions, with their exponential tail).
+    pub normal_force_per_contact: crate::analysis::Histogram,
     pub load_balance: BalanceReport,
     pub damping: DampingReport,
 }
