@@ -40,6 +40,14 @@ pub struct ForceStats {
     pub max_damp_number: f64,
 }
 
+/// Per-particle sums the loop needs only while it runs (dashpot coefficients, rolling
+/// loads), kept between steps so that the hot path does not allocate.
+#[derive(Debug, Clone, Default)]
+pub struct Scratch {
+    damp: Vec<f64>,
+    roll: Vec<f64>,
+}
+
 /// Per-particle split of the forces, for the analysis of the final bed.
 #[derive(Debug, Clone, Default)]
 pub struct Breakdown {
@@ -71,6 +79,7 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
     p: &ForceParams,
     store: &mut Store,
     nl: &mut NeighborList,
+    scratch: &mut Scratch,
     mut breakdown: Option<&mut Breakdown>,
 ) -> ForceStats {
     let n = store.len();
@@ -79,8 +88,16 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
     for f in store.force.iter_mut().chain(store.torque.iter_mut()) {
         *f = Vec3::zeros();
     }
-    let mut damp = vec![0.0f64; n];
-    let mut roll_load = if ROLL { vec![0.0f64; n] } else { Vec::new() };
+    let Scratch {
+        damp,
+        roll: roll_load,
+    } = scratch;
+    damp.clear();
+    damp.resize(n, 0.0);
+    if ROLL {
+        roll_load.clear();
+        roll_load.resize(n, 0.0);
+    }
     if let Some(b) = breakdown.as_deref_mut() {
         b.vdw = vec![Vec3::zeros(); n];
         b.contact = vec![Vec3::zeros(); n];

@@ -132,6 +132,7 @@ pub struct Simulation {
     pub report_every: u64,
     local: LocalTotals,
     ghosts: GhostPlan,
+    scratch: forces::Scratch,
     /// Pair histories to merge at the next list build (from a checkpoint).
     pending_history: Vec<((u64, u64), Vec3)>,
     /// Forces and torques of the current state are known (restored), do not recompute.
@@ -238,6 +239,7 @@ impl Simulation {
             report_every: 1,
             local: LocalTotals::default(),
             ghosts: GhostPlan::default(),
+            scratch: forces::Scratch::default(),
             pending_history: Vec::new(),
             restored: false,
             stop_flag: None,
@@ -392,8 +394,14 @@ impl Simulation {
         if self.nlist.builds == 0 {
             self.rebuild(comm)?;
             if !self.restored {
-                self.totals.last =
-                    forces::compute::<L, ROLL>(law, &p, &mut self.store, &mut self.nlist, None);
+                self.totals.last = forces::compute::<L, ROLL>(
+                    law,
+                    &p,
+                    &mut self.store,
+                    &mut self.nlist,
+                    &mut self.scratch,
+                    None,
+                );
             }
         }
         self.interrupted = false;
@@ -416,7 +424,14 @@ impl Simulation {
             } else {
                 exchange::update_ghosts(comm, &self.ghosts, &mut self.store);
             }
-            let fs = forces::compute::<L, ROLL>(law, &p, &mut self.store, &mut self.nlist, None);
+            let fs = forces::compute::<L, ROLL>(
+                law,
+                &p,
+                &mut self.store,
+                &mut self.nlist,
+                &mut self.scratch,
+                None,
+            );
             let (vmax2, moving) =
                 integrate::second_half(&mut self.store, dt, self.scene.eq_max_speed);
             self.step += 1;
@@ -508,7 +523,14 @@ impl Simulation {
                 let mut b = Breakdown::default();
                 // Work on a copy: forces and torques of the state stay as integrated.
                 let mut store = self.0.store.clone();
-                forces::compute::<L, ROLL>(law, &p, &mut store, &mut self.0.nlist, Some(&mut b));
+                forces::compute::<L, ROLL>(
+                    law,
+                    &p,
+                    &mut store,
+                    &mut self.0.nlist,
+                    &mut forces::Scratch::default(),
+                    Some(&mut b),
+                );
                 b
             }
         }
