@@ -7,10 +7,17 @@ use crate::error::{Error, Result};
 pub const USAGE: &str = "usage:
   granpack run CONFIG.toml [--out DIR] [--overwrite] [--set key.path=value ...]
   granpack check CONFIG.toml [--set key.path=value ...]
+  granpack restart CHECKPOINT.h5 [--out DIR] [--overwrite] [--set run.max_steps=N ...]
+  granpack collide CONFIG.toml [--speed V] [--angle DEG] [--spin W] [--wall] [--diameter D]
+                   [--max-steps N] [--trace FILE.csv] [--set key.path=value ...]
   granpack --version
 
   run     settle the scene; writes DIR/final.h5 and DIR/stats.json (DIR defaults to out/<config name>)
   check   validate the scene and print the quantities to know before a long run
+  restart continue a run from one of its checkpoints, on any number of ranks
+  collide one two-body impact with the scene's material, model and dt; prints JSON
+          (speed in m/s, default 0.1; angle from the normal in degrees; spin of sphere 1
+          about y in rad/s; --wall: against the floor; diameter default the mean)
 exit codes: 0 success, 1 the run failed, 2 bad input";
 
 #[derive(Debug, Clone, PartialEq)]
@@ -31,8 +38,31 @@ pub enum Command {
         overwrite: bool,
         sets: Vec<String>,
     },
+    Collide {
+        config: String,
+        sets: Vec<String>,
+        impact: CollideArgs,
+    },
     Help,
     Version,
+}
+
+/// Options of `granpack collide` (see [`crate::collide`]).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct CollideArgs {
+    pub speed: Option<f64>,
+    pub angle_deg: Option<f64>,
+    pub spin: Option<f64>,
+    pub wall: bool,
+    pub diameter: Option<f64>,
+    pub max_steps: Option<u64>,
+    pub trace: Option<String>,
+}
+
+fn number<T: std::str::FromStr>(opt: &str, v: Option<&String>) -> Result<T> {
+    let v = v.ok_or_else(|| Error::input(format!("{opt} needs a value")))?;
+    v.parse()
+        .map_err(|_| Error::input(format!("{opt}: `{v}` is not a valid number")))
 }
 
 pub fn parse(args: &[String]) -> Result<Command> {
@@ -42,12 +72,14 @@ pub fn parse(args: &[String]) -> Result<Command> {
         Some("-V") | Some("--version") => return Ok(Command::Version),
         Some(c) => c.to_string(),
     };
-    if cmd != "run" && cmd != "check" && cmd != "restart" {
+    if !["run", "check", "restart", "collide"].contains(&cmd.as_str()) {
         return Err(Error::input(format!(
-            "unknown command `{cmd}` (allowed: run, check, restart; see granpack --help)"
+            "unknown command `{cmd}` (allowed: run, check, restart, collide; see granpack --help)"
         )));
     }
-    let writes = cmd != "check";
+    let writes = cmd == "run" || cmd == "restart";
+    let collide = cmd == "collide";
+    let mut impact = CollideArgs::default();
     let mut config = None;
     let mut out = None;
     let mut overwrite = false;
@@ -67,6 +99,19 @@ pub fn parse(args: &[String]) -> Result<Command> {
                 )
             }
             "--overwrite" if writes => overwrite = true,
+            "--speed" if collide => impact.speed = Some(number("--speed", it.next())?),
+            "--angle" if collide => impact.angle_deg = Some(number("--angle", it.next())?),
+            "--spin" if collide => impact.spin = Some(number("--spin", it.next())?),
+            "--diameter" if collide => impact.diameter = Some(number("--diameter", it.next())?),
+            "--max-steps" if collide => impact.max_steps = Some(number("--max-steps", it.next())?),
+            "--wall" if collide => impact.wall = true,
+            "--trace" if collide => {
+                impact.trace = Some(
+                    it.next()
+                        .ok_or_else(|| Error::input("--trace needs a file"))?
+                        .clone(),
+                )
+            }
             s if s.starts_with("--set=") => sets.push(s["--set=".len()..].to_string()),
             s if s.starts_with('-') => {
                 return Err(Error::input(format!(
@@ -90,7 +135,13 @@ pub fn parse(args: &[String]) -> Result<Command> {
     };
     let config = config
         .ok_or_else(|| Error::input(format!("`{cmd}` needs {what} (see granpack --help)")))?;
-    Ok(if cmd == "restart" {
+    Ok(if collide {
+        Command::Collide {
+            config,
+            sets,
+            impact,
+        }
+    } else if cmd == "restart" {
         Command::Restart {
             checkpoint: config,
             out,

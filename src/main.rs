@@ -27,6 +27,11 @@ fn main() {
                 Ok(())
             }
             Command::Check { config, sets } => runner::check(&comm, &config, &sets),
+            Command::Collide {
+                config,
+                sets,
+                impact,
+            } => runner::collide(&comm, &config, &sets, &impact),
             Command::Run {
                 config,
                 out,

@@ -4,6 +4,7 @@
 //! by all of them alike; rank 0 alone logs, checks the output folder and writes files.
 
 use crate::analysis::{self, AnalysisParams, BedInput};
+use crate::cli;
 use crate::config::{self, Scene};
 use crate::engine::init;
 use crate::engine::Simulation;
@@ -28,6 +29,60 @@ pub fn check(comm: &Comm, path: &str, sets: &[String]) -> Result<()> {
             println!("  {k:<w$}  {v}");
         }
     }
+    Ok(())
+}
+
+/// `granpack collide`: one impact on rank 0, its measures as JSON on stdout.
+pub fn collide(comm: &Comm, path: &str, sets: &[String], a: &cli::CollideArgs) -> Result<()> {
+    let scene = load_scene(path, sets)?;
+    let spec = crate::collide::ImpactSpec {
+        speed: a.speed.unwrap_or(0.1),
+        angle_deg: a.angle_deg.unwrap_or(0.0),
+        spin: a.spin.unwrap_or(0.0),
+        wall: a.wall,
+        diameter: a.diameter.unwrap_or(scene.mean_diameter),
+        max_steps: a.max_steps.unwrap_or(200_000),
+    };
+    if !(spec.speed.is_finite() && spec.speed > 0.0) {
+        return Err(Error::input(format!(
+            "--speed: must be > 0 m/s, got {}",
+            spec.speed
+        )));
+    }
+    if !(spec.angle_deg.is_finite() && (0.0..90.0).contains(&spec.angle_deg)) {
+        return Err(Error::input(format!(
+            "--angle: must be in [0, 90) degrees from the normal, got {}",
+            spec.angle_deg
+        )));
+    }
+    if !spec.spin.is_finite() {
+        return Err(Error::input("--spin: must be finite"));
+    }
+    let d_max = scene.box_size.min() / 4.0;
+    if !(spec.diameter > 0.0 && spec.diameter < d_max) {
+        return Err(Error::input(format!(
+            "--diameter: must be in (0, {d_max:.3e}) m (a quarter of the box), got {}",
+            spec.diameter
+        )));
+    }
+    if !comm.is_root() {
+        return Ok(());
+    }
+    let mut file = match &a.trace {
+        Some(t) => Some(std::io::BufWriter::new(std::fs::File::create(t).map_err(
+            |e| Error::input(format!("--trace {t}: cannot create: {e}")),
+        )?)),
+        None => None,
+    };
+    let result = crate::collide::collide(
+        &scene,
+        &spec,
+        file.as_mut().map(|f| f as &mut dyn std::io::Write),
+    )?;
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&result).expect("impact results serialise")
+    );
     Ok(())
 }
 

@@ -1,0 +1,297 @@
+//! `granpack collide`: one two-body impact with a scene's material, contact model and time
+//! step, measured the way a contact law is calibrated (rebound ratios, contact time, peak
+//! overlap, spin).
+//!
+//! The impact runs through the same engine as a packing (store, neighbor list, force loop,
+//! integrator), with gravity off. The normal is z: a sphere falls on the floor (`wall`), or
+//! two spheres meet head-on or obliquely in the middle of the box. The impact velocity
+//! `v` makes the angle `angle` with the normal; `spin` is sphere 1's initial angular
+//! velocity about y, the axis normal to the plane of impact. Contact start and end are
+//! interpolated within the step (linear in the gap) and the peak overlap by a parabola
+//! through the largest sample, so that the measures converge with dt as the trajectory
+//! does, not at the resolution of one step.
+
+use crate::config::Scene;
+use crate::engine::{Simulation, Store};
+use crate::error::{Error, Result};
+use crate::parallel::Comm;
+use crate::physics::Vec3;
+use serde::Serialize;
+use std::io::Write;
+
+/// What to collide.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImpactSpec {
+    /// Impact speed (m/s): relative speed of the two centres, or the sphere's speed.
+    pub speed: f64,
+    /// Angle of the impact velocity from the normal (degrees, 0 = head-on).
+    pub angle_deg: f64,
+    /// Initial angular velocity of sphere 1 about y (rad/s).
+    pub spin: f64,
+    /// Sphere against the floor instead of two spheres.
+    pub wall: bool,
+    /// Sphere diameter (m).
+    pub diameter: f64,
+    /// Give up after this many steps (the spheres may stick).
+    pub max_steps: u64,
+}
+
+/// What one impact measured. Velocities are of sphere 1 relative to sphere 2 (or the
+/// wall): `n` components along the normal, `t` along x, the tangential direction of
+/// the impact.
+#[derive(Debug, Clone, Serialize)]
+pub struct ImpactResult {
+    pub model: String,
+    pub dt_s: f64,
+    pub dt_over_rayleigh: f64,
+    pub speed_m_s: f64,
+    pub angle_deg: f64,
+    pub wall: bool,
+    pub diameter_m: f64,
+    /// The surfaces parted again (false: the spheres stuck within `max_steps`).
+    pub separated: bool,
+    /// -v_n(after) / v_n(before) of the centres.
+    pub normal_restitution: f64,
+    /// v_t(after) / v_t(before) of the centres (NaN for a head-on impact).
+    pub tangential_ratio: f64,
+    /// Tangential velocity of the contact point after / before (NaN when it was zero).
+    pub contact_point_tangential_ratio: f64,
+    /// Angle of the rebound velocity from the normal (degrees).
+    pub rebound_angle_deg: f64,
+    /// Sphere 1's angular velocity about y after the impact (rad/s).
+    pub spin_after: f64,
+    /// From first touch to separation, interpolated within the step (s).
+    pub contact_time_s: f64,
+    pub contact_steps: u64,
+    pub max_overlap_m: f64,
+    /// Largest normal contact force (N, from the force on sphere 1 along n).
+    pub max_normal_force_n: f64,
+    /// Largest tangential force (N).
+    pub max_tangential_force_n: f64,
+    /// Kinetic energy (translation + rotation) after / before.
+    pub kinetic_energy_ratio: f64,
+    pub steps: u64,
+}
+
+/// One step of the impact, for `--trace`.
+struct Sample {
+    step: u64,
+    gap: f64,
+    f_n: f64,
+    f_t: f64,
+    v_n: f64,
+    v_t: f64,
+    spin: f64,
+}
+
+/// The scene of the impact: the scene's physics without gravity, walls only for `wall`.
+fn impact_scene(scene: &Scene, spec: &ImpactSpec) -> Scene {
+    let mut s = scene.clone();
+    s.gravity = Vec3::zeros();
+    s.components.gravity = false;
+    s.components.walls = spec.wall;
+    s.stop_at_equilibrium = false;
+    s.trace_ids.clear();
+    s.max_diameter = s.max_diameter.max(spec.diameter);
+    s.min_diameter = s.min_diameter.min(spec.diameter);
+    s
+}
+
+/// Relative state of sphere 1 against sphere 2 (or the wall): gap, normal, and the
+/// relative centre velocity.
+fn relative(store: &Store, wall: bool) -> (f64, Vec3, Vec3) {
+    if wall {
+        (store.x[0].z - store.radius[0], Vec3::z(), store.v[0])
+    } else {
+        let d = store.x[0] - store.x[1];
+        let dist = d.norm();
+        (
+            dist - store.radius[0] - store.radius[1],
+            d / dist,
+            store.v[0] - store.v[1],
+        )
+    }
+}
+
+fn kinetic_energy(store: &Store) -> f64 {
+    store.kinetic_energy()
+}
+
+/// Run one impact. `trace`, if given, receives one CSV line per step.
+pub fn collide(
+    scene: &Scene,
+    spec: &ImpactSpec,
+    trace: Option<&mut dyn Write>,
+) -> Result<ImpactResult> {
+    let sc = impact_scene(scene, spec);
+    let r = 0.5 * spec.diameter;
+    let mass = sc.material.mass(r);
+    let theta = spec.angle_deg.to_radians();
+    // Start outside every force's range, so that the impact speed is the speed at the
+    // edge of the interaction (vdW accelerates the approach from there).
+    let gap0 = sc.vdw_cutoff + 0.2e-6;
+    let b = sc.box_size;
+    let c = Vec3::new(0.5 * b.x, 0.5 * b.y, 0.5 * b.z);
+    let v = spec.speed;
+    let dir = Vec3::new(theta.sin(), 0.0, -theta.cos());
+    let mut store = Store::default();
+    if spec.wall {
+        store.push_owned(0, r, mass, Vec3::new(c.x, c.y, r + gap0));
+        store.v[0] = v * dir;
+    } else {
+        // Sphere 1 below, moving up: its velocity relative to sphere 2 is -v·dir mirrored
+        // so that it approaches along -n (n points from 2 to 1, i.e. -z).
+        store.push_owned(0, r, mass, c + Vec3::new(0.0, 0.0, -(r + 0.5 * gap0)));
+        store.push_owned(1, r, mass, c + Vec3::new(0.0, 0.0, r + 0.5 * gap0));
+        let half = 0.5 * v * Vec3::new(theta.sin(), 0.0, theta.cos());
+        store.v[0] = half;
+        store.v[1] = -half;
+    }
+    store.omega[0] = Vec3::new(0.0, spec.spin, 0.0);
+    let (_, n0, v_rel0) = relative(&store, spec.wall);
+    let vn0 = v_rel0.dot(&n0);
+    let vt0 = v_rel0.x;
+    let contact_point_t = |s: &Store, n: Vec3, v_rel: Vec3| -> f64 {
+        let w = if spec.wall {
+            s.radius[0] * s.omega[0]
+        } else {
+            s.radius[0] * s.omega[0] + s.radius[1] * s.omega[1]
+        };
+        (v_rel - w.cross(&n)).x
+    };
+    let cpt0 = contact_point_t(&store, n0, v_rel0);
+    let ke0 = kinetic_energy(&store);
+
+    let dt = sc.dt;
+    let t_r = sc.material.rayleigh_time(r);
+    let mut sim = Simulation::from_store(sc, store);
+    let comm = Comm::serial();
+    let mut samples: Vec<Sample> = Vec::new();
+    let mut done_at: Option<u64> = None;
+    // After separation, fly on until every force is out of range and a few more steps.
+    let clear = gap0;
+    while sim.step < spec.max_steps && done_at.is_none_or(|d| sim.step < d + 10) {
+        let chunk = 100.min(spec.max_steps - sim.step);
+        sim.run(&comm, chunk, |s| {
+            let (gap, n, v_rel) = relative(&s.store, spec.wall);
+            let f = s.store.force[0];
+            let f_n = f.dot(&n);
+            samples.push(Sample {
+                step: s.step,
+                gap,
+                f_n,
+                f_t: (f - f_n * n).norm(),
+                v_n: v_rel.dot(&n),
+                v_t: v_rel.x,
+                spin: s.store.omega[0].y,
+            });
+        })?;
+        if done_at.is_none() {
+            let touched = samples.iter().any(|s| s.gap < 0.0);
+            if touched && samples.last().is_some_and(|s| s.gap > clear) {
+                done_at = Some(sim.step);
+            }
+        }
+    }
+    if let Some(out) = trace {
+        let io = |e: std::io::Error| Error::run(format!("collide trace: {e}"));
+        writeln!(
+            out,
+            "step,time_s,gap_m,normal_force_n,tangential_force_n,v_n_m_s,v_t_m_s,spin_rad_s"
+        )
+        .map_err(io)?;
+        for s in &samples {
+            writeln!(
+                out,
+                "{},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
+                s.step,
+                s.step as f64 * dt,
+                s.gap,
+                s.f_n,
+                s.f_t,
+                s.v_n,
+                s.v_t,
+                s.spin
+            )
+            .map_err(io)?;
+        }
+    }
+
+    // Contact interval, interpolated linearly in the gap between the steps around it.
+    let gaps: Vec<f64> = std::iter::once(gap0)
+        .chain(samples.iter().map(|s| s.gap))
+        .collect();
+    let first = gaps.iter().position(|&g| g < 0.0);
+    let last = first.and_then(|f| gaps[f..].iter().position(|&g| g >= 0.0).map(|k| f + k));
+    let cross = |k: usize| -> f64 {
+        // Time (in steps) where the gap passes zero between sample k-1 and k.
+        let (a, b) = (gaps[k - 1], gaps[k]);
+        (k - 1) as f64 + a / (a - b)
+    };
+    let (contact_time, contact_steps) = match (first, last) {
+        (Some(f), Some(l)) => ((cross(l) - cross(f)) * dt, (l - f) as u64),
+        (Some(f), None) => ((gaps.len() - f) as f64 * dt, (gaps.len() - f) as u64),
+        _ => (0.0, 0),
+    };
+    let max_overlap = peak(&gaps.iter().map(|g| -g).collect::<Vec<f64>>()).max(0.0);
+    let st = &sim.store;
+    let (_, n1, v_rel1) = relative(st, spec.wall);
+    let vn1 = v_rel1.dot(&n1);
+    let vt1 = v_rel1.x;
+    let cpt1 = contact_point_t(st, n1, v_rel1);
+    let separated = last.is_some();
+    let nan_if_zero = |a: f64, b: f64| if b != 0.0 { a / b } else { f64::NAN };
+    Ok(ImpactResult {
+        model: scene.model.name().into(),
+        dt_s: dt,
+        dt_over_rayleigh: dt / t_r,
+        speed_m_s: v,
+        angle_deg: spec.angle_deg,
+        wall: spec.wall,
+        diameter_m: spec.diameter,
+        separated,
+        normal_restitution: -vn1 / vn0,
+        tangential_ratio: nan_if_zero(vt1, vt0),
+        contact_point_tangential_ratio: nan_if_zero(cpt1, cpt0),
+        rebound_angle_deg: vt1.atan2(vn1).to_degrees(),
+        spin_after: st.omega[0].y,
+        contact_time_s: contact_time,
+        contact_steps,
+        max_overlap_m: max_overlap,
+        max_normal_force_n: samples.iter().map(|s| s.f_n).fold(0.0, f64::max),
+        max_tangential_force_n: samples.iter().map(|s| s.f_t).fold(0.0, f64::max),
+        kinetic_energy_ratio: kinetic_energy(st) / ke0,
+        steps: sim.step,
+    })
+}
+
+/// Peak of a sampled smooth curve: the vertex of the parabola through the largest sample
+/// and its neighbours (the sample itself at the ends).
+fn peak(y: &[f64]) -> f64 {
+    let Some((k, &m)) = y.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) else {
+        return 0.0;
+    };
+    if k == 0 || k + 1 >= y.len() {
+        return m;
+    }
+    let (a, b, c) = (y[k - 1], m, y[k + 1]);
+    let curv = a - 2.0 * b + c;
+    if curv >= 0.0 {
+        return m;
+    }
+    b - 0.125 * (c - a) * (c - a) / curv
+}
+
+#[cfg(test)]
+mod tests {
+    use super::peak;
+
+    #[test]
+    fn parabola_vertex_is_exact_for_a_parabola() {
+        // y = 3 - (x - 2.3)^2 sampled at integers: vertex 3 at 2.3.
+        let y: Vec<f64> = (0..6).map(|x| 3.0 - (x as f64 - 2.3).powi(2)).collect();
+        assert!((peak(&y) - 3.0).abs() < 1e-12);
+        assert_eq!(peak(&[1.0, 2.0]), 2.0);
+        assert_eq!(peak(&[]), 0.0);
+    }
+}
