@@ -10,11 +10,15 @@ pub const USAGE: &str = "usage:
   granpack restart CHECKPOINT.h5 [--out DIR] [--overwrite] [--set run.max_steps=N ...]
   granpack collide CONFIG.toml [--speed V] [--angle DEG] [--spin W] [--wall] [--diameter D]
                    [--max-steps N] [--trace FILE.csv] [--set key.path=value ...]
+  granpack analyse CONFIG.toml PARTICLES [--set key.path=value ...]
   granpack --version
 
   run     settle the scene; writes DIR/final.h5 and DIR/stats.json (DIR defaults to out/<config name>)
   check   validate the scene and print the quantities to know before a long run
   restart continue a run from one of its checkpoints, on any number of ranks
+  analyse measure a bed (final.h5, a checkpoint, or a LIGGGHTS/LAMMPS text dump with
+          columns id radius x y z) in the box of CONFIG with its [analysis] settings;
+          prints JSON
   collide one two-body impact with the scene's material, model and dt; prints JSON
           (speed in m/s, default 0.1; angle from the normal in degrees; spin of sphere 1
           about y in rad/s; --wall: against the floor; diameter default the mean)
@@ -36,6 +40,11 @@ pub enum Command {
         checkpoint: String,
         out: Option<String>,
         overwrite: bool,
+        sets: Vec<String>,
+    },
+    Analyse {
+        config: String,
+        particles: String,
         sets: Vec<String>,
     },
     Collide {
@@ -72,11 +81,13 @@ pub fn parse(args: &[String]) -> Result<Command> {
         Some("-V") | Some("--version") => return Ok(Command::Version),
         Some(c) => c.to_string(),
     };
-    if !["run", "check", "restart", "collide"].contains(&cmd.as_str()) {
+    if !["run", "check", "restart", "collide", "analyse"].contains(&cmd.as_str()) {
         return Err(Error::input(format!(
-            "unknown command `{cmd}` (allowed: run, check, restart, collide; see granpack --help)"
+            "unknown command `{cmd}` (allowed: run, check, restart, collide, analyse; see granpack --help)"
         )));
     }
+    let analyse = cmd == "analyse";
+    let mut particles = None;
     let writes = cmd == "run" || cmd == "restart";
     let collide = cmd == "collide";
     let mut impact = CollideArgs::default();
@@ -118,6 +129,9 @@ pub fn parse(args: &[String]) -> Result<Command> {
                     "unknown option `{s}` for `{cmd}` (see granpack --help)"
                 )))
             }
+            s if analyse && config.is_some() && particles.is_none() => {
+                particles = Some(s.to_string())
+            }
             s => {
                 if config.is_some() {
                     return Err(Error::input(format!(
@@ -135,7 +149,17 @@ pub fn parse(args: &[String]) -> Result<Command> {
     };
     let config = config
         .ok_or_else(|| Error::input(format!("`{cmd}` needs {what} (see granpack --help)")))?;
-    Ok(if collide {
+    Ok(if analyse {
+        Command::Analyse {
+            config,
+            particles: particles.ok_or_else(|| {
+                Error::input(
+                    "`analyse` needs a particle file after the config (see granpack --help)",
+                )
+            })?,
+            sets,
+        }
+    } else if collide {
         Command::Collide {
             config,
             sets,

@@ -27,6 +27,11 @@ fn main() {
                 Ok(())
             }
             Command::Check { config, sets } => runner::check(&comm, &config, &sets),
+            Command::Analyse {
+                config,
+                particles,
+                sets,
+            } => runner::analyse(&comm, &config, &particles, &sets),
             Command::Collide {
                 config,
                 sets,

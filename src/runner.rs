@@ -32,6 +32,63 @@ pub fn check(comm: &Comm, path: &str, sets: &[String]) -> Result<()> {
     Ok(())
 }
 
+/// What `granpack analyse` prints.
+#[derive(serde::Serialize)]
+struct AnalysisReport {
+    granpack_version: String,
+    config: String,
+    particle_file: String,
+    particles: usize,
+    /// Per-particle forces were in the file (final.h5); otherwise `forces` is empty.
+    forces_available: bool,
+    #[serde(flatten)]
+    bed: crate::analysis::BedStats,
+    normal_force_per_contact: Option<crate::analysis::Histogram>,
+}
+
+/// `granpack analyse`: the bed analysis of a particle file, as JSON on stdout (rank 0).
+pub fn analyse(comm: &Comm, path: &str, particles: &str, sets: &[String]) -> Result<()> {
+    let scene = load_scene(path, sets)?;
+    let bed = io::particles::read(Path::new(particles))?;
+    if !comm.is_root() {
+        return Ok(());
+    }
+    let params = AnalysisParams::from_config(&scene.config.analysis);
+    let none: Vec<crate::physics::Vec3> = Vec::new();
+    let zeros = vec![crate::physics::Vec3::zeros(); bed.x.len()];
+    let stats = analysis::analyse(
+        &BedInput {
+            positions: &bed.x,
+            radii: &bed.radius,
+            box_size: scene.box_size,
+            mean_diameter: scene.mean_diameter,
+            vdw_force: bed.vdw.as_deref().unwrap_or(&none),
+            contact_force: bed.contact.as_deref().unwrap_or(&zeros),
+        },
+        &params,
+    );
+    let unit = params.unit_force;
+    let report = AnalysisReport {
+        granpack_version: env!("CARGO_PKG_VERSION").into(),
+        config: path.into(),
+        particle_file: particles.into(),
+        particles: bed.x.len(),
+        forces_available: bed.contact.is_some(),
+        bed: stats,
+        normal_force_per_contact: bed.normal_force.as_ref().map(|f| {
+            analysis::histogram(
+                &f.iter().map(|x| x / unit).collect::<Vec<f64>>(),
+                params.force_bins,
+            )
+        }),
+    };
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&report).expect("analysis serialises")
+    );
+    Ok(())
+}
+
 /// `granpack collide`: one impact on rank 0, its measures as JSON on stdout.
 pub fn collide(comm: &Comm, path: &str, sets: &[String], a: &cli::CollideArgs) -> Result<()> {
     let scene = load_scene(path, sets)?;
@@ -238,6 +295,7 @@ fn settle(comm: &Comm, mut sim: Simulation, path: &str, out_dir: &Path, t0: Inst
     let mut last = (sim.step, Instant::now());
     let mut last_checkpoint = Instant::now();
     let mut tracer = Tracer::new(comm, &scene.trace_ids, out_dir)?;
+    let mut series = Series::open(comm, out_dir, sim.step == 0)?;
     loop {
         let stopped = sim.equilibrium.reached_at.is_some() && scene.stop_at_equilibrium;
         if sim.step >= max_steps || stopped {
@@ -252,6 +310,7 @@ fn settle(comm: &Comm, mut sim: Simulation, path: &str, out_dir: &Path, t0: Inst
             if s.step % log_every == 0 || s.step == max_steps {
                 let ke = comm.sum_f64(s.store.kinetic_energy());
                 let contacts = comm.sum_u64(s.totals.last.contacts);
+                series.record(s, ke, contacts);
                 if comm.is_root() {
                     let dt_wall = last.1.elapsed().as_secs_f64().max(1e-9);
                     let rate = (s.step - last.0) as f64 * n_total as f64 / dt_wall;
@@ -289,6 +348,10 @@ fn settle(comm: &Comm, mut sim: Simulation, path: &str, out_dir: &Path, t0: Inst
         }
     }
     checkpoint::write(comm, &sim, out_dir, keep)?;
+    let ke = comm.sum_f64(sim.store.kinetic_energy());
+    let contacts = comm.sum_u64(sim.totals.last.contacts);
+    series.record(&sim, ke, contacts);
+    series.finish()?;
     let steps_run = sim.step - first_step;
     let run_wall = t_run.elapsed().as_secs_f64();
     let eq = sim.equilibrium;
@@ -311,7 +374,7 @@ fn settle(comm: &Comm, mut sim: Simulation, path: &str, out_dir: &Path, t0: Inst
     let normals: Vec<f64> = breakdown.pair_normal.iter().map(|(_, f)| *f).collect();
     let per_contact = comm.gather_rows(&keys, &normals, 1);
     let bed = comm.gather_bed(&sim.store, &breakdown.vdw, &breakdown.contact);
-    let (Some(bed), Some((_, normals))) = (bed, per_contact) else {
+    let (Some(bed), Some((pair_keys, normals))) = (bed, per_contact) else {
         return Ok(());
     };
 
@@ -394,9 +457,17 @@ fn settle(comm: &Comm, mut sim: Simulation, path: &str, out_dir: &Path, t0: Inst
             max_stability_number: sim.totals.max_damp_number,
         },
     };
+    let pairs: Vec<(u64, u64)> = pair_keys
+        .iter()
+        .map(|k| (k >> 32, k & 0xffff_ffff))
+        .collect();
     io::hdf5_out::write_final(
         &out_dir.join("final.h5"),
         &bed,
+        &io::hdf5_out::Contacts {
+            pairs: &pairs,
+            normal_force: &normals,
+        },
         &scene.config_text,
         sim.step,
         sim.time,
@@ -404,6 +475,71 @@ fn settle(comm: &Comm, mut sim: Simulation, path: &str, out_dir: &Path, t0: Inst
     stats::write(&out_dir.join("stats.json"), &report)?;
     print_summary(&report, out_dir);
     Ok(())
+}
+
+/// DIR/series.csv: the run's progress as a time series, one line per progress report and
+/// one at the end (rank 0). A restart appends to it.
+struct Series {
+    out: Option<(std::io::BufWriter<std::fs::File>, PathBuf)>,
+    last_step: Option<u64>,
+}
+
+impl Series {
+    const HEADER: &'static str =
+        "step,time_s,kinetic_energy_j,max_speed_m_s,moving_particles,contacts";
+
+    fn open(comm: &Comm, dir: &Path, fresh: bool) -> Result<Series> {
+        if !comm.is_root() {
+            return Ok(Series {
+                out: None,
+                last_step: None,
+            });
+        }
+        let path = dir.join("series.csv");
+        let err = |e: std::io::Error| Error::run(format!("{}: cannot write: {e}", path.display()));
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(!fresh)
+            .write(true)
+            .truncate(fresh)
+            .open(&path)
+            .map_err(err)?;
+        let empty = file.metadata().map(|m| m.len() == 0).unwrap_or(true);
+        let mut out = std::io::BufWriter::new(file);
+        if empty {
+            use std::io::Write;
+            writeln!(out, "{}", Self::HEADER).map_err(err)?;
+        }
+        Ok(Series {
+            out: Some((out, path)),
+            last_step: None,
+        })
+    }
+
+    fn record(&mut self, s: &Simulation, ke: f64, contacts: u64) {
+        use std::io::Write;
+        if self.last_step == Some(s.step) {
+            return;
+        }
+        self.last_step = Some(s.step);
+        if let Some((out, _)) = self.out.as_mut() {
+            // A failed progress line must not stop the run; finish() reports it.
+            let _ = writeln!(
+                out,
+                "{},{:e},{:e},{:e},{},{}",
+                s.step, s.time, ke, s.totals.max_speed, s.totals.moving, contacts
+            );
+        }
+    }
+
+    fn finish(&mut self) -> Result<()> {
+        use std::io::Write;
+        if let Some((out, path)) = self.out.as_mut() {
+            out.flush()
+                .map_err(|e| Error::run(format!("{}: cannot write: {e}", path.display())))?;
+        }
+        Ok(())
+    }
 }
 
 /// `run.trace_ids`: force, torque, velocity and the pair history with the next traced id

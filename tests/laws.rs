@@ -32,7 +32,7 @@ fn geom(gap: f64, ri: f64, rj: f64, v_rel: Vec3, wall: bool) -> ContactGeom {
 
 fn present() -> Present<true, true> {
     let sc = scene(&[]);
-    Present::new(&sc.material, true, H_MIN, H_CUT, 2e-7)
+    Present::new(&sc.material, true, false, H_MIN, H_CUT, 2e-7)
 }
 
 #[test]
@@ -40,7 +40,7 @@ fn normal_force_follows_eq2() {
     let sc = scene(&[]);
     let y_eff = 1e7 / (2.0 * (1.0 - 0.09));
     assert!((sc.material.y_eff - y_eff).abs() < 1e-9 * y_eff);
-    let law = Present::<false, false>::new(&sc.material, true, H_MIN, H_CUT, 2e-7);
+    let law = Present::<false, false>::new(&sc.material, true, false, H_MIN, H_CUT, 2e-7);
     for &(ri, rj) in &[(R, R), (20e-6, 35e-6)] {
         for &delta in &[1e-9, 1e-8, 1e-7, 1e-6] {
             for &vn in &[-0.1, -1e-3, 0.0, 1e-3] {
@@ -149,7 +149,7 @@ fn mindlin_deresiewicz_stick_slip_loading() {
     let sc = scene(&[]);
     let mat = sc.material;
     let dt = 2e-7;
-    let law = Present::<true, false>::new(&mat, false, H_MIN, H_CUT, dt);
+    let law = Present::<true, false>::new(&mat, false, false, H_MIN, H_CUT, dt);
     let delta = 1e-7;
     let u = 1e-4; // tangential sliding speed (m/s) along y
     let g = geom(-delta, R, R, Vec3::new(0.0, u, 0.0), false);
@@ -196,7 +196,7 @@ fn mindlin_deresiewicz_stick_slip_loading() {
 fn tangential_history_rotates_with_the_contact() {
     // ξ stored in one tangent plane is turned into the new one with its length kept.
     let sc = scene(&[]);
-    let law = Present::<true, false>::new(&sc.material, false, H_MIN, H_CUT, 2e-7);
+    let law = Present::<true, false>::new(&sc.material, false, false, H_MIN, H_CUT, 2e-7);
     let mut xi = Vec3::new(0.0, 1e-9, 0.0);
     let mut g = geom(-1e-7, R, R, Vec3::zeros(), false);
     let a: f64 = 0.3;
@@ -211,7 +211,7 @@ fn hertz_history_coulomb_limit_and_reset() {
     let sc = scene(&["contact.model=hertz_history"]);
     let mat = sc.material;
     let dt = 2e-7;
-    let law = HertzHistory::<true>::new(&mat, true, dt);
+    let law = HertzHistory::<true>::new(&mat, true, false, dt);
     let delta = 1e-7;
     let r_eff = R / 2.0;
     let kn = 4.0 / 3.0 * mat.y_eff * (r_eff * delta).sqrt();

@@ -19,12 +19,14 @@ mod coordination;
 mod forces;
 mod grid;
 mod porosity;
+mod profile;
 mod rdf;
 mod volume;
 
 pub use coordination::{contacts, coordination_number, coordination_number_in, Contacts};
 pub use forces::{force_stats, histogram, ForceStats, Histogram};
 pub use porosity::{bed_height, core_window, porosity, solid_volume, COLUMN_WIDTH_DIAMETERS};
+pub use profile::{contact_factor_sweep, layers, FactorRow, Layer, CONTACT_FACTORS};
 pub use rdf::{rdf, Rdf};
 pub use volume::{disk_rect_area, slab_volume, sphere_box_volume};
 
@@ -125,6 +127,10 @@ pub struct BedStats {
     pub rdf_particles: usize,
     pub rdf: Rdf,
     pub forces: ForceStats,
+    /// Coordination numbers against the contact criterion's factor.
+    pub coordination_vs_contact_factor: Vec<FactorRow>,
+    /// Porosity and coordination number in layers of one mean diameter up the bed.
+    pub layers: Vec<Layer>,
 }
 
 /// Measures a bed snapshot. See the module documentation and docs/analysis.md.
@@ -156,7 +162,7 @@ pub fn analyse(input: &BedInput, params: &AnalysisParams) -> BedStats {
         bed_height: h,
         porosity_bed: porosity(positions, radii, &bed),
         porosity_core: porosity(positions, radii, &core),
-        core_window: core,
+        core_window: core.clone(),
         coordination_number: coordination_number(&c),
         coordination_number_core: cn_core,
         core_particles,
@@ -169,6 +175,15 @@ pub fn analyse(input: &BedInput, params: &AnalysisParams) -> BedStats {
             input.contact_force,
             params.unit_force,
             params.force_bins,
+        ),
+        coordination_vs_contact_factor: contact_factor_sweep(positions, radii, b, &core),
+        layers: layers(
+            positions,
+            radii,
+            b,
+            h,
+            input.mean_diameter,
+            params.contact_factor,
         ),
     }
 }

@@ -11,6 +11,7 @@ pub mod scene;
 
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
 use toml::Value;
 
 pub use scene::Scene;
@@ -139,6 +140,13 @@ pub struct ContactCfg {
     pub damping_integration: String,
     /// Particle–wall contacts (six planar walls of the particles' material).
     pub walls: bool,
+    /// Clip the normal contact force (elastic + dashpot) at zero, so that the dashpot
+    /// cannot pull at the end of a contact (LIGGGHTS `limitForce on`). Off: Eq 2 / Eq 13
+    /// as printed.
+    pub clip_normal_force: bool,
+    /// radius | r_minus_half_overlap: the lever arm of the contact point in the tangential
+    /// velocity and the torque (R_i, as the paper; or R_i - δ/2, as LIGGGHTS 3.8).
+    pub lever_arm: String,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -242,6 +250,8 @@ impl Default for ContactCfg {
             vdw_cutoff: 2.5e-6,
             damping_integration: "stabilised".into(),
             walls: true,
+            clip_normal_force: false,
+            lever_arm: "radius".into(),
         }
     }
 }
@@ -291,16 +301,25 @@ fn schema() -> Value {
     Value::try_from(Config::default()).expect("the default config serialises")
 }
 
-/// Read `path`, apply `overrides` (`key.path=value`), check keys and types.
+/// Read `path`, apply `overrides` (`key.path=value`), check keys and types. A file may
+/// start from another with a top-level `base = "other.toml"` (relative to the file): the
+/// base is read first (recursively) and the file's tables are merged onto it, key by key.
 pub fn load(path: &str, overrides: &[String]) -> Result<Loaded> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Error::input(format!("{path}: cannot read config file: {e}")))?;
-    from_text(&text, path, overrides)
+    let value = read_tree(Path::new(path), &mut Vec::new())?;
+    from_value(value, path, overrides)
 }
 
-/// Parse config text (see [`load`]); `source` names it in messages.
+/// Parse config text (see [`load`]); `source` names it in messages. The text must be
+/// complete: `base` is a file-level key and is not resolved here.
 pub fn from_text(text: &str, source: &str, overrides: &[String]) -> Result<Loaded> {
-    let mut value: Value = toml::from_str(text).map_err(|e| {
+    from_value(parse(text, source)?, source, overrides)
+}
+
+/// Longest chain of `base` files.
+const MAX_BASE_DEPTH: usize = 16;
+
+fn parse(text: &str, source: &str) -> Result<Value> {
+    toml::from_str(text).map_err(|e| {
         let line = e
             .span()
             .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
@@ -309,7 +328,65 @@ pub fn from_text(text: &str, source: &str, overrides: &[String]) -> Result<Loade
             Some(l) => Error::input(format!("{source}:{l}: malformed TOML: {msg}")),
             None => Error::input(format!("{source}: malformed TOML: {msg}")),
         }
+    })
+}
+
+/// One file and its chain of bases, merged; each file's keys are checked in its own name.
+fn read_tree(path: &Path, chain: &mut Vec<PathBuf>) -> Result<Value> {
+    let source = path.display().to_string();
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Error::input(format!("{source}: cannot read config file: {e}")))?;
+    let mut value = parse(&text, &source)?;
+    let base = value.as_table_mut().and_then(|t| t.remove("base"));
+    check_keys(&mut value, &schema(), "", &source)?;
+    let Some(base) = base else {
+        return Ok(value);
+    };
+    let Value::String(name) = base else {
+        return Err(Error::input(format!(
+            "{source}: base: expected the name of a config file (a string), got {}",
+            kind(&base)
+        )));
+    };
+    let base_path = path.parent().unwrap_or(Path::new(".")).join(&name);
+    let id = base_path.canonicalize().unwrap_or(base_path.clone());
+    chain.push(path.canonicalize().unwrap_or(path.to_path_buf()));
+    if chain.contains(&id) {
+        return Err(Error::input(format!(
+            "{source}: base: `{name}` is already part of this chain of bases (a file cannot build on itself)"
+        )));
+    }
+    if chain.len() > MAX_BASE_DEPTH {
+        return Err(Error::input(format!(
+            "{source}: base: more than {MAX_BASE_DEPTH} levels of base files"
+        )));
+    }
+    let mut merged = read_tree(&base_path, chain).map_err(|e| match e {
+        Error::Input(m) => Error::input(format!("{m} (base of {source})")),
+        other => other,
     })?;
+    merge(&mut merged, value);
+    Ok(merged)
+}
+
+/// Merge `over` onto `into`: tables key by key, anything else replaced.
+fn merge(into: &mut Value, over: Value) {
+    match (into, over) {
+        (Value::Table(a), Value::Table(b)) => {
+            for (k, v) in b {
+                match a.get_mut(&k) {
+                    Some(slot) if slot.is_table() && v.is_table() => merge(slot, v),
+                    _ => {
+                        a.insert(k, v);
+                    }
+                }
+            }
+        }
+        (slot, v) => *slot = v,
+    }
+}
+
+fn from_value(mut value: Value, source: &str, overrides: &[String]) -> Result<Loaded> {
     let schema = schema();
     check_keys(&mut value, &schema, "", source)?;
     for o in overrides {

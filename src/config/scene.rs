@@ -62,6 +62,8 @@ pub struct Components {
     pub vdw: bool,
     pub walls: bool,
     pub gravity: bool,
+    /// The normal contact force is clipped at zero (no tensile dashpot).
+    pub clip_normal: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -85,6 +87,8 @@ pub struct Scene {
     pub model: Model,
     pub components: Components,
     pub damping: DampingIntegration,
+    /// Lever arm of the contact point R_i - δ/2 (LIGGGHTS 3.8) instead of R_i.
+    pub half_overlap_lever: bool,
     pub material: Material,
     pub vdw_h_min: f64,
     /// Surface-gap cutoff of vdW; 0 when vdW is off.
@@ -289,6 +293,18 @@ impl Scene {
             vdw: present && c.contact.van_der_waals && material.hamaker > 0.0,
             walls: c.contact.walls,
             gravity: gravity.norm() > 0.0,
+            clip_normal: c.contact.clip_normal_force,
+        };
+        let half_overlap_lever = match c.contact.lever_arm.as_str() {
+            "radius" => false,
+            "r_minus_half_overlap" => true,
+            other => {
+                return Err(bad(
+                    s,
+                    "contact.lever_arm",
+                    format!("unknown value `{other}` (allowed: radius, r_minus_half_overlap)"),
+                ))
+            }
         };
         let vdw_h_min = positive(s, "contact.vdw_h_min", c.contact.vdw_h_min)?;
         let vdw_cutoff = positive(s, "contact.vdw_cutoff", c.contact.vdw_cutoff)?;
@@ -427,6 +443,7 @@ impl Scene {
             model,
             components,
             damping,
+            half_overlap_lever,
             material,
             vdw_h_min,
             vdw_cutoff: if components.vdw { vdw_cutoff } else { 0.0 },

@@ -27,6 +27,8 @@ pub struct ForceParams {
     pub box_size: Vec3,
     pub mu_r: f64,
     pub stabilise: bool,
+    /// Lever arm R - δ/2 of the contact point (LIGGGHTS 3.8) instead of R.
+    pub half_overlap_lever: bool,
 }
 
 /// Counts and extremes from one force evaluation (owned particles).
@@ -121,12 +123,18 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
         // Coincident centres have no normal: pick +z so that the result is finite and
         // deterministic (the overlap is then total and the run's checks report it).
         let nrm = if dist > 0.0 { d / dist } else { Vec3::z() };
+        let gap = dist - (ri + rj);
+        let (li, lj) = if p.half_overlap_lever && gap < 0.0 {
+            (ri + 0.5 * gap, rj + 0.5 * gap)
+        } else {
+            (ri, rj)
+        };
         let v_rel =
-            (store.v[i] - store.v[j]) - (ri * store.omega[i] + rj * store.omega[j]).cross(&nrm);
+            (store.v[i] - store.v[j]) - (li * store.omega[i] + lj * store.omega[j]).cross(&nrm);
         let (mi, mj) = (store.mass[i], store.mass[j]);
         let g = ContactGeom {
             n: nrm,
-            gap: dist - (ri + rj),
+            gap,
             r_i: ri,
             r_j: rj,
             r_eff: ri * rj / (ri + rj),
@@ -151,8 +159,8 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
         store.force[j] -= f;
         if L::TANGENTIAL {
             let nxf = nrm.cross(&cf.tangential);
-            store.torque[i] -= ri * nxf;
-            store.torque[j] -= rj * nxf;
+            store.torque[i] -= li * nxf;
+            store.torque[j] -= lj * nxf;
         }
         if ROLL {
             roll_load[i] += ri * cf.normal_mag;
@@ -186,6 +194,11 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
                     continue;
                 }
                 let r = store.radius[k];
+                let lever = if p.half_overlap_lever && gap < 0.0 {
+                    r + 0.5 * gap
+                } else {
+                    r
+                };
                 let g = ContactGeom {
                     n: nrm,
                     gap,
@@ -193,7 +206,7 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
                     r_j: f64::INFINITY,
                     r_eff: r,
                     m_eff: store.mass[k],
-                    v_rel: store.v[k] - r * store.omega[k].cross(&nrm),
+                    v_rel: store.v[k] - lever * store.omega[k].cross(&nrm),
                 };
                 let dashpot = Dashpot {
                     stabilise: p.stabilise,
@@ -207,7 +220,7 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
                 }
                 store.force[k] += cf.total();
                 if L::TANGENTIAL {
-                    store.torque[k] -= r * nrm.cross(&cf.tangential);
+                    store.torque[k] -= lever * nrm.cross(&cf.tangential);
                 }
                 if ROLL {
                     roll_load[k] += r * cf.normal_mag;

@@ -35,43 +35,44 @@ pub trait LawVisitor {
 pub fn with_law<V: LawVisitor>(scene: &Scene, v: V) -> V::Output {
     let c = scene.components;
     let m = &scene.material;
-    let (h_min, h_cut, dt, damp) = (
+    let (h_min, h_cut, dt, damp, clip) = (
         scene.vdw_h_min,
         scene.vdw_cutoff,
         scene.dt,
         c.normal_damping,
+        c.clip_normal,
     );
     match (scene.model, c.tangential, c.vdw, c.rolling) {
         (Model::HertzHistory, true, _, _) => {
-            v.visit::<_, false>(&HertzHistory::<true>::new(m, damp, dt))
+            v.visit::<_, false>(&HertzHistory::<true>::new(m, damp, clip, dt))
         }
         (Model::HertzHistory, false, _, _) => {
-            v.visit::<_, false>(&HertzHistory::<false>::new(m, damp, dt))
+            v.visit::<_, false>(&HertzHistory::<false>::new(m, damp, clip, dt))
         }
         (Model::Present, true, true, true) => {
-            v.visit::<_, true>(&Present::<true, true>::new(m, damp, h_min, h_cut, dt))
+            v.visit::<_, true>(&Present::<true, true>::new(m, damp, clip, h_min, h_cut, dt))
         }
         (Model::Present, true, true, false) => {
-            v.visit::<_, false>(&Present::<true, true>::new(m, damp, h_min, h_cut, dt))
+            v.visit::<_, false>(&Present::<true, true>::new(m, damp, clip, h_min, h_cut, dt))
         }
-        (Model::Present, true, false, true) => {
-            v.visit::<_, true>(&Present::<true, false>::new(m, damp, h_min, h_cut, dt))
-        }
-        (Model::Present, true, false, false) => {
-            v.visit::<_, false>(&Present::<true, false>::new(m, damp, h_min, h_cut, dt))
-        }
-        (Model::Present, false, true, true) => {
-            v.visit::<_, true>(&Present::<false, true>::new(m, damp, h_min, h_cut, dt))
-        }
-        (Model::Present, false, true, false) => {
-            v.visit::<_, false>(&Present::<false, true>::new(m, damp, h_min, h_cut, dt))
-        }
-        (Model::Present, false, false, true) => {
-            v.visit::<_, true>(&Present::<false, false>::new(m, damp, h_min, h_cut, dt))
-        }
-        (Model::Present, false, false, false) => {
-            v.visit::<_, false>(&Present::<false, false>::new(m, damp, h_min, h_cut, dt))
-        }
+        (Model::Present, true, false, true) => v.visit::<_, true>(&Present::<true, false>::new(
+            m, damp, clip, h_min, h_cut, dt,
+        )),
+        (Model::Present, true, false, false) => v.visit::<_, false>(&Present::<true, false>::new(
+            m, damp, clip, h_min, h_cut, dt,
+        )),
+        (Model::Present, false, true, true) => v.visit::<_, true>(&Present::<false, true>::new(
+            m, damp, clip, h_min, h_cut, dt,
+        )),
+        (Model::Present, false, true, false) => v.visit::<_, false>(&Present::<false, true>::new(
+            m, damp, clip, h_min, h_cut, dt,
+        )),
+        (Model::Present, false, false, true) => v.visit::<_, true>(&Present::<false, false>::new(
+            m, damp, clip, h_min, h_cut, dt,
+        )),
+        (Model::Present, false, false, false) => v.visit::<_, false>(
+            &Present::<false, false>::new(m, damp, clip, h_min, h_cut, dt),
+        ),
     }
 }
 
@@ -268,6 +269,7 @@ impl Simulation {
             box_size: s.box_size,
             mu_r: s.material.mu_r,
             stabilise: s.damping == DampingIntegration::Stabilised,
+            half_overlap_lever: s.half_overlap_lever,
         }
     }
 

@@ -1,7 +1,8 @@
 //! final.h5: the settled bed in SI units (layout in docs/formats.md).
 //!
-//! /particles/{id, radius, position, velocity, angular_velocity}, root attributes
-//! `config` (the effective scene TOML), `granpack_version`, `step`, `time`.
+//! /particles/{id, radius, position, velocity, angular_velocity, vdw_force,
+//! contact_force}, /contacts/{pair_ids, normal_force}, root attributes `config` (the
+//! effective scene TOML), `granpack_version`, `step`, `time`.
 
 use super::{commit, temp_path};
 use crate::error::{Error, Result};
@@ -18,10 +19,17 @@ fn flat(v: &[Vec3]) -> Vec<f64> {
     v.iter().flat_map(|x| [x.x, x.y, x.z]).collect()
 }
 
+/// The touching pairs of the final bed (id order) and their normal contact forces (N).
+pub struct Contacts<'a> {
+    pub pairs: &'a [(u64, u64)],
+    pub normal_force: &'a [f64],
+}
+
 /// Write the bed to `path` (via a temporary file).
 pub fn write_final(
     path: &Path,
     bed: &GlobalBed,
+    contacts: &Contacts,
     config_text: &str,
     step: u64,
     time: f64,
@@ -72,6 +80,8 @@ pub fn write_final(
             ("position", &bed.x),
             ("velocity", &bed.v),
             ("angular_velocity", &bed.omega),
+            ("vdw_force", &bed.vdw),
+            ("contact_force", &bed.contact),
         ] {
             g.new_dataset::<f64>()
                 .shape((n, 3))
@@ -80,6 +90,21 @@ pub fn write_final(
                 .write_raw(&flat(data))
                 .map_err(e)?;
         }
+        let c = file.create_group("contacts").map_err(e)?;
+        let m = contacts.pairs.len();
+        let ids: Vec<u64> = contacts.pairs.iter().flat_map(|p| [p.0, p.1]).collect();
+        c.new_dataset::<u64>()
+            .shape((m, 2))
+            .create("pair_ids")
+            .map_err(e)?
+            .write_raw(&ids)
+            .map_err(e)?;
+        c.new_dataset::<f64>()
+            .shape(m)
+            .create("normal_force")
+            .map_err(e)?
+            .write_raw(contacts.normal_force)
+            .map_err(e)?;
         file.flush().map_err(e)?;
     }
     commit(&tmp, path)?;

@@ -3,6 +3,7 @@
 
 pub mod checkpoint;
 pub mod hdf5_out;
+pub mod particles;
 pub mod stats;
 pub mod xdmf;
 

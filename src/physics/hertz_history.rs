@@ -1,7 +1,8 @@
 //! LIGGGHTS 3.8 `pair_style gran model hertz tangential history` (paper Eqs 13-14).
 //!
 //! - F_n = k_n δ - γ_n v_n, k_n = 4/3 Y* sqrt(R* δ), γ_n = -2 sqrt(5/6) β sqrt(S_n m*),
-//!   S_n = 2 Y* sqrt(R* δ), β = ln e / sqrt(ln² e + π²). Not clipped at zero.
+//!   S_n = 2 Y* sqrt(R* δ), β = ln e / sqrt(ln² e + π²). Not clipped at zero unless
+//!   `contact.clip_normal_force` (LIGGGHTS' `limitForce`, off by default there too).
 //! - ξ += v_t dt, then the component of ξ along n is removed (projection).
 //! - F_t = -k_t ξ - γ_t v_t, k_t = 8 G* sqrt(R* δ), γ_t = -2 sqrt(5/6) β sqrt(k_t m*).
 //! - Coulomb: if k_t |ξ| > μ_s |F_n| (F_n with its dashpot), F_t = -μ_s |F_n| ξ/|ξ| with no
@@ -21,11 +22,13 @@ pub struct HertzHistory<const TANG: bool> {
     /// -2 sqrt(5/6) β (≥ 0), zero when the dashpot is switched off.
     damp_factor: f64,
     mu_s: f64,
+    /// Clip the normal contact force at zero (`contact.clip_normal_force`).
+    clip: bool,
     dt: f64,
 }
 
 impl<const TANG: bool> HertzHistory<TANG> {
-    pub fn new(mat: &Material, damping_on: bool, dt: f64) -> Self {
+    pub fn new(mat: &Material, damping_on: bool, clip: bool, dt: f64) -> Self {
         HertzHistory {
             y_eff: mat.y_eff,
             g_eff: mat.g_eff,
@@ -35,6 +38,7 @@ impl<const TANG: bool> HertzHistory<TANG> {
                 0.0
             },
             mu_s: mat.mu_s,
+            clip,
             dt,
         }
     }
@@ -55,7 +59,10 @@ impl<const TANG: bool> HertzHistory<TANG> {
         let gamma_n = self.damp_factor * (s_n * g.m_eff).sqrt();
         let v_n = g.v_rel.dot(&g.n);
         let scale = dashpot.scale(gamma_n);
-        let f_n = kn * delta - scale * gamma_n * v_n;
+        let mut f_n = kn * delta - scale * gamma_n * v_n;
+        if self.clip && f_n < 0.0 {
+            f_n = 0.0;
+        }
         out.normal = f_n * g.n;
         out.normal_mag = f_n.abs();
         out.damping = gamma_n;

@@ -23,6 +23,8 @@ pub struct Present<const TANG: bool, const VDW: bool> {
     /// 1.5 γ, zero when the dashpot is switched off.
     gamma15: f64,
     mu_s: f64,
+    /// Clip the normal contact force at zero (`contact.clip_normal_force`).
+    clip: bool,
     xi_max_per_overlap: f64,
     hamaker: f64,
     h_min: f64,
@@ -31,11 +33,19 @@ pub struct Present<const TANG: bool, const VDW: bool> {
 }
 
 impl<const TANG: bool, const VDW: bool> Present<TANG, VDW> {
-    pub fn new(mat: &Material, damping_on: bool, h_min: f64, h_cut: f64, dt: f64) -> Self {
+    pub fn new(
+        mat: &Material,
+        damping_on: bool,
+        clip: bool,
+        h_min: f64,
+        h_cut: f64,
+        dt: f64,
+    ) -> Self {
         Present {
             y_eff: mat.y_eff,
             gamma15: if damping_on { 1.5 * mat.gamma } else { 0.0 },
             mu_s: mat.mu_s,
+            clip,
             xi_max_per_overlap: mat.xi_max_per_overlap,
             hamaker: mat.hamaker,
             h_min,
@@ -57,7 +67,10 @@ impl<const TANG: bool, const VDW: bool> Present<TANG, VDW> {
         let kn = 4.0 / 3.0 * self.y_eff * (g.r_eff * delta).sqrt();
         let v_n = g.v_rel.dot(&g.n);
         let c = self.gamma15 * kn;
-        let f_n = kn * delta - dashpot.scale(c) * c * v_n;
+        let mut f_n = kn * delta - dashpot.scale(c) * c * v_n;
+        if self.clip && f_n < 0.0 {
+            f_n = 0.0;
+        }
         out.normal = f_n * g.n;
         out.normal_mag = f_n.abs();
         out.damping = c;
