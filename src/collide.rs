@@ -37,8 +37,8 @@ pub struct ImpactSpec {
 }
 
 /// What one impact measured. Velocities are of sphere 1 relative to sphere 2 (or the
-/// wall): `n` components along the normal, `t` along x, the tangential direction of
-/// the impact.
+/// wall), split along the normal at the start of the impact (z) and along x, the
+/// tangential direction of the impact.
 #[derive(Debug, Clone, Serialize)]
 pub struct ImpactResult {
     pub model: String,
@@ -129,7 +129,8 @@ pub fn collide(
     let theta = spec.angle_deg.to_radians();
     // Start outside every force's range, so that the impact speed is the speed at the
     // edge of the interaction (vdW accelerates the approach from there).
-    let gap0 = sc.vdw_cutoff + 0.2e-6;
+    let vdw_range = sc.vdw_cutoff;
+    let gap0 = vdw_range + 0.2e-6;
     let b = sc.box_size;
     let c = Vec3::new(0.5 * b.x, 0.5 * b.y, 0.5 * b.z);
     let v = spec.speed;
@@ -168,8 +169,9 @@ pub fn collide(
     let comm = Comm::serial();
     let mut samples: Vec<Sample> = Vec::new();
     let mut done_at: Option<u64> = None;
-    // After separation, fly on until every force is out of range and a few more steps.
-    let clear = gap0;
+    // After separation, fly on until every force is out of range (the vdW cutoff; contact
+    // forces end at touch) and a few more steps.
+    let clear = vdw_range;
     while sim.step < spec.max_steps && done_at.is_none_or(|d| sim.step < d + 10) {
         let chunk = 100.min(spec.max_steps - sim.step);
         sim.run(&comm, chunk, |s| {
@@ -234,11 +236,13 @@ pub fn collide(
         _ => (0.0, 0),
     };
     let max_overlap = peak(&gaps.iter().map(|g| -g).collect::<Vec<f64>>()).max(0.0);
+    // After the impact in the frame of the impact (the normal of first touch): the line of
+    // centres has turned as the spheres slid past each other.
     let st = &sim.store;
-    let (_, n1, v_rel1) = relative(st, spec.wall);
-    let vn1 = v_rel1.dot(&n1);
+    let (_, _, v_rel1) = relative(st, spec.wall);
+    let vn1 = v_rel1.dot(&n0);
     let vt1 = v_rel1.x;
-    let cpt1 = contact_point_t(st, n1, v_rel1);
+    let cpt1 = contact_point_t(st, n0, v_rel1);
     let separated = last.is_some();
     let nan_if_zero = |a: f64, b: f64| if b != 0.0 { a / b } else { f64::NAN };
     Ok(ImpactResult {

@@ -523,12 +523,14 @@ impl Series {
         }
         self.last_step = Some(s.step);
         if let Some((out, _)) = self.out.as_mut() {
-            // A failed progress line must not stop the run; finish() reports it.
+            // A failed progress line must not stop the run; finish() reports it. Flushed
+            // at once, so that the file can be watched during a long run.
             let _ = writeln!(
                 out,
                 "{},{:e},{:e},{:e},{},{}",
                 s.step, s.time, ke, s.totals.max_speed, s.totals.moving, contacts
-            );
+            )
+            .and_then(|_| out.flush());
         }
     }
 

@@ -196,3 +196,172 @@ fn impact_or_stick(v: f64) -> f64 {
     });
     (sim.store.v[1] - sim.store.v[0]).x.abs() / v
 }
+
+/// LIGGGHTS 3.8 oblique impacts with spin, Hertz history (tests/liggghts/in.oblique_pair
+/// and in.oblique_wall, `liggghts -var v V -var th TH -var w W -in in.oblique_wall`, line
+/// RESULT): (wall, v, angle from the normal in degrees, initial ω_y of sphere 1,
+/// then after the impact: v_x and |v_z| of sphere 1 relative to sphere 2 or the wall, ω_y).
+const LIGGGHTS_OBLIQUE: [(bool, f64, f64, f64, f64, f64, f64); 12] = [
+    (
+        false,
+        0.1,
+        30.0,
+        0.0,
+        0.0348982262444661,
+        0.0817915289386599,
+        -798.956444464083,
+    ),
+    (
+        false,
+        0.1,
+        30.0,
+        2000.0,
+        0.01268545306578,
+        0.0819450614017162,
+        96.1313319547325,
+    ),
+    (
+        false,
+        0.1,
+        60.0,
+        0.0,
+        0.0594917096040635,
+        0.0455500667969927,
+        -1420.22381982985,
+    ),
+    (
+        false,
+        0.1,
+        60.0,
+        2000.0,
+        0.0594109257211773,
+        0.0455516828571711,
+        575.737864068235,
+    ),
+    (
+        false,
+        1.0,
+        45.0,
+        0.0,
+        0.469126129385544,
+        0.630921972183089,
+        -14114.5652464417,
+    ),
+    (
+        false,
+        1.0,
+        45.0,
+        -5000.0,
+        0.519522164408092,
+        0.628177735852136,
+        -16651.5871437782,
+    ),
+    (
+        true,
+        0.1,
+        30.0,
+        0.0,
+        0.0341425519268762,
+        0.0822622754054913,
+        1577.74901621968,
+    ),
+    (
+        true,
+        0.1,
+        30.0,
+        2000.0,
+        0.0499735677113801,
+        0.0822622754054913,
+        2002.60572176236,
+    ),
+    (
+        true,
+        0.1,
+        60.0,
+        0.0,
+        0.057607856478908,
+        0.0475179266254677,
+        2890.99605409598,
+    ),
+    (
+        true,
+        0.1,
+        60.0,
+        2000.0,
+        0.0734560499067662,
+        0.0475179266254677,
+        3310.35058009609,
+    ),
+    (
+        true,
+        1.0,
+        45.0,
+        0.0,
+        0.425224663613993,
+        0.672053490650428,
+        27436.3938822461,
+    ),
+    (
+        true,
+        1.0,
+        45.0,
+        -5000.0,
+        0.380530762509805,
+        0.672053490650428,
+        26803.4512557631,
+    ),
+];
+
+fn oblique(lever: &str, wall: bool, v: f64, angle: f64, spin: f64) -> (f64, f64, f64) {
+    let sc = scene(&[
+        "contact.model=hertz_history",
+        &format!("contact.lever_arm={lever}"),
+    ]);
+    let spec = granpack::collide::ImpactSpec {
+        speed: v,
+        angle_deg: angle,
+        spin,
+        wall,
+        diameter: 2.0 * R,
+        max_steps: 10_000,
+    };
+    let r = granpack::collide::collide(&sc, &spec, None).expect("impact runs");
+    assert!(r.separated);
+    let th = angle.to_radians();
+    (
+        r.tangential_ratio * v * th.sin(),
+        r.normal_restitution * v * th.cos(),
+        r.spin_after,
+    )
+}
+
+#[test]
+fn oblique_impacts_with_spin_match_liggghts() {
+    for &(wall, v, angle, spin, vt, vn, w) in &LIGGGHTS_OBLIQUE {
+        // With LIGGGHTS' lever arm R - δ/2 the two codes do the same arithmetic in the same
+        // order on a two-body contact: 1e-6 relative (measured: 1e-12 for pairs, 5e-8 for
+        // the sliding 60° wall impacts).
+        let (gt, gn, gw) = oblique("r_minus_half_overlap", wall, v, angle, spin);
+        let rel = |a: f64, b: f64| ((a - b) / b).abs();
+        eprintln!(
+            "oblique wall={wall} v={v} θ={angle} ω={spin}: v_t {:.1e}, v_n {:.1e}, ω {:.1e} from LIGGGHTS",
+            rel(gt, vt),
+            rel(gn, vn),
+            rel(gw, w)
+        );
+        assert!(rel(gt, vt) < 1e-6 && rel(gn, vn) < 1e-6 && rel(gw, w) < 1e-6);
+        // With the paper's lever arm R (the default) the tangential terms change by
+        // O(δ/R) (δ/R = 0.011 at 0.1 m/s, 0.05 at 1 m/s): v_t and ω move by up to a few
+        // per cent; the normal rebound only through the turned line of centres of a pair.
+        let (rt, rn, rw) = oblique("radius", wall, v, angle, spin);
+        let dt = rel(rt, vt).max(rel(rw, w));
+        eprintln!(
+            "  lever arm R: v_t {:.1e}, v_n {:.1e}, ω {:.1e} from LIGGGHTS",
+            rel(rt, vt),
+            rel(rn, vn),
+            rel(rw, w)
+        );
+        assert!(dt > 1e-4 && dt < 0.1, "lever arm R vs R - δ/2: {dt:.2e}");
+        assert!(rel(rn, vn) < 0.1 * dt, "the normal rebound barely moves");
+    }
+}
