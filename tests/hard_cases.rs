@@ -1,0 +1,292 @@
+//! Hard cases for numerical stability and "a force switched off costs nothing":
+//! a 1:5 polydisperse bed whose neighbor list must hold every interacting pair, spheres
+//! overlapping the walls at the start, impacts up to 5 m/s against the Hertz closed form,
+//! the neighbor skin (bit-identical results), and components of zero strength against
+//! the same components switched off (bit-identical).
+
+mod common;
+use common::*;
+use granpack::engine::rng::{KeyedRng, Purpose};
+use granpack::engine::Simulation;
+use granpack::physics::Vec3;
+use rand::Rng;
+
+const R: f64 = 25e-6;
+
+/// 343 spheres with diameters 20–100 µm (ratio 1:5, uniform in d) on a jittered 102 µm
+/// lattice over the floor, none touching, thrown down at 0.3 m/s with random velocities and
+/// spins: they collapse into a wide-polydisperse bed where 20 µm spheres sit between
+/// 100 µm ones.
+fn wide_bed(sets: &[&str]) -> Simulation {
+    let mut all = vec![
+        "run.stop_at_equilibrium=false",
+        "box.size=[0.72e-3, 0.72e-3, 1.2e-3]",
+        "particles.distribution=uniform",
+        "particles.mean_diameter=60e-6",
+        "particles.spread=40e-6",
+        "box.reference_diameter=60e-6",
+        "particles.count=343",
+    ];
+    all.extend_from_slice(sets);
+    let sc = scene(&all);
+    let mut rng = KeyedRng::new(5, Purpose::Test, 0);
+    let a = 102e-6;
+    let mut parts = Vec::new();
+    for n in 0..343 {
+        let (i, j, k) = (n % 7, (n / 7) % 7, n / 49);
+        let d = rng.gen_range(20e-6..100e-6);
+        let x = [
+            a * (i as f64 + 0.5) + rng.gen_range(-0.5e-6..0.5e-6),
+            a * (j as f64 + 0.5) + rng.gen_range(-0.5e-6..0.5e-6),
+            a * (k as f64 + 0.5),
+        ];
+        let mut q = p(d / 2.0, x, [0.0; 3]);
+        q.v = Vec3::new(
+            rng.gen_range(-0.05..0.05),
+            rng.gen_range(-0.05..0.05),
+            rng.gen_range(-0.35..-0.25),
+        );
+        q.w = Vec3::new(rng.gen_range(-1e3..1e3), rng.gen_range(-1e3..1e3), 0.0);
+        parts.push(q);
+    }
+    sim_with(sc, &parts)
+}
+
+/// Every pair whose surface gap is below `range` (brute force over all pairs) is in the
+/// neighbor list; returns how many such pairs there are.
+fn assert_listed(sim: &Simulation, range: f64) -> usize {
+    let s = &sim.store;
+    let n = s.n_owned;
+    let mut want = 0;
+    for i in 0..n {
+        for j in i + 1..n {
+            let gap = (s.x[i] - s.x[j]).norm() - s.radius[i] - s.radius[j];
+            if gap < range {
+                want += 1;
+                let key = (s.id[i].min(s.id[j]), s.id[i].max(s.id[j]));
+                assert!(
+                    sim.nlist.keys.binary_search(&key).is_ok(),
+                    "step {}: interacting pair {key:?} (gap {gap:e} m, radii {:e}, {:e}) is not in the neighbor list",
+                    sim.step,
+                    s.radius[i],
+                    s.radius[j]
+                );
+            }
+        }
+    }
+    want
+}
+
+#[test]
+fn wide_polydispersity_lists_every_interacting_pair() {
+    for model in ["present", "hertz_history"] {
+        // e = 0.5 lets the Hertz-history bed collapse within the test as the present one does.
+        let mut sim = wide_bed(&[
+            &format!("contact.model={model}"),
+            "material.restitution=0.5",
+        ]);
+        let range = sim.scene.vdw_cutoff;
+        let mut checked = 0;
+        let mut most = 0;
+        for _ in 0..60 {
+            steps(&mut sim, 1000, |_| {});
+            most = most.max(assert_listed(&sim, range));
+            checked += 1;
+        }
+        let s = &sim.store;
+        let (lo, hi) = s
+            .radius
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), &r| (a.min(r), b.max(r)));
+        eprintln!(
+            "{model}: diameters {:.1}..{:.1} µm, {checked} checks, up to {most} interacting pairs, {} rebuilds",
+            2e6 * lo,
+            2e6 * hi,
+            sim.totals.rebuilds
+        );
+        assert!(hi / lo > 4.5, "the bed is 1:5 polydisperse");
+        assert!(most > 250, "the bed is dense ({most} pairs)");
+        assert!(
+            sim.totals.rebuilds > 5,
+            "the list was rebuilt as the bed moved"
+        );
+        assert!(s.x.iter().all(|x| x.iter().all(|c| c.is_finite())));
+    }
+}
+
+#[test]
+fn spheres_overlapping_the_walls_at_start_are_pushed_out_gently() {
+    // 64 spheres 60 µm apart on the floor, every one pressed 1% of its radius into it and
+    // the first row into the x- wall too, at rest, Hertz history without gravity: the walls
+    // push them out and the stored elastic energy is the most kinetic energy there can be.
+    let sc = scene(&[
+        "contact.model=hertz_history",
+        "run.gravity=[0.0, 0.0, 0.0]",
+        "run.stop_at_equilibrium=false",
+    ]);
+    let mat = sc.material;
+    let delta = 0.01 * R;
+    let mut parts = Vec::new();
+    let mut stored = 0.0;
+    // Hertz energy of a sphere pressed δ into a flat: (8/15) Y* sqrt(R) δ^{5/2}.
+    let energy = 8.0 / 15.0 * mat.y_eff * R.sqrt() * delta.powf(2.5);
+    for n in 0..64 {
+        let (i, j) = (n % 8, n / 8);
+        let x = if i == 0 {
+            R - delta
+        } else {
+            60e-6 * i as f64 + R
+        };
+        parts.push(p(R, [x, 60e-6 * j as f64 + R + 5e-6, R - delta], [0.0; 3]));
+        stored += energy * if i == 0 { 2.0 } else { 1.0 };
+    }
+    let mut sim = sim_with(sc, &parts);
+    let mut ke_max = 0.0f64;
+    steps(&mut sim, 2000, |s| {
+        ke_max = ke_max.max(s.store.kinetic_energy())
+    });
+    eprintln!("wall overlaps: KE max {ke_max:e} J, stored elastic energy {stored:e} J");
+    // A fraction of the stored energy is dissipated by the dashpot (e = 0.95); none may be
+    // created: 1e-6 for the integration error of the first steps.
+    assert!(
+        ke_max <= stored * (1.0 + 1e-6),
+        "KE {ke_max:e} > stored {stored:e}"
+    );
+    assert!(ke_max > 0.5 * stored, "the spheres were pushed out");
+    let s = &sim.store;
+    for k in 0..s.n_owned {
+        assert!(
+            s.x[k].z >= s.radius[k] && s.x[k].x >= s.radius[k],
+            "sphere {k} still overlaps a wall"
+        );
+        assert!(
+            s.v[k].norm() < 0.2,
+            "sphere {k} shot off at {} m/s",
+            s.v[k].norm()
+        );
+    }
+}
+
+#[test]
+fn impacts_up_to_5_m_s_stay_below_the_elastic_hertz_overlap() {
+    // Head-on Hertz-history impacts, sphere–sphere and sphere–wall, at the paper's dt: the
+    // peak overlap of a damped impact lies below the elastic closed form
+    // δ_max = (15 m* v² / (16 Y* sqrt(R*)))^{2/5} and, with e = 0.95, within 6% of it (the
+    // dashpot takes 5% of the energy); the rebound ratio stays within 2% of e even at
+    // 5 m/s, where a contact lasts only ~20 steps.
+    let sc = scene(&["contact.model=hertz_history"]);
+    let mat = sc.material;
+    let m = mat.mass(R);
+    for v in [1.0, 3.0, 5.0] {
+        for wall in [false, true] {
+            let (m_eff, r_eff) = if wall { (m, R) } else { (m / 2.0, R / 2.0) };
+            let d_el = (15.0 * m_eff * v * v / (16.0 * mat.y_eff * r_eff.sqrt())).powf(0.4);
+            let spec = granpack::collide::ImpactSpec {
+                speed: v,
+                angle_deg: 0.0,
+                spin: 0.0,
+                wall,
+                diameter: 2.0 * R,
+                max_steps: 10_000,
+            };
+            let r = granpack::collide::collide(&sc, &spec, None).unwrap();
+            eprintln!(
+                "v={v} wall={wall}: δ_max/δ_elastic = {:.4}, e = {:.5}, {} steps in contact",
+                r.max_overlap_m / d_el,
+                r.normal_restitution,
+                r.contact_steps
+            );
+            assert!(r.separated && r.kinetic_energy_ratio < 1.0);
+            assert!(r.max_overlap_m < d_el && r.max_overlap_m > 0.94 * d_el);
+            assert!((r.normal_restitution - 0.95).abs() < 0.02);
+        }
+    }
+}
+
+/// Positions, velocities and spins of the owned particles.
+fn final_state(sim: &Simulation) -> Vec<f64> {
+    let s = &sim.store;
+    s.x[..s.n_owned]
+        .iter()
+        .chain(&s.v[..s.n_owned])
+        .chain(&s.omega[..s.n_owned])
+        .flat_map(|v| v.iter().copied().collect::<Vec<f64>>())
+        .collect()
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+#[test]
+fn the_neighbor_skin_changes_speed_only() {
+    // The skin decides when the list is rebuilt and how many far pairs it carries; pairs
+    // beyond reach contribute nothing and sums run in id order, so the trajectory is the
+    // same to the bit with any skin.
+    for model in ["present", "hertz_history"] {
+        let mut bits = Vec::new();
+        let mut rebuilds = Vec::new();
+        for skin in ["2e-6", "10e-6", "40e-6"] {
+            let mut sim = wide_bed(&[
+                &format!("contact.model={model}"),
+                &format!("neighbor.skin={skin}"),
+            ]);
+            steps(&mut sim, 6000, |_| {});
+            bits.push(self::bits(&final_state(&sim)));
+            rebuilds.push(sim.totals.rebuilds);
+        }
+        eprintln!("{model}: rebuilds with skins 2, 10, 40 µm: {rebuilds:?}");
+        assert!(rebuilds[0] > rebuilds[1] && rebuilds[1] > rebuilds[2]);
+        assert!(
+            bits[0] == bits[1] && bits[1] == bits[2],
+            "{model}: skins differ"
+        );
+    }
+}
+
+/// Run the wide bed for 4000 steps with `sets`, after `tweak` on the validated scene.
+fn run_tweaked(sets: &[&str], tweak: impl Fn(&mut granpack::config::Scene)) -> Vec<f64> {
+    let mut sim = wide_bed(sets);
+    tweak(&mut sim.scene);
+    steps(&mut sim, 4000, |_| {});
+    final_state(&sim)
+}
+
+#[test]
+fn components_of_zero_strength_equal_components_switched_off() {
+    // A scene with Ha = 0 (or μ_r = 0) drops the component from the force loop
+    // altogether. Forcing the component's code path on with zero strength must give the
+    // same state (equal values; a zero may differ in its sign bit): the switched-off loop
+    // leaves out nothing but work. Likewise μ_s = 0 against the tangential part compiled
+    // out, and zero dashpots (γ = 0, e = 1) against damping off.
+    let off = run_tweaked(&["contact.van_der_waals=false"], |_| {});
+    let zero_ha = run_tweaked(&["material.hamaker=0.0"], |s| {
+        assert!(!s.components.vdw, "Ha = 0 switches vdW off");
+        s.components.vdw = true;
+        s.vdw_cutoff = 2.5e-6;
+    });
+    assert!(off == zero_ha, "vdW with Ha = 0 differs from vdW off");
+
+    let off = run_tweaked(&["contact.rolling_friction=false"], |_| {});
+    let zero = run_tweaked(&["material.rolling_friction=0.0"], |s| {
+        assert!(!s.components.rolling);
+        s.components.rolling = true;
+    });
+    assert!(off == zero, "rolling with μ_r = 0 differs from rolling off");
+
+    for model in ["present", "hertz_history"] {
+        let m = format!("contact.model={model}");
+        let off = run_tweaked(&[&m, "contact.tangential=false"], |_| {});
+        let zero = run_tweaked(&[&m, "material.sliding_friction=0.0"], |_| {});
+        assert!(off == zero, "{model}: μ_s = 0 differs from tangential off");
+        let off = run_tweaked(&[&m, "contact.normal_damping=false"], |_| {});
+        let zero = run_tweaked(
+            &[&m, "material.damping_time=0.0", "material.restitution=1.0"],
+            |_| {},
+        );
+        assert!(
+            off == zero,
+            "{model}: zero damping differs from damping off"
+        );
+    }
+}
