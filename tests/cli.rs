@@ -214,6 +214,18 @@ fn a_short_run_writes_final_h5_and_stats_json() {
         }
     }
     assert_eq!(stats["steps"], 4000);
+    // The progress as a time series: a line per progress report (every 1000 steps).
+    let series = std::fs::read_to_string(dir.join("series.csv")).unwrap();
+    let lines: Vec<&str> = series.lines().collect();
+    assert_eq!(
+        lines[0],
+        "step,time_s,kinetic_energy_j,max_speed_m_s,moving_particles,contacts"
+    );
+    let steps: Vec<&str> = lines[1..]
+        .iter()
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(steps, ["1000", "2000", "3000", "4000"]);
     assert!(stats["equilibrium"]["criterion"]
         .as_str()
         .unwrap()
@@ -227,6 +239,13 @@ fn a_short_run_writes_final_h5_and_stats_json() {
     }
     let r: Vec<f64> = f.dataset("particles/radius").unwrap().read_raw().unwrap();
     assert!(r.iter().all(|&x| x == 25e-6));
+    for name in ["vdw_force", "contact_force"] {
+        let ds = f.dataset(&format!("particles/{name}")).unwrap();
+        assert_eq!(ds.shape(), vec![300, 3], "{name}");
+    }
+    let m = stats["contacts"].as_u64().unwrap() as usize;
+    assert_eq!(f.dataset("contacts/pair_ids").unwrap().shape(), vec![m, 2]);
+    assert_eq!(f.dataset("contacts/normal_force").unwrap().shape(), vec![m]);
     let cfg: hdf5::types::VarLenUnicode = f.attr("config").unwrap().read_scalar().unwrap();
     assert!(
         cfg.as_str().contains("count = 300"),
@@ -271,4 +290,168 @@ fn runs_under_mpirun() {
     );
     assert!(dir.join("stats.json").exists());
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn paper_configs_are_valid_and_build_on_the_default_scene() {
+    let mut n = 0;
+    for e in std::fs::read_dir(Path::new(ROOT).join("configs/paper")).unwrap() {
+        let path = e.unwrap().path();
+        if path.extension().is_some_and(|x| x == "toml") {
+            let p = path.to_string_lossy();
+            let out = granpack(&["check", &p]);
+            assert!(
+                out.status.success(),
+                "{p}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            n += 1;
+        }
+    }
+    assert_eq!(n, 19, "18 cases and their base");
+    // The 50 µm monosized present-model case is the default scene, key by key, but for the
+    // study's checkpoint cadence: the base chain merges tables key by key.
+    let case = granpack::config::load(&format!("{ROOT}/configs/paper/mono50_present.toml"), &[])
+        .unwrap()
+        .config;
+    let mut default = granpack::config::load(&format!("{ROOT}/configs/default.toml"), &[])
+        .unwrap()
+        .config;
+    default.run.checkpoint_every = 20000;
+    default.run.checkpoint_keep = 1;
+    assert_eq!(case, default);
+    let gauss = granpack::config::load(
+        &format!("{ROOT}/configs/paper/gauss70_hertz_history.toml"),
+        &[],
+    )
+    .unwrap()
+    .config;
+    assert_eq!(gauss.particles.distribution, "gaussian");
+    assert_eq!(gauss.particles.mean_diameter, 70e-6);
+    assert_eq!(gauss.contact.model, "hertz_history");
+    assert_eq!(gauss.particles.spread, default.particles.spread);
+}
+
+#[test]
+fn analyse_measures_final_h5_and_text_dumps_as_the_run_did() {
+    let dir = tmp("analyse");
+    let d = dir.to_string_lossy().to_string();
+    let mut args = vec!["run", "configs/default.toml", "--out", &d];
+    args.extend_from_slice(&SHORT);
+    assert!(granpack(&args).status.success());
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("stats.json")).unwrap()).unwrap();
+    let h5 = dir.join("final.h5").to_string_lossy().to_string();
+    let out = granpack(&["analyse", "configs/default.toml", &h5]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let a: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // The same bed, the same code: every figure the run wrote, exactly.
+    for k in [
+        "porosity_core",
+        "porosity_bed",
+        "coordination_number",
+        "coordination_number_core",
+        "rdf",
+        "forces",
+        "layers",
+        "coordination_vs_contact_factor",
+        "normal_force_per_contact",
+    ] {
+        assert_eq!(a[k], stats[k], "analyse {k}");
+    }
+    assert_eq!(a["forces_available"], true);
+    // A LIGGGHTS `dump custom ... id radius x y z` of the same bed (Rust prints f64 so that
+    // it reads back exactly), in reverse order: the structure figures are the same.
+    let f = hdf5::File::open(dir.join("final.h5")).unwrap();
+    let id: Vec<u64> = f.dataset("particles/id").unwrap().read_raw().unwrap();
+    let r: Vec<f64> = f.dataset("particles/radius").unwrap().read_raw().unwrap();
+    let x: Vec<f64> = f.dataset("particles/position").unwrap().read_raw().unwrap();
+    let mut text = format!(
+        "ITEM: TIMESTEP\n4000\nITEM: NUMBER OF ATOMS\n{}\nITEM: ATOMS id radius x y z\n",
+        id.len()
+    );
+    for k in (0..id.len()).rev() {
+        text += &format!(
+            "{} {} {} {} {}\n",
+            id[k],
+            r[k],
+            x[3 * k],
+            x[3 * k + 1],
+            x[3 * k + 2]
+        );
+    }
+    let dump = dir.join("dump.txt");
+    std::fs::write(&dump, text).unwrap();
+    let out = granpack(&["analyse", "configs/default.toml", &dump.to_string_lossy()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let b: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for k in ["porosity_core", "coordination_number_core", "rdf", "layers"] {
+        assert_eq!(b[k], stats[k], "dump {k}");
+    }
+    assert_eq!(b["forces_available"], false);
+    // A missing or unreadable particle file is one line and exit 2.
+    assert_one_line_error(
+        &granpack(&["analyse", "configs/default.toml", "tests/bad/none.h5"]),
+        "cannot read particle file",
+        "analyse missing file",
+    );
+    assert_one_line_error(
+        &granpack(&["analyse", "configs/default.toml", "configs/default.toml"]),
+        "no particles in the file",
+        "analyse a config",
+    );
+    assert_one_line_error(
+        &granpack(&["analyse", "configs/default.toml"]),
+        "needs a particle file",
+        "analyse without file",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn collide_prints_its_measures_and_refuses_bad_options() {
+    let out = granpack(&[
+        "collide",
+        "configs/default.toml",
+        "--set",
+        "contact.model=hertz_history",
+        "--speed",
+        "0.1",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // LIGGGHTS 3.8 on the same impact (tests/impacts.rs): 0.950546702257023.
+    let e = r["normal_restitution"].as_f64().unwrap();
+    assert!((e - 0.950546702257023).abs() < 2e-5, "e = {e}");
+    assert_eq!(r["separated"], true);
+    assert!(
+        r["tangential_ratio"].is_null(),
+        "head-on: no tangential ratio"
+    );
+    for (args, expect) in [
+        (vec!["--angle", "95"], "--angle: must be in [0, 90)"),
+        (
+            vec!["--speed", "fast"],
+            "--speed: `fast` is not a valid number",
+        ),
+        (vec!["--speed", "-1"], "--speed: must be > 0"),
+        (vec!["--diameter", "1"], "--diameter: must be in"),
+        (vec!["--out", "x"], "unknown option `--out` for `collide`"),
+    ] {
+        let mut a = vec!["collide", "configs/default.toml"];
+        a.extend(args);
+        assert_one_line_error(&granpack(&a), expect, &a.join(" "));
+    }
 }

@@ -286,3 +286,48 @@ fn stabilised_dashpot_is_untouched_below_the_limit_and_bounded_above() {
     assert_eq!(d.scale(5.0), 0.1);
     assert_eq!(Dashpot::EXPLICIT.scale(1e9), 1.0);
 }
+
+#[test]
+fn clipped_normal_force_never_pulls() {
+    // At the end of a contact the spheres part faster than the overlap relaxes, and the
+    // dashpot term of Eq 2 (or Eq 13) outweighs the spring: F_n = K δ - 1.5 γ K v_n < 0 for
+    // v_n > δ / (1.5 γ). With contact.clip_normal_force the contact force is max(F_n, 0)
+    // (and then so is the Coulomb limit of the tangential force); below that speed the
+    // two laws agree exactly.
+    let sc = scene(&["contact.model=present"]);
+    let mat = sc.material;
+    let delta = 1e-9;
+    let v_cross = delta / (1.5 * mat.gamma);
+    for clip in [false, true] {
+        let p = Present::<true, true>::new(&mat, true, clip, H_MIN, H_CUT, 2e-7);
+        let h = HertzHistory::<true>::new(&mat, true, clip, 2e-7);
+        for (v_n, pulls) in [(0.5 * v_cross, false), (2.0 * v_cross, true)] {
+            // Receding (v_n > 0) with some sliding, so that the tangential part is live.
+            let g = geom(-delta, R, R, Vec3::new(v_n, 1e-4, 0.0), false);
+            let fp = p.pair(&g, &mut Vec3::new(0.0, 1e-12, 0.0), &Dashpot::EXPLICIT);
+            let r_eff = R / 2.0;
+            let kn = 4.0 / 3.0 * mat.y_eff * (r_eff * delta).sqrt();
+            let literal = kn * delta - 1.5 * mat.gamma * kn * v_n;
+            assert_eq!(literal < 0.0, pulls);
+            let want = if clip { literal.max(0.0) } else { literal };
+            assert!(
+                (fp.normal.x - want).abs() <= 1e-12 * literal.abs(),
+                "present clip={clip} v_n={v_n}: {} vs {want}",
+                fp.normal.x
+            );
+            if clip && pulls {
+                assert_eq!(fp.normal_mag, 0.0);
+                assert_eq!(fp.tangential, Vec3::zeros(), "no load, no friction");
+                assert!(fp.vdw.x < 0.0, "vdW is not a contact force: still attracts");
+            }
+            // Hertz history: the same at a receding speed large enough for its dashpot.
+            let g = geom(-delta, R, R, Vec3::new(1e3 * v_n, 0.0, 0.0), false);
+            let fh = h.pair(&g, &mut Vec3::zeros(), &Dashpot::EXPLICIT);
+            if clip {
+                assert!(fh.normal.x >= 0.0);
+            } else if pulls {
+                assert!(fh.normal.x < 0.0, "Eq 13 unclipped pulls: {}", fh.normal.x);
+            }
+        }
+    }
+}
