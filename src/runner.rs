@@ -469,6 +469,7 @@ fn settle(comm: &Comm, mut sim: Simulation, path: &str, out_dir: &Path, t0: Inst
             normal_force: &normals,
         },
         &scene.config_text,
+        scene.box_size.into(),
         sim.step,
         sim.time,
     )?;

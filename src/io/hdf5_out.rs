@@ -2,7 +2,7 @@
 //!
 //! /particles/{id, radius, position, velocity, angular_velocity, vdw_force,
 //! contact_force}, /contacts/{pair_ids, normal_force}, root attributes `config` (the
-//! effective scene TOML), `granpack_version`, `step`, `time`.
+//! effective scene TOML), `granpack_version`, `box_size`, `step`, `time`.
 
 use super::{commit, temp_path};
 use crate::error::{Error, Result};
@@ -31,6 +31,7 @@ pub fn write_final(
     bed: &GlobalBed,
     contacts: &Contacts,
     config_text: &str,
+    box_size: [f64; 3],
     step: u64,
     time: f64,
 ) -> Result<()> {
@@ -51,6 +52,12 @@ pub fn write_final(
             .create("granpack_version")
             .map_err(e)?
             .write_scalar(&version)
+            .map_err(e)?;
+        file.new_attr::<f64>()
+            .shape(3)
+            .create("box_size")
+            .map_err(e)?
+            .write_raw(&box_size)
             .map_err(e)?;
         file.new_attr::<u64>()
             .create("step")
