@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Benchmark (not a test): the default scene settling for a fixed number of steps.
-#  1. granpack and LIGGGHTS 3.8 (../shared/reference/liggghts/in.mono50_hertz_history,
+#  1. granpack and LIGGGHTS 3.8 (bench/liggghts/in.mono50_hertz_history,
 #     when `liggghts` is installed: GRANPACK_WITH_LIGGGHTS=1 scripts/setup.sh), Hertz-history
 #     model, on 1 rank and on 2 ranks (LIGGGHTS split along x: -var px 2);
 #  2. granpack, present model (the paper's), 1 and 2 ranks.
@@ -28,7 +28,7 @@ run_gp() { # ranks, name, extra --set args...
 }
 ratio() { python3 -c "print(f'{$1/$2:.3f}')"; }
 
-LIG_IN="$ROOT/../shared/reference/liggghts/in.mono50_hertz_history"
+LIG_IN="$ROOT/bench/liggghts/in.mono50_hertz_history"
 run_lig() { # ranks
   local dir="$TMP/lig$1"
   mkdir -p "$dir" && cp "$LIG_IN" "$dir/in.scene"

@@ -10,7 +10,8 @@
 //!
 //! Against a wall the same formulas hold with R* = R_i, m* = m_i and the same Y*, G*.
 //! One difference from LIGGGHTS, documented in docs/model.md: the contact-point velocity
-//! uses the radii R_i, R_j (physics-notes.md), LIGGGHTS uses R - δ/2 (an O(δ/R) change).
+//! uses the radii R_i, R_j (the paper's Eq 6), LIGGGHTS uses R - δ/2 (an O(δ/R) change;
+//! `contact.lever_arm = "r_minus_half_overlap"` takes LIGGGHTS' choice).
 
 use super::material::Material;
 use super::{ContactForce, ContactGeom, ContactLaw, Dashpot, Vec3};

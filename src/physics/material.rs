@@ -1,7 +1,7 @@
 //! Material constants and the quantities derived from them once per scene.
 //!
 //! Particles and walls share one material (Table 1). Mixing rules for identical
-//! materials: Y* = Y / (2 (1 - ν²)), G* = Y / (4 (2 - ν)(1 + ν)) (physics-notes.md).
+//! materials: Y* = Y / (2 (1 - ν²)), G* = Y / (4 (2 - ν)(1 + ν)) (docs/model.md).
 
 use std::f64::consts::PI;
 

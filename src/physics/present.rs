@@ -1,5 +1,5 @@
 //! The paper's "present model" (Dou, Mao & Zhang 2014, Eqs 2-7, 11-12, corrected as in
-//! physics-notes.md and docs/model.md):
+//! docs/model.md):
 //!
 //! - normal: F_n = (K_n δ - 1.5 γ K_n v_n) n, K_n = 4/3 Y* sqrt(R* δ)          (Eqs 2-3)
 //! - tangential: Mindlin–Deresiewicz no-slip law with history ξ = ∫ v_t dt,

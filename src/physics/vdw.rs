@@ -1,6 +1,6 @@
 //! Van der Waals attraction between spheres and between a sphere and a flat wall.
 //!
-//! Hamaker (1937) forces, the corrected Eq 11 of the paper (physics-notes.md). The gap is
+//! Hamaker (1937) forces, the corrected Eq 11 of the paper (docs/model.md). The gap is
 //! clamped to h ≥ h_min by the caller's law, also while overlapping.
 
 /// Magnitude of the Hamaker sphere–sphere force (attractive) at surface gap `h` > 0:
