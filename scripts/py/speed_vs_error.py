@@ -117,10 +117,10 @@ def two_body(gp, quick):
     fractions = [0.05, 0.0924, 0.2] if quick else DT_FRACTIONS
     res = {}
     for model, sets in MODELS.items():
-        for mode in ("stabilised", "explicit"):
+        for mode in ("stabilised",) if quick else ("stabilised", "explicit"):
             if model == "hertz_history" and mode == "explicit":
                 continue  # identical: the Hertz-history dashpot never reaches the limiter
-            for v in (0.1, 1.0):
+            for v in (0.1,) if quick else (0.1, 1.0):
                 key = f"{model}/{mode}/v{v}"
                 ref_dt = 0.002 * T_R
                 base = sets + [f"contact.damping_integration={mode}"]
@@ -211,6 +211,31 @@ def skins(gp, quick):
     return out
 
 
+COMPONENTS = [
+    ("present, all components (the paper)", ["contact.model=present"]),
+    ("present, vdW off", ["contact.model=present", "contact.van_der_waals=false"]),
+    ("present, rolling friction off", ["contact.model=present", "contact.rolling_friction=false"]),
+    ("present, tangential off", ["contact.model=present", "contact.tangential=false"]),
+    ("present, vdW and rolling off", ["contact.model=present", "contact.van_der_waals=false",
+                                      "contact.rolling_friction=false"]),
+    ("hertz_history", ["contact.model=hertz_history"]),
+    ("hertz_history, tangential off", ["contact.model=hertz_history", "contact.tangential=false"]),
+]
+
+
+def components(gp, quick):
+    """Speed of the reference scene with each component off, the same 200 000 steps
+    (pouring and settling), one after the other."""
+    q = ["particles.count=300", "box.size=[4.05e-4, 4.05e-4, 4.86e-4]", "run.max_steps=3000"] if quick \
+        else ["run.max_steps=200000"]
+    out = {}
+    for label, sets in COMPONENTS:
+        name = "components/" + label.replace(", ", "_").replace(" ", "_")
+        out[name] = {"label": label, "stats": gp.run(name, sets + q + ["run.stop_at_equilibrium=false",
+                                                                         "run.checkpoint_interval=0"])}
+    return out
+
+
 def same_bits(a, b):
     with h5py.File(a) as fa, h5py.File(b) as fb:
         for k in ("position", "velocity", "angular_velocity"):
@@ -226,7 +251,7 @@ def main():
     ap.add_argument("--config", required=True)
     ap.add_argument("--work", required=True)
     ap.add_argument("--ranks", type=int, default=1)
-    ap.add_argument("--only", default="two_body,beds,cutoffs,skins")
+    ap.add_argument("--only", default="two_body,beds,cutoffs,skins,components")
     ap.add_argument("--quick", action="store_true")
     a = ap.parse_args()
     os.makedirs(a.work, exist_ok=True)
@@ -234,7 +259,8 @@ def main():
     path = os.path.join(a.work, "results.json")
     results = json.load(open(path)) if os.path.exists(path) else {}
     for part in a.only.split(","):
-        results[part] = {"two_body": two_body, "beds": beds, "cutoffs": cutoffs, "skins": skins}[part](gp, a.quick)
+        results[part] = {"two_body": two_body, "beds": beds, "cutoffs": cutoffs, "skins": skins,
+                         "components": components}[part](gp, a.quick)
         with open(path, "w") as f:
             json.dump(results, f, indent=1)
     print(f"speed_vs_error: results in {path}")
