@@ -290,3 +290,49 @@ fn components_of_zero_strength_equal_components_switched_off() {
         );
     }
 }
+
+#[test]
+fn dense_bed_at_the_largest_dt_granpack_accepts_stays_bounded() {
+    // The hard bed of tests/mpi.rs (600 spheres of 22–79 µm collapsing, where the dashpot
+    // stability number of the present model reaches ~5 at the paper's dt) at 0.95 of the
+    // Rayleigh time of its smallest sphere, just below the largest dt a scene may have:
+    // both models stay bounded and come to rest (KE below the initial potential energy,
+    // falling by 100 within 30 ms), with the stabilised dashpot carrying the present
+    // model past dt·Σc/m = 20.
+    let dir = std::env::temp_dir().join(format!("granpack-largest-dt-{}", std::process::id()));
+    let path = hard_bed_scene(&dir);
+    for model in ["present", "hertz_history"] {
+        let probe = granpack::config::load(&path, &[format!("contact.model={model}")]).unwrap();
+        let probe = granpack::config::Scene::new(&probe).unwrap();
+        let dt = 0.95 * probe.material.rayleigh_time(0.5 * probe.min_diameter);
+        let sets = [format!("contact.model={model}"), format!("run.dt={dt:e}")];
+        let scene =
+            granpack::config::Scene::new(&granpack::config::load(&path, &sets).unwrap()).unwrap();
+        let mut sim = Simulation::new(scene, &granpack::parallel::Comm::serial()).unwrap();
+        let s0 = &sim.store;
+        let pe0: f64 = (0..s0.n_owned)
+            .map(|k| s0.mass[k] * 9.81 * (s0.x[k].z - s0.radius[k]))
+            .sum();
+        let ke0 = s0.kinetic_energy();
+        let n = (30e-3 / dt) as u64;
+        let mut ke_max = 0.0f64;
+        steps(&mut sim, n, |s| {
+            ke_max = ke_max.max(s.store.kinetic_energy())
+        });
+        let ke_end = sim.store.kinetic_energy();
+        eprintln!(
+            "{model} at dt = {dt:.3e} s ({n} steps): KE max {ke_max:.3e} J (PE {pe0:.3e} J), end {ke_end:.3e} J, max dt·Σc/m {:.2}",
+            sim.totals.max_damp_number
+        );
+        assert!(
+            ke_max < pe0 + ke0,
+            "{model}: KE {ke_max:e} above the energy available"
+        );
+        assert!(
+            ke_end < 1e-2 * ke_max,
+            "{model}: the bed did not come to rest"
+        );
+        assert!(sim.store.x.iter().all(|x| x.iter().all(|c| c.is_finite())));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
