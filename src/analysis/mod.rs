@@ -212,6 +212,21 @@ pub(crate) mod test_util {
         }
     }
 
+    /// Simple cubic block of touching spheres (spacing `d`), `n × n` per layer, `layers`
+    /// high, standing on the floor in the corner of the box.
+    pub fn simple_cubic(d: f64, n: usize, layers: usize) -> (Vec<Vec3>, Vec<f64>) {
+        let mut p = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                for k in 0..layers {
+                    p.push(Vec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * d);
+                }
+            }
+        }
+        let r = vec![d / 2.0; p.len()];
+        (p, r)
+    }
+
     /// FCC lattice of cube side `a` over unit cells `from..to` (per axis), touching
     /// spheres of radius `a / (2√2)`.
     pub fn fcc_lattice(a: f64, from: [i32; 3], to: [i32; 3]) -> (Vec<Vec3>, Vec<f64>) {
@@ -262,15 +277,7 @@ mod tests {
         // bed and the core, CN 6 in the core. d = 1.01 L puts the spacing mid-bin.
         let d = 5.05e-5;
         let (nx, nz) = (10, 8);
-        let mut p = Vec::new();
-        for i in 0..nx {
-            for j in 0..nx {
-                for k in 0..nz {
-                    p.push(Vec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * d);
-                }
-            }
-        }
-        let r = vec![d / 2.0; p.len()];
+        let (p, r) = super::test_util::simple_cubic(d, nx, nz);
         let b = Vec3::new(nx as f64 * d, nx as f64 * d, 2.0 * nz as f64 * d);
         let s = run(&p, &r, b, d);
         let want = 1.0 - PI / 6.0;

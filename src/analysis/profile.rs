@@ -117,21 +117,8 @@ pub fn contact_factor_sweep(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::analysis::test_util::simple_cubic;
     use std::f64::consts::PI;
-
-    /// Simple cubic block of touching spheres (spacing d) standing on the floor.
-    fn sc_block(d: f64, n: usize, layers: usize) -> (Vec<Vec3>, Vec<f64>) {
-        let mut p = Vec::new();
-        for i in 0..n {
-            for j in 0..n {
-                for k in 0..layers {
-                    p.push(Vec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * d);
-                }
-            }
-        }
-        let r = vec![d / 2.0; p.len()];
-        (p, r)
-    }
 
     #[test]
     fn layers_of_a_simple_cubic_block() {
@@ -139,7 +126,7 @@ mod tests {
         // CN 4 in-plane + 2 (bottom and top planes: 1) minus the edges.
         let d = 1.0;
         let (n, nl) = (6, 5);
-        let (p, r) = sc_block(d, n, nl);
+        let (p, r) = simple_cubic(d, n, nl);
         let b = Vec3::new(n as f64, n as f64, 10.0);
         let ls = layers(&p, &r, b, nl as f64, d, 1.01);
         assert_eq!(ls.len(), nl);
