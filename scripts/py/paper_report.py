@@ -213,14 +213,14 @@ def factors(runs):
 
 
 def hold(runs):
-    rows = ["| bed held for | model | steps | porosity core | CN core | kinetic energy (J) | "
-            "largest move since equilibrium (d) | rms move (d) |",
-            "|---|---|---|---|---|---|---|---|"]
+    rows = ["| bed held for | model | steps | porosity core | CN core | kinetic energy at the end (J) | "
+            "largest KE while held (J) | move since equilibrium (d): largest | 99th percentile | rms |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for model in ("present", "hertz_history"):
-        base = f"mono50_{model}/seed-20140103"
-        base_dir = os.path.join(runs.root, base)
-        if not os.path.exists(os.path.join(base_dir, "final.h5")):
+        # The chain holds the first seed of the case (paper.sh).
+        if f"mono50_{model}" not in runs.groups:
             continue
+        base_dir = runs.groups[f"mono50_{model}"][0][0]
         with h5py.File(os.path.join(base_dir, "final.h5")) as f:
             x0 = f["particles/position"][:]
             d = 2 * f["particles/radius"][:].mean()
@@ -230,15 +230,21 @@ def hold(runs):
         for k in (1, 3, 10):
             g = f"hold/{model}_x{k}"
             if g in runs.groups:
-                entries.append((f"+{k}× settling time" if k == 1 else f"+{k}× more", runs.groups[g][0][0],
-                                runs.groups[g][0][1]))
+                held = {1: 1, 3: 4, 10: 14}[k]
+                entries.append((f"{held}× its settling time", runs.groups[g][0][0], runs.groups[g][0][1]))
         for label, run, s in entries:
             with h5py.File(os.path.join(run, "final.h5")) as f:
                 x = f["particles/position"][:]
             move = np.linalg.norm(x - x0, axis=1) / d
+            ke_max = "—"
+            series = os.path.join(run, "series.csv")
+            if run != base_dir and os.path.exists(series):
+                a = np.genfromtxt(series, delimiter=",", names=True)
+                held = a["kinetic_energy_j"][a["step"] > s0["steps"]]
+                ke_max = f"{held.max():.3e}" if len(held) else "—"
             rows.append(f"| {label} | {model} | {s['steps']} | {s['porosity_core']:.4f} | "
-                        f"{s['coordination_number_core']:.3f} | {s['kinetic_energy_j']:.3e} | "
-                        f"{move.max():.2e} | {np.sqrt((move**2).mean()):.2e} |")
+                        f"{s['coordination_number_core']:.3f} | {s['kinetic_energy_j']:.3e} | {ke_max} | "
+                        f"{move.max():.2e} | {np.percentile(move, 99):.2e} | {np.sqrt((move**2).mean()):.2e} |")
     return "\n".join(rows)
 
 
