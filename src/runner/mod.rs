@@ -1,10 +1,17 @@
-//! What `granpack run` and `granpack check` do: load, validate, settle, measure, write.
+//! What the commands do: `check`, `run` and `restart` (load, validate, settle, measure,
+//! write) here; `analyse` and `collide` in [`tools`]; the run's side outputs (series.csv,
+//! trace.txt) in [`outputs`].
 //!
 //! Collective on every rank: each rank reads the same scene, so input errors are seen
 //! by all of them alike; rank 0 alone logs, checks the output folder and writes files.
 
+mod outputs;
+mod tools;
+
+use outputs::{Series, Tracer};
+pub use tools::{analyse, collide};
+
 use crate::analysis::{self, AnalysisParams, BedInput};
-use crate::cli;
 use crate::config::{self, Scene};
 use crate::engine::init;
 use crate::engine::Simulation;
@@ -29,117 +36,6 @@ pub fn check(comm: &Comm, path: &str, sets: &[String]) -> Result<()> {
             println!("  {k:<w$}  {v}");
         }
     }
-    Ok(())
-}
-
-/// What `granpack analyse` prints.
-#[derive(serde::Serialize)]
-struct AnalysisReport {
-    granpack_version: String,
-    config: String,
-    particle_file: String,
-    particles: usize,
-    /// Per-particle forces were in the file (final.h5); otherwise `forces` is empty.
-    forces_available: bool,
-    #[serde(flatten)]
-    bed: crate::analysis::BedStats,
-    normal_force_per_contact: Option<crate::analysis::Histogram>,
-}
-
-/// `granpack analyse`: the bed analysis of a particle file, as JSON on stdout (rank 0).
-pub fn analyse(comm: &Comm, path: &str, particles: &str, sets: &[String]) -> Result<()> {
-    let scene = load_scene(path, sets)?;
-    let bed = io::particles::read(Path::new(particles))?;
-    if !comm.is_root() {
-        return Ok(());
-    }
-    let params = AnalysisParams::from_config(&scene.config.analysis);
-    let none: Vec<crate::physics::Vec3> = Vec::new();
-    let zeros = vec![crate::physics::Vec3::zeros(); bed.x.len()];
-    let stats = analysis::analyse(
-        &BedInput {
-            positions: &bed.x,
-            radii: &bed.radius,
-            box_size: scene.box_size,
-            mean_diameter: scene.mean_diameter,
-            vdw_force: bed.vdw.as_deref().unwrap_or(&none),
-            contact_force: bed.contact.as_deref().unwrap_or(&zeros),
-        },
-        &params,
-    );
-    let unit = params.unit_force;
-    let report = AnalysisReport {
-        granpack_version: env!("CARGO_PKG_VERSION").into(),
-        config: path.into(),
-        particle_file: particles.into(),
-        particles: bed.x.len(),
-        forces_available: bed.contact.is_some(),
-        bed: stats,
-        normal_force_per_contact: bed.normal_force.as_ref().map(|f| {
-            analysis::histogram(
-                &f.iter().map(|x| x / unit).collect::<Vec<f64>>(),
-                params.force_bins,
-            )
-        }),
-    };
-    println!(
-        "{}",
-        serde_json::to_string_pretty(&report).expect("analysis serialises")
-    );
-    Ok(())
-}
-
-/// `granpack collide`: one impact on rank 0, its measures as JSON on stdout.
-pub fn collide(comm: &Comm, path: &str, sets: &[String], a: &cli::CollideArgs) -> Result<()> {
-    let scene = load_scene(path, sets)?;
-    let spec = crate::collide::ImpactSpec {
-        speed: a.speed.unwrap_or(0.1),
-        angle_deg: a.angle_deg.unwrap_or(0.0),
-        spin: a.spin.unwrap_or(0.0),
-        wall: a.wall,
-        diameter: a.diameter.unwrap_or(scene.mean_diameter),
-        max_steps: a.max_steps.unwrap_or(200_000),
-    };
-    if !(spec.speed.is_finite() && spec.speed > 0.0) {
-        return Err(Error::input(format!(
-            "--speed: must be > 0 m/s, got {}",
-            spec.speed
-        )));
-    }
-    if !(spec.angle_deg.is_finite() && (0.0..90.0).contains(&spec.angle_deg)) {
-        return Err(Error::input(format!(
-            "--angle: must be in [0, 90) degrees from the normal, got {}",
-            spec.angle_deg
-        )));
-    }
-    if !spec.spin.is_finite() {
-        return Err(Error::input("--spin: must be finite"));
-    }
-    let d_max = scene.box_size.min() / 4.0;
-    if !(spec.diameter > 0.0 && spec.diameter < d_max) {
-        return Err(Error::input(format!(
-            "--diameter: must be in (0, {d_max:.3e}) m (a quarter of the box), got {}",
-            spec.diameter
-        )));
-    }
-    if !comm.is_root() {
-        return Ok(());
-    }
-    let mut file = match &a.trace {
-        Some(t) => Some(std::io::BufWriter::new(std::fs::File::create(t).map_err(
-            |e| Error::input(format!("--trace {t}: cannot create: {e}")),
-        )?)),
-        None => None,
-    };
-    let result = crate::collide::collide(
-        &scene,
-        &spec,
-        file.as_mut().map(|f| f as &mut dyn std::io::Write),
-    )?;
-    println!(
-        "{}",
-        serde_json::to_string_pretty(&result).expect("impact results serialise")
-    );
     Ok(())
 }
 
@@ -476,133 +372,6 @@ fn settle(comm: &Comm, mut sim: Simulation, path: &str, out_dir: &Path, t0: Inst
     stats::write(&out_dir.join("stats.json"), &report)?;
     print_summary(&report, out_dir);
     Ok(())
-}
-
-/// DIR/series.csv: the run's progress as a time series, one line per progress report and
-/// one at the end (rank 0). A restart appends to it.
-struct Series {
-    out: Option<(std::io::BufWriter<std::fs::File>, PathBuf)>,
-    last_step: Option<u64>,
-}
-
-impl Series {
-    const HEADER: &'static str =
-        "step,time_s,kinetic_energy_j,max_speed_m_s,moving_particles,contacts";
-
-    fn open(comm: &Comm, dir: &Path, fresh: bool) -> Result<Series> {
-        if !comm.is_root() {
-            return Ok(Series {
-                out: None,
-                last_step: None,
-            });
-        }
-        let path = dir.join("series.csv");
-        let err = |e: std::io::Error| Error::run(format!("{}: cannot write: {e}", path.display()));
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .append(!fresh)
-            .write(true)
-            .truncate(fresh)
-            .open(&path)
-            .map_err(err)?;
-        let empty = file.metadata().map(|m| m.len() == 0).unwrap_or(true);
-        let mut out = std::io::BufWriter::new(file);
-        if empty {
-            use std::io::Write;
-            writeln!(out, "{}", Self::HEADER).map_err(err)?;
-        }
-        Ok(Series {
-            out: Some((out, path)),
-            last_step: None,
-        })
-    }
-
-    fn record(&mut self, s: &Simulation, ke: f64, contacts: u64) {
-        use std::io::Write;
-        if self.last_step == Some(s.step) {
-            return;
-        }
-        self.last_step = Some(s.step);
-        if let Some((out, _)) = self.out.as_mut() {
-            // A failed progress line must not stop the run; finish() reports it. Flushed
-            // at once, so that the file can be watched during a long run.
-            let _ = writeln!(
-                out,
-                "{},{:e},{:e},{:e},{},{}",
-                s.step, s.time, ke, s.totals.max_speed, s.totals.moving, contacts
-            )
-            .and_then(|_| out.flush());
-        }
-    }
-
-    fn finish(&mut self) -> Result<()> {
-        use std::io::Write;
-        if let Some((out, path)) = self.out.as_mut() {
-            out.flush()
-                .map_err(|e| Error::run(format!("{}: cannot write: {e}", path.display())))?;
-        }
-        Ok(())
-    }
-}
-
-/// `run.trace_ids`: force, torque, velocity and the pair history with the next traced id
-/// of each traced particle, every step, as exact f64 bit patterns in DIR/trace.txt.
-struct Tracer {
-    ids: Vec<u64>,
-    out: Option<std::io::BufWriter<std::fs::File>>,
-}
-
-const TRACE_ROW: usize = 12;
-
-impl Tracer {
-    fn new(comm: &Comm, ids: &[u64], dir: &Path) -> Result<Tracer> {
-        let mut ids = ids.to_vec();
-        ids.sort_unstable();
-        ids.dedup();
-        let out = if comm.is_root() && !ids.is_empty() {
-            let path = dir.join("trace.txt");
-            let f = std::fs::File::create(&path)
-                .map_err(|e| Error::run(format!("{}: cannot create: {e}", path.display())))?;
-            Some(std::io::BufWriter::new(f))
-        } else {
-            None
-        };
-        Ok(Tracer { ids, out })
-    }
-
-    fn record(&mut self, comm: &Comm, sim: &Simulation) {
-        use std::io::Write;
-        if self.ids.is_empty() {
-            return;
-        }
-        let st = &sim.store;
-        let mut ids = Vec::new();
-        let mut rows = Vec::new();
-        for k in 0..st.n_owned {
-            let Ok(pos) = self.ids.binary_search(&st.id[k]) else {
-                continue;
-            };
-            ids.push(st.id[k]);
-            for v in [&st.force[k], &st.torque[k], &st.v[k]] {
-                rows.extend_from_slice(v.as_slice());
-            }
-            let partner = self.ids.get(pos + 1).copied();
-            let hist = partner
-                .and_then(|p| sim.nlist.keys.binary_search(&(st.id[k], p)).ok())
-                .map(|i| sim.nlist.history[i])
-                .unwrap_or_default();
-            rows.extend_from_slice(hist.as_slice());
-        }
-        if let Some((ids, rows)) = comm.gather_rows(&ids, &rows, TRACE_ROW) {
-            if let Some(out) = self.out.as_mut() {
-                for (id, r) in ids.iter().zip(rows.chunks_exact(TRACE_ROW)) {
-                    let hex: Vec<String> =
-                        r.iter().map(|x| format!("{:016x}", x.to_bits())).collect();
-                    let _ = writeln!(out, "{} {id} {}", sim.step, hex.join(" "));
-                }
-            }
-        }
-    }
 }
 
 fn print_summary(r: &stats::RunStats, out: &Path) {

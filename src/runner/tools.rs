@@ -1,0 +1,121 @@
+//! `granpack analyse` (measure a bed that exists) and `granpack collide` (one two-body
+//! impact): commands that read a scene but do not settle one.
+
+use super::load_scene;
+use crate::analysis::{self, AnalysisParams, BedInput};
+use crate::cli;
+use crate::error::{Error, Result};
+use crate::io;
+use crate::parallel::Comm;
+use std::path::Path;
+
+/// What `granpack analyse` prints.
+#[derive(serde::Serialize)]
+struct AnalysisReport {
+    granpack_version: String,
+    config: String,
+    particle_file: String,
+    particles: usize,
+    /// Per-particle forces were in the file (final.h5); otherwise `forces` is empty.
+    forces_available: bool,
+    #[serde(flatten)]
+    bed: crate::analysis::BedStats,
+    normal_force_per_contact: Option<crate::analysis::Histogram>,
+}
+
+/// `granpack analyse`: the bed analysis of a particle file, as JSON on stdout (rank 0).
+pub fn analyse(comm: &Comm, path: &str, particles: &str, sets: &[String]) -> Result<()> {
+    let scene = load_scene(path, sets)?;
+    let bed = io::particles::read(Path::new(particles))?;
+    if !comm.is_root() {
+        return Ok(());
+    }
+    let params = AnalysisParams::from_config(&scene.config.analysis);
+    let none: Vec<crate::physics::Vec3> = Vec::new();
+    let zeros = vec![crate::physics::Vec3::zeros(); bed.x.len()];
+    let stats = analysis::analyse(
+        &BedInput {
+            positions: &bed.x,
+            radii: &bed.radius,
+            box_size: scene.box_size,
+            mean_diameter: scene.mean_diameter,
+            vdw_force: bed.vdw.as_deref().unwrap_or(&none),
+            contact_force: bed.contact.as_deref().unwrap_or(&zeros),
+        },
+        &params,
+    );
+    let unit = params.unit_force;
+    let report = AnalysisReport {
+        granpack_version: env!("CARGO_PKG_VERSION").into(),
+        config: path.into(),
+        particle_file: particles.into(),
+        particles: bed.x.len(),
+        forces_available: bed.contact.is_some(),
+        bed: stats,
+        normal_force_per_contact: bed.normal_force.as_ref().map(|f| {
+            analysis::histogram(
+                &f.iter().map(|x| x / unit).collect::<Vec<f64>>(),
+                params.force_bins,
+            )
+        }),
+    };
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&report).expect("analysis serialises")
+    );
+    Ok(())
+}
+
+/// `granpack collide`: one impact on rank 0, its measures as JSON on stdout.
+pub fn collide(comm: &Comm, path: &str, sets: &[String], a: &cli::CollideArgs) -> Result<()> {
+    let scene = load_scene(path, sets)?;
+    let spec = crate::collide::ImpactSpec {
+        speed: a.speed.unwrap_or(0.1),
+        angle_deg: a.angle_deg.unwrap_or(0.0),
+        spin: a.spin.unwrap_or(0.0),
+        wall: a.wall,
+        diameter: a.diameter.unwrap_or(scene.mean_diameter),
+        max_steps: a.max_steps.unwrap_or(200_000),
+    };
+    if !(spec.speed.is_finite() && spec.speed > 0.0) {
+        return Err(Error::input(format!(
+            "--speed: must be > 0 m/s, got {}",
+            spec.speed
+        )));
+    }
+    if !(spec.angle_deg.is_finite() && (0.0..90.0).contains(&spec.angle_deg)) {
+        return Err(Error::input(format!(
+            "--angle: must be in [0, 90) degrees from the normal, got {}",
+            spec.angle_deg
+        )));
+    }
+    if !spec.spin.is_finite() {
+        return Err(Error::input("--spin: must be finite"));
+    }
+    let d_max = scene.box_size.min() / 4.0;
+    if !(spec.diameter > 0.0 && spec.diameter < d_max) {
+        return Err(Error::input(format!(
+            "--diameter: must be in (0, {d_max:.3e}) m (a quarter of the box), got {}",
+            spec.diameter
+        )));
+    }
+    if !comm.is_root() {
+        return Ok(());
+    }
+    let mut file = match &a.trace {
+        Some(t) => Some(std::io::BufWriter::new(std::fs::File::create(t).map_err(
+            |e| Error::input(format!("--trace {t}: cannot create: {e}")),
+        )?)),
+        None => None,
+    };
+    let result = crate::collide::collide(
+        &scene,
+        &spec,
+        file.as_mut().map(|f| f as &mut dyn std::io::Write),
+    )?;
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&result).expect("impact results serialise")
+    );
+    Ok(())
+}
