@@ -80,6 +80,8 @@ plan() {
     echo "control/hh_no_tangential/seed-$s|$H|run|--set run.seed=$s --set contact.tangential=false"
     echo "control/hh_clipped/seed-$s|$H|run|--set run.seed=$s --set contact.clip_normal_force=true"
     echo "control/hh_lever_r_minus_half_overlap/seed-$s|$H|run|--set run.seed=$s --set contact.lever_arm=r_minus_half_overlap"
+    # The Gaussian cases with a wider truncation (d̄ ± 3σ: 5–95 µm instead of 20–80 µm).
+    echo "control/gauss50_hh_truncated_3sigma/seed-$s|configs/paper/gauss50_hertz_history.toml|run|--set run.seed=$s --set particles.truncation_sigmas=3.0"
   done
   # Settling time: the settled beds held on for 1, 3 and 10 times their settling time.
   local m

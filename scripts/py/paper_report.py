@@ -168,11 +168,13 @@ CONTROLS = [
     ("control/hh_no_tangential", "Hertz History, tangential off"),
     ("control/hh_clipped", "Hertz History, normal force clipped"),
     ("control/hh_lever_r_minus_half_overlap", "Hertz History, lever arm R − δ/2 (as LIGGGHTS)"),
+    ("gauss50_hertz_history", "Gaussian 50 µm, Hertz History, truncated at ± 2σ (baseline)"),
+    ("control/gauss50_hh_truncated_3sigma", "Gaussian 50 µm, Hertz History, truncated at ± 3σ"),
 ]
 
 
 def controls(runs):
-    rows = ["| run (50 µm monosized) | seeds | porosity core | CN core | porosity bed | CN all | "
+    rows = ["| run (50 µm monosized unless named) | seeds | porosity core | CN core | porosity bed | CN all | "
             "CN core, factor 1.0 | max dt·Σc/m |",
             "|---|---|---|---|---|---|---|---|"]
     for g, label in CONTROLS:
