@@ -9,7 +9,7 @@
 #   --jobs J      runs at the same time (default 1); ranks x jobs should not exceed cores
 #   --only PAT    only runs whose name matches the extended regex PAT (e.g. 'mono50')
 #   --quick       300 particles in a box scaled to the same fill, 20000 steps, two cases,
-#                 one control and one hold, report into
+#                 one control and a chain of two holds, report into
 #                 out/paper-quick/report (CI runs this so the pipeline cannot rot)
 #   --no-report   run only
 #
@@ -99,6 +99,7 @@ quick_plan() {
     echo "control/present_no_vdw/seed-$s|configs/paper/mono50_present.toml|run|--set run.seed=$s --set contact.van_der_waals=false"
   done
   echo "hold/present_x1|mono50_present/seed-1|hold:mono50_present/seed-1:1|"
+  echo "hold/present_x3|mono50_present/seed-1|hold:hold/present_x1:3|"
 }
 
 mapfile -t LINES < <(if [ "$QUICK" = 1 ]; then quick_plan; else plan; fi)
@@ -147,21 +148,31 @@ run_one() { # index line
   echo "$tag: $how in $(( $(date +%s) - t0 )) s ($(summary "$dir"))"
 }
 
-# Runs of the plan in order, at most $JOBS at a time; hold runs wait for their parents
-# (they come after them in the plan, so they run in a second pass).
+# Runs of the plan in order, at most $JOBS at a time. Hold runs wait for their parents:
+# they run after all others, each chain (one model's x1, x3, x10) in order, the chains side
+# by side.
 FAILED=0
-pass() {
-  local i=0 line pids=()
-  for line in "${LINES[@]}"; do
-    i=$((i + 1))
-    case "$line" in *"|hold:"*) [ "$1" = first ] && continue ;; *) [ "$1" = second ] && continue ;; esac
-    while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do wait -n || FAILED=1; done
-    run_one "$i" "$line" &
-  done
-  while [ "$(jobs -rp | wc -l)" -gt 0 ]; do wait -n || FAILED=1; done
-}
-pass first
-pass second
+throttle() { while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do wait -n || FAILED=1; done; }
+i=0
+declare -A CHAINS=()
+for line in "${LINES[@]}"; do
+  i=$((i + 1))
+  case "$line" in
+    *"|hold:"*) chain=${line%%_x*}; CHAINS[$chain]+="$i"$'\t'"$line"$'\n' ;;
+    *) throttle; run_one "$i" "$line" & ;;
+  esac
+done
+while [ "$(jobs -rp | wc -l)" -gt 0 ]; do wait -n || FAILED=1; done
+for chain in "${!CHAINS[@]}"; do
+  throttle
+  (
+    while IFS=$'\t' read -r idx line; do
+      [ -n "$line" ] || continue
+      run_one "$idx" "$line" || exit 1
+    done <<<"${CHAINS[$chain]}"
+  ) &
+done
+while [ "$(jobs -rp | wc -l)" -gt 0 ]; do wait -n || FAILED=1; done
 [ "$FAILED" = 0 ] || echo "paper.sh: some runs failed; the report covers the finished ones" >&2
 
 if [ "$REPORT" = 1 ]; then
