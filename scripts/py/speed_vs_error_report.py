@@ -34,7 +34,9 @@ def fit_order(rows, key, upto=0.1):
 
 
 def two_body_table(res, key):
-    e = res["two_body"][key]
+    e = res.get("two_body", {}).get(key)
+    if e is None:
+        return f"({key}: not measured in this run)"
     rows = ["| dt / T_R | dt (s) | rebound ratio e | error of e | of contact time | of peak overlap | of 45° tangential rebound |",
             "|---|---|---|---|---|---|---|"]
     for r in e["rows"]:
@@ -241,6 +243,7 @@ def components_table(res, paper):
         if "failed" in s:
             continue
         ref = base["hertz_history" if c["label"].startswith("hertz") else "present"]
+        ratio = f"{s['particle_steps_per_second'] / ref:.2f}×" if ref else "—"
         g = effect.get(c["label"])
         dp = dc = "—"
         if g and paper:
@@ -248,7 +251,7 @@ def components_table(res, paper):
             dp = diff(paper, g, b, "porosity_core", 4)
             dc = diff(paper, g, b, "coordination_number_core", 3)
         rows.append(f"| {c['label']} | {s['particle_steps_per_second']:.3e} | "
-                    f"{s['particle_steps_per_second'] / ref:.2f}× | {dp} | {dc} |")
+                    f"{ratio} | {dp} | {dc} |")
     return "\n".join(rows)
 
 
@@ -309,7 +312,7 @@ def main():
               "skins": lambda: skins_table(res), "components": lambda: components_table(res, paper)}
     for k, f in blocks.items():
         if "{{" + k + "}}" in text:
-            text = text.replace("{{" + k + "}}", f() if k in res or k == "orders" else "(not measured)")
+            text = text.replace("{{" + k + "}}", f() if k in res or (k == "orders" and "two_body" in res) else "(not measured)")
     for k, v in figs.items():
         text = text.replace("{{figure:" + k + "}}", f"![{k}]({rel}/{v})" if v else "(no data)")
     text = re.sub(r"\{\{scatter:([^}:]+):([^}]+)\}\}",
