@@ -54,6 +54,9 @@ pub struct ImpactResult {
     pub normal_restitution: f64,
     /// v_t(after) / v_t(before) of the centres (NaN for a head-on impact).
     pub tangential_ratio: f64,
+    /// v_t of the centres after the impact (m/s): what a head-on impact with spin
+    /// measures, where the ratio is undefined.
+    pub tangential_velocity_after_m_s: f64,
     /// Tangential velocity of the contact point after / before (NaN when it was zero).
     pub contact_point_tangential_ratio: f64,
     /// Angle of the rebound velocity from the normal (degrees).
@@ -256,6 +259,7 @@ pub fn collide(
         separated,
         normal_restitution: -vn1 / vn0,
         tangential_ratio: nan_if_zero(vt1, vt0),
+        tangential_velocity_after_m_s: vt1,
         contact_point_tangential_ratio: nan_if_zero(cpt1, cpt0),
         rebound_angle_deg: vt1.atan2(vn1).to_degrees(),
         spin_after: st.omega[0].y,

@@ -201,7 +201,48 @@ fn impact_or_stick(v: f64) -> f64 {
 /// and in.oblique_wall, `liggghts -var v V -var th TH -var w W -in in.oblique_wall`, line
 /// RESULT): (wall, v, angle from the normal in degrees, initial ω_y of sphere 1,
 /// then after the impact: v_x and |v_z| of sphere 1 relative to sphere 2 or the wall, ω_y).
-const LIGGGHTS_OBLIQUE: [(bool, f64, f64, f64, f64, f64, f64); 12] = [
+/// The head-on wall impact runs at 0.999 m/s, not 1: at 1 m/s the sphere reaches the
+/// wall exactly after one step (start gap 0.2 µm = v·dt) and the two codes round that first
+/// overlap to opposite sides of zero, so the contact starts one step apart and the spin
+/// after differs by 8% (1705 against 1857 rad/s); at 0.999 and 1.001 m/s they agree to
+/// 1e-14.
+const LIGGGHTS_OBLIQUE: [(bool, f64, f64, f64, f64, f64, f64); 16] = [
+    (
+        false,
+        0.1,
+        0.0,
+        2000.0,
+        -0.0141211049881989,
+        0.0950357568933085,
+        1305.53490505237,
+    ),
+    (
+        false,
+        1.0,
+        0.0,
+        2000.0,
+        -0.00456911948974007,
+        0.951090377747499,
+        1846.94138171547,
+    ),
+    (
+        true,
+        0.1,
+        0.0,
+        2000.0,
+        0.0139202709729076,
+        0.0950487613333778,
+        615.776287287799,
+    ),
+    (
+        true,
+        0.999,
+        0.0,
+        2000.0,
+        0.00306357822250872,
+        0.949645405784038,
+        1705.44969525562,
+    ),
     (
         false,
         0.1,
@@ -327,10 +368,9 @@ fn oblique(lever: &str, wall: bool, v: f64, angle: f64, spin: f64) -> (f64, f64,
     };
     let r = granpack::collide::collide(&sc, &spec, None).expect("impact runs");
     assert!(r.separated);
-    let th = angle.to_radians();
     (
-        r.tangential_ratio * v * th.sin(),
-        r.normal_restitution * v * th.cos(),
+        r.tangential_velocity_after_m_s,
+        r.normal_restitution * v * angle.to_radians().cos(),
         r.spin_after,
     )
 }
@@ -361,7 +401,10 @@ fn oblique_impacts_with_spin_match_liggghts() {
             rel(rn, vn),
             rel(rw, w)
         );
-        assert!(dt > 1e-4 && dt < 0.1, "lever arm R vs R - δ/2: {dt:.2e}");
+        // Head-on with spin v_t is a small remainder of the spin (|v_t| < 0.1 ωR), so
+        // the O(δ/R) change of the lever shows up to 3x larger in it (measured 0.13 at 1 m/s).
+        let bound = if angle == 0.0 { 0.2 } else { 0.1 };
+        assert!(dt > 1e-4 && dt < bound, "lever arm R vs R - δ/2: {dt:.2e}");
         assert!(rel(rn, vn) < 0.1 * dt, "the normal rebound barely moves");
     }
 }

@@ -155,7 +155,7 @@ def impacts(st, quick):
                 args.append("--wall")
             r = json.loads(sh(args))
             t = np.radians(th)
-            row[lever] = {"v_t": r["tangential_ratio"] * v * np.sin(t) if th else 0.0,
+            row[lever] = {"v_t": r["tangential_velocity_after_m_s"],
                           "v_n": r["normal_restitution"] * v * np.cos(t), "spin": r["spin_after"]}
         rows.append(row)
     return rows
