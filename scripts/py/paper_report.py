@@ -5,7 +5,8 @@ Reads every run's stats.json and final.h5 under --runs (one folder per run, grou
 Placeholders: {{table:MODEL}} {{table_bed:MODEL}} {{sizes}} {{settling}} {{controls}}
 {{factors}} {{layers}} {{hold}} {{figure:NAME}}, and numbers in the text:
 {{pm:GROUP:KEY}} (mean ± seed scatter), {{m:GROUP:KEY}} (mean), {{d:GROUP:BASE:KEY}}
-(mean difference GROUP - BASE with its error), where KEY is a dotted path into
+(mean difference GROUP - BASE with its error), {{p:GROUP:BASE:KEY}} (GROUP - BASE paired
+by seed: mean ± scatter of the differences, and their number), where KEY is a dotted path into
 stats.json (e.g. porosity_core, equilibrium.step) and the scatter is the sample standard
 deviation over seeds.
 """
@@ -173,20 +174,55 @@ CONTROLS = [
 ]
 
 
+def base_of(group):
+    """The case a control switches one thing off of (None for the baselines)."""
+    if not group.startswith("control/"):
+        return None
+    if group.startswith("control/gauss50_hh"):
+        return "gauss50_hertz_history"
+    return "mono50_hertz_history" if group.startswith("control/hh_") else "mono50_present"
+
+
+def paired(runs, group, base, key):
+    """GROUP − BASE over the seeds both ran (same seed: same sizes and start), as
+    (mean, scatter of the differences, number of pairs), or None."""
+    def by_seed(g):
+        return {os.path.basename(r): get(s, key) for r, s in runs.groups.get(g, [])}
+    a, b = by_seed(group), by_seed(base)
+    d = [a[k] - b[k] for k in sorted(a) if k in b and a[k] is not None and b[k] is not None]
+    if not d:
+        return None
+    return float(np.mean(d)), (float(np.std(d, ddof=1)) if len(d) > 1 else float("nan")), len(d)
+
+
+def signed(st, digits):
+    if st is None:
+        return "—"
+    mean, std, n = st
+    return f"{mean:+.{digits}f}" + (f" ± {std:.{digits}f}" if n > 1 else "")
+
+
 def controls(runs):
-    rows = ["| run (50 µm monosized unless named) | seeds | porosity core | CN core | porosity bed | CN all | "
-            "CN core, factor 1.0 | max dt·Σc/m |",
-            "|---|---|---|---|---|---|---|---|"]
+    rows = ["| run (50 µm monosized unless named) | seeds | porosity core | CN core | "
+            "Δ porosity core, same seeds | Δ CN core | porosity bed | CN all | "
+            "CN core, factor 1.0 | max dt·Σc/m | speed (10⁶ particle-steps/s, 1 rank) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
     for g, label in CONTROLS:
         if g not in runs.groups:
             continue
         n = len(runs.groups[g])
         f10 = runs.stat(g, "coordination_vs_contact_factor.0.core")
+        b = base_of(g)
+        v = [x / 1e6 for x in runs.values(g, "particle_steps_per_second")]
+        speed = (float(np.mean(v)), float(np.std(v, ddof=1)) if len(v) > 1 else float("nan"), len(v)) if v else None
+        dp = signed(paired(runs, g, b, "porosity_core"), 4) if b else ""
+        dc = signed(paired(runs, g, b, "coordination_number_core"), 3) if b else ""
         rows.append(
             f"| {label} | {n} | {pm(runs.stat(g, 'porosity_core'), 3)} | "
-            f"{pm(runs.stat(g, 'coordination_number_core'), 2)} | "
+            f"{pm(runs.stat(g, 'coordination_number_core'), 2)} | {dp} | {dc} | "
             f"{pm(runs.stat(g, 'porosity_bed'), 3)} | {pm(runs.stat(g, 'coordination_number'), 2)} | "
-            f"{pm(f10, 2)} | {fmt(max(runs.values(g, 'damping.max_stability_number') or [float('nan')]), 2)} |")
+            f"{pm(f10, 2)} | {fmt(max(runs.values(g, 'damping.max_stability_number') or [float('nan')]), 2)} | "
+            f"{pm(speed, 2)} |")
     return "\n".join(rows)
 
 
@@ -485,6 +521,13 @@ def fill(text, runs, figures):
             return "n/a"
         return pm(st, dg) if kind == "pm" else fmt(st[0], dg)
 
+    def pair(m):
+        g, base, key = m.group(1).split(":")
+        st = paired(runs, g, base, key)
+        dg = digits_for(key) + (1 if "porosity" in key else 0)
+        return "n/a" if st is None else signed(st, dg) + f" ({st[2]} seed{'s' if st[2] > 1 else ''})"
+
+    text = re.sub(r"\{\{p:([^}]+)\}\}", pair, text)
     text = re.sub(r"\{\{(pm|m|d):([^}]+)\}\}", number, text)
     blocks = {
         "table:present": lambda: table(runs, "present", "porosity_core", "coordination_number_core"),
