@@ -77,6 +77,9 @@ plan() {
     # A quarter of the paper's dt keeps every dashpot below the limiter (max dt·Σc/m < 0.5);
     # the equilibrium hold is kept at the same time (4 x the steps).
     echo "control/present_explicit_dt5e-8/seed-$s|$P|run|--set run.seed=$s --set contact.damping_integration=explicit --set run.dt=5e-8 --set run.max_steps=2000000 --set equilibrium.hold_steps=40000"
+    # A tenth of the paper's damping time: ζ 1.73 -> 0.17, collisions rebound (granpack collide:
+    # e = 0.42 at 0.01 m/s, 0.26 at 0.1 m/s; none at the paper's γ).
+    echo "control/present_damping_2e-6/seed-$s|$P|run|--set run.seed=$s --set material.damping_time=2e-6"
     echo "control/hh_no_tangential/seed-$s|$H|run|--set run.seed=$s --set contact.tangential=false"
     echo "control/hh_clipped/seed-$s|$H|run|--set run.seed=$s --set contact.clip_normal_force=true"
     echo "control/hh_lever_r_minus_half_overlap/seed-$s|$H|run|--set run.seed=$s --set contact.lever_arm=r_minus_half_overlap"

@@ -165,6 +165,7 @@ CONTROLS = [
     ("control/present_no_cohesion", "vdW off and normal force clipped"),
     ("control/present_explicit", "explicit dashpot, paper's dt"),
     ("control/present_explicit_dt5e-8", "explicit dashpot, dt = 5e-8 s (never limited)"),
+    ("control/present_damping_2e-6", "damping time γ = 2e-6 s, a tenth of the paper's (ζ 0.17)"),
     ("mono50_hertz_history", "Hertz History, as the paper (baseline)"),
     ("control/hh_no_tangential", "Hertz History, tangential off"),
     ("control/hh_clipped", "Hertz History, normal force clipped"),
