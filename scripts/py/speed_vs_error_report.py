@@ -151,6 +151,12 @@ def fig_beds(res, out, scatter):
     return "beds.png"
 
 
+def ranks_of(entries):
+    """'N ranks' of a set of runs (their stats.json say), for the speed labels."""
+    n = sorted({e["stats"].get("ranks") for e in entries if "failed" not in e["stats"]} - {None})
+    return ", ".join(map(str, n)) + (" rank" if n == [1] else " ranks") if n else "ranks unknown"
+
+
 def vdw_force(h, r=25e-6, ha=6.5e-20):
     a = h * h + 4 * r * h
     b = a + 4 * r * r
@@ -158,7 +164,7 @@ def vdw_force(h, r=25e-6, ha=6.5e-20):
 
 
 def cutoffs_table(res):
-    rows = ["| vdW cutoff (µm) | F(h_cut) / F(h_min) | F(h_cut) / weight | particle-steps/s | wall time (s) | porosity core | CN core | vdW per particle (E/L) |",
+    rows = [f"| vdW cutoff (µm) | F(h_cut) / F(h_min) | F(h_cut) / weight | particle-steps/s ({ranks_of(res.get('cutoffs', {}).values())}) | wall time (s) | porosity core | CN core | vdW per particle (E/L) |",
             "|---|---|---|---|---|---|---|---|"]
     weight = 4 / 3 * math.pi * 25e-6**3 * 2504 * 9.81
     for name, c in sorted(res.get("cutoffs", {}).items(), key=lambda kv: kv[1]["cutoff"]):
@@ -181,7 +187,7 @@ def fig_cutoffs(res, out):
     ax.loglog(x, y, "o-")
     for c, xi, yi in zip(cs, x, y):
         ax.annotate(f"{c['cutoff'] * 1e6:g} µm", (xi, yi), fontsize=7, xytext=(3, 3), textcoords="offset points")
-    ax.set_xlabel("particle-steps per second (1 rank)")
+    ax.set_xlabel(f"particle-steps per second ({ranks_of(cs)})")
     ax.set_ylabel("truncated force F(h_cut) / F(h_min)")
     ax.set_title("vdW cutoff: truncation error against speed")
     ax.grid(alpha=0.3, which="both")
@@ -192,7 +198,7 @@ def fig_cutoffs(res, out):
 
 
 def skins_table(res):
-    rows = ["| model | skin (µm) | list rebuilds | particle-steps/s | wall time (s) | final state bit-identical to the 10 µm skin |",
+    rows = [f"| model | skin (µm) | list rebuilds | particle-steps/s ({ranks_of(res.get('skins', {}).values())}) | wall time (s) | final state bit-identical to the 10 µm skin |",
             "|---|---|---|---|---|---|"]
     for name, s in sorted(res.get("skins", {}).items(), key=lambda kv: (kv[1]["model"], kv[1]["skin"])):
         st = s["stats"]
@@ -215,7 +221,7 @@ def fig_skins(res, out):
                     color=c, label=model)
     ax.set_xscale("log")
     ax.set_xlabel("neighbor skin (µm)")
-    ax.set_ylabel("particle-steps per second (1 rank)")
+    ax.set_ylabel(f"particle-steps per second ({ranks_of(res.get('skins', {}).values())})")
     ax.set_title("Skin: speed only (results bit-identical)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -236,7 +242,7 @@ def components_table(res, paper):
     effect = {"present, vdW off": "control/present_no_vdw", "present, rolling friction off": "control/present_no_rolling",
               "present, tangential off": "control/present_no_tangential",
               "hertz_history, tangential off": "control/hh_no_tangential"}
-    rows = ["| scene (reference: 4500 spheres, 50 µm, 200 000 steps) | particle-steps/s | speed against all on | Δ porosity core (3 seeds) | Δ CN core |",
+    rows = [f"| scene (reference: 4500 spheres, 50 µm, 200 000 steps) | particle-steps/s ({ranks_of(comps.values())}) | speed against all on | Δ porosity core (paper-study control, same seeds) | Δ CN core |",
             "|---|---|---|---|---|"]
     for c in comps.values():
         s = c["stats"]
@@ -256,26 +262,29 @@ def components_table(res, paper):
 
 
 def paper_values(root):
-    """Seed values of the paper study: group -> key -> list."""
+    """Seed values of the paper study: group -> key -> {seed: value}."""
     out = {}
     for path in glob.glob(os.path.join(root, "**", "stats.json"), recursive=True):
         rel = os.path.relpath(os.path.dirname(path), root)
-        if not os.path.basename(rel).startswith("seed-"):
+        seed = os.path.basename(rel)
+        if not seed.startswith("seed-") or not os.path.exists(os.path.join(os.path.dirname(path), "final.h5")):
             continue
         with open(path) as f:
             s = json.load(f)
         g = out.setdefault(os.path.dirname(rel), {})
         for k in ("porosity_core", "coordination_number_core"):
-            g.setdefault(k, []).append(s[k])
+            g.setdefault(k, {})[seed] = s[k]
     return out
 
 
 def diff(paper, g, base, key, dg):
-    a, b = paper.get(g, {}).get(key), paper.get(base, {}).get(key)
-    if not a or not b:
+    """g − base paired by seed (same sizes and start): mean ± scatter of the differences."""
+    a, b = paper.get(g, {}).get(key, {}), paper.get(base, {}).get(key, {})
+    d = [a[k] - b[k] for k in sorted(a) if k in b]
+    if not d:
         return "—"
-    err = math.sqrt(np.var(a, ddof=1) / len(a) + np.var(b, ddof=1) / len(b)) if len(a) > 1 and len(b) > 1 else float("nan")
-    return f"{np.mean(a) - np.mean(b):+.{dg}f} ± {err:.{dg}f}"
+    sd = f" ± {np.std(d, ddof=1):.{dg}f}" if len(d) > 1 else ""
+    return f"{np.mean(d):+.{dg}f}{sd} ({len(d)} seed{'s' if len(d) > 1 else ''})"
 
 
 def main():
@@ -295,8 +304,8 @@ def main():
     scatter = {}
     for model in ("present", "hertz_history"):
         for k in ("porosity_core", "coordination_number_core"):
-            v = paper.get(f"mono50_{model}", {}).get(k)
-            if v and len(v) > 1:
+            v = list(paper.get(f"mono50_{model}", {}).get(k, {}).values())
+            if len(v) > 1:
                 scatter[(model, k)] = float(np.std(v, ddof=1))
     figs = {"two_body": fig_two_body(res, figdir)} if "two_body" in res else {}
     if "beds" in res:
