@@ -7,6 +7,7 @@
 //! Unknown keys are found by walking the user's TOML against the schema of the default
 //! config, so the error names the full key path and the keys allowed there.
 
+mod relevance;
 pub mod scene;
 
 use crate::error::{Error, Result};

@@ -585,6 +585,7 @@ impl Scene {
                 on(c.gravity)
             ),
         ));
+        out.extend(self.component_report(bed_height));
         out
     }
 
