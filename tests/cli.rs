@@ -134,6 +134,9 @@ fn check_prints_the_derived_quantities() {
         "vdW Bond number",
         "expected bed height",
         "force components",
+        "matters? van der Waals",
+        "matters? rolling friction",
+        "damping ratio of a contact",
     ] {
         assert!(s.contains(key), "check output lacks `{key}`:\n{s}");
     }
@@ -146,6 +149,24 @@ fn check_prints_the_derived_quantities() {
     let s = String::from_utf8_lossy(&out.stdout);
     assert!(
         s.contains("hertz_history") && !s.contains("vdW Bond"),
+        "{s}"
+    );
+    // A component switched off gets no row. Hertz History rebounds: LIGGGHTS' dashpot on
+    // the tangent stiffness has ζ = sqrt(5/6)·|ln e| / sqrt(π² + ln² e) = 0.0149 at e = 0.95.
+    assert!(
+        !s.contains("matters? van der Waals") && s.contains("underdamped"),
+        "{s}"
+    );
+    assert!(s.contains("ζ = 0.015 "), "{s}");
+    let out = granpack(&[
+        "check",
+        "configs/default.toml",
+        "--set",
+        "contact.rolling_friction=false",
+    ]);
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        !s.contains("matters? rolling") && s.contains("overdamped"),
         "{s}"
     );
 }
