@@ -164,8 +164,11 @@ def bed_sets(dt, model, extra=()):
             f"run.max_steps={int(0.2 / dt)}", "run.checkpoint_interval=0"] + list(extra)
 
 
-def beds(gp, quick):
-    fr = [0.05, 0.0924] if quick else [0.023, 0.046, 0.0924, 0.185, 0.37, 0.5, 0.75, 1.0]
+BED_FRACTIONS = [0.023, 0.046, 0.0924, 0.185, 0.37, 0.5, 0.75, 1.0]
+
+
+def beds(gp, quick, fractions=None):
+    fr = [0.05, 0.0924] if quick else (fractions or BED_FRACTIONS)
     q = ["particles.count=300", "box.size=[4.05e-4, 4.05e-4, 4.86e-4]", "run.max_steps=3000",
          "run.stop_at_equilibrium=false"] if quick else []
     out = {}
@@ -253,14 +256,19 @@ def main():
     ap.add_argument("--ranks", type=int, default=1)
     ap.add_argument("--only", default="two_body,beds,cutoffs,skins,components")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--fractions", default="", help="beds: dt / T_R values to run (default: all)")
     a = ap.parse_args()
     os.makedirs(a.work, exist_ok=True)
+    fractions = [float(x) for x in a.fractions.split(",") if x]
     gp = Granpack(a.bin, a.config, a.ranks, a.work)
     path = os.path.join(a.work, "results.json")
     results = json.load(open(path)) if os.path.exists(path) else {}
     for part in a.only.split(","):
-        results[part] = {"two_body": two_body, "beds": beds, "cutoffs": cutoffs, "skins": skins,
-                         "components": components}[part](gp, a.quick)
+        if part == "beds":
+            results[part] = beds(gp, a.quick, fractions)
+        else:
+            results[part] = {"two_body": two_body, "cutoffs": cutoffs, "skins": skins,
+                             "components": components}[part](gp, a.quick)
         with open(path, "w") as f:
             json.dump(results, f, indent=1)
     print(f"speed_vs_error: results in {path}")
