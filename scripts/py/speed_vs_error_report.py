@@ -2,7 +2,7 @@
 
 Placeholders of the template: {{two_body:MODEL/MODE/vSPEED}}, {{orders}}, {{beds}},
 {{cutoffs}}, {{skins}}, {{components}}, {{figure:NAME}} (two_body, beds, cutoffs, skins),
-and {{scatter:KEY}} (the seed scatter of the paper study's 50 µm monosized cases, from
+{{paper:GROUP:KEY}} (a paper-study run of seed 20140103), and {{scatter:KEY}} (the seed scatter of the paper study's 50 µm monosized cases, from
 --paper-runs, used as the yardstick of the bed tables).
 """
 
@@ -324,6 +324,10 @@ def main():
             text = text.replace("{{" + k + "}}", f() if k in res or (k == "orders" and "two_body" in res) else "(not measured)")
     for k, v in figs.items():
         text = text.replace("{{figure:" + k + "}}", f"![{k}]({rel}/{v})" if v else "(no data)")
+    # {{paper:GROUP:KEY}}: a paper-study run of the first seed (the seed of the beds here).
+    text = re.sub(r"\{\{paper:([^}:]+):([^}]+)\}\}",
+                  lambda m: fmt(paper.get(m.group(1), {}).get(m.group(2), {}).get("seed-20140103"),
+                                ".4f" if "porosity" in m.group(2) else ".3f"), text)
     text = re.sub(r"\{\{scatter:([^}:]+):([^}]+)\}\}",
                   lambda m: fmt(scatter.get((m.group(1), m.group(2))), ".4f"), text)
     if a.quick:
