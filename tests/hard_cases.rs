@@ -1,8 +1,9 @@
 //! Hard cases for numerical stability and "a force switched off costs nothing":
 //! a 1:5 polydisperse bed whose neighbor list must hold every interacting pair, spheres
 //! overlapping the walls at the start, impacts up to 5 m/s against the Hertz closed form,
-//! the neighbor skin (bit-identical results), and components of zero strength against
-//! the same components switched off (bit-identical).
+//! the neighbor skin (bit-identical results), components of zero strength against the
+//! same components switched off (bit-identical), a dense bed at the largest dt, and a
+//! settled bed held for ten times its settling time.
 
 mod common;
 use common::*;
@@ -335,4 +336,101 @@ fn dense_bed_at_the_largest_dt_granpack_accepts_stays_bounded() {
         assert!(sim.store.x.iter().all(|x| x.iter().all(|c| c.is_finite())));
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Final positions of a run by particle id, and the mean diameter.
+fn positions_by_id(dir: &std::path::Path) -> (std::collections::HashMap<u64, [f64; 3]>, f64) {
+    let f = hdf5::File::open(dir.join("final.h5")).unwrap();
+    let ids: Vec<u64> = f.dataset("particles/id").unwrap().read_raw().unwrap();
+    let x: Vec<f64> = f.dataset("particles/position").unwrap().read_raw().unwrap();
+    let r: Vec<f64> = f.dataset("particles/radius").unwrap().read_raw().unwrap();
+    let d = 2.0 * r.iter().sum::<f64>() / r.len() as f64;
+    let map = ids
+        .iter()
+        .enumerate()
+        .map(|(k, &id)| (id, [x[3 * k], x[3 * k + 1], x[3 * k + 2]]))
+        .collect();
+    (map, d)
+}
+
+/// A settled bed (300 spheres in the paper's box scaled to the same fill) held for ten
+/// times its settling time. No creep: the kinetic energy stays below the equilibrium
+/// criterion's bound (every sphere at 1 mm/s) and, over the second half of the hold, below
+/// a tenth of its largest value in the first tenth (an integrator that pumps energy would
+/// raise it; measured: it falls by 1e6 present, 1e3 Hertz History). No sphere leaves its
+/// cage (a quarter diameter; measured 0.005 d present, 0.086 d Hertz History, whose
+/// e = 0.95 bed keeps ringing and compacting), the rms move stays below 0.02 d (measured
+/// 3e-4 d and 7e-3 d) and the porosity within 0.005 of the settled one.
+fn held_ten_times_its_settling_time(model: &str) {
+    let sets = [
+        format!("contact.model={model}"),
+        "particles.count=300".into(),
+        "box.size=[4.05e-4, 4.05e-4, 4.86e-4]".into(),
+        "run.checkpoint_every=0".into(),
+    ];
+    let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
+    let settled = run(1, &format!("hold10-{model}"), "configs/default.toml", &sets);
+    let s0 = stats(&settled);
+    let steps = s0["steps"].as_u64().unwrap();
+    let eq = s0["equilibrium"]["step"]
+        .as_u64()
+        .expect("the bed reaches equilibrium");
+    let ck = settled.join(format!("checkpoint_{steps:010}.h5"));
+    let target = format!("run.max_steps={}", steps + 10 * eq);
+    let log = format!("run.log_every={}", eq / 20);
+    let held = launch(
+        1,
+        &format!("hold10-{model}-held"),
+        "restart",
+        ck.to_str().unwrap(),
+        &["run.stop_at_equilibrium=false", &target, &log],
+    );
+    let ke0 = s0["kinetic_energy_j"].as_f64().unwrap();
+    let series = std::fs::read_to_string(held.join("series.csv")).unwrap();
+    let ke: Vec<f64> = series
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+        .collect();
+    assert!(ke.len() >= 20, "{} progress lines", ke.len());
+    let max_of = |v: &[f64]| v.iter().cloned().fold(0.0, f64::max);
+    let ke_max = max_of(&ke);
+    let ke_early = max_of(&ke[..ke.len() / 10]);
+    let ke_late = max_of(&ke[ke.len() / 2..]);
+    let (x0, d) = positions_by_id(&settled);
+    let (x1, _) = positions_by_id(&held);
+    // configs/default.toml: density 2504 kg/m³, equilibrium speed 1 mm/s.
+    let ke_bound = x0.len() as f64 * 0.5 * (std::f64::consts::PI / 6.0 * d.powi(3) * 2504.0) * 1e-6;
+    let moves: Vec<f64> = x0
+        .iter()
+        .map(|(id, a)| {
+            let b = x1[id];
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt() / d
+        })
+        .collect();
+    let max_move = moves.iter().cloned().fold(0.0, f64::max);
+    let rms = (moves.iter().map(|m| m * m).sum::<f64>() / moves.len() as f64).sqrt();
+    let s1 = stats(&held);
+    let dpor =
+        (s1["porosity_core"].as_f64().unwrap() - s0["porosity_core"].as_f64().unwrap()).abs();
+    eprintln!(
+        "{model}: held {} steps: KE at equilibrium {ke0:.2e} J, largest while held {ke_max:.2e} (bound {ke_bound:.2e}), first tenth {ke_early:.2e}, second half {ke_late:.2e}; move max {max_move:.2e} d, rms {rms:.2e} d; porosity change {dpor:.1e}",
+        10 * eq
+    );
+    assert!(ke_max < ke_bound, "{model}: KE above the equilibrium bound");
+    assert!(ke_late < 0.1 * ke_early, "{model}: KE crept up while held");
+    assert!(max_move < 0.25 && rms < 0.02, "{model}: the bed drifted");
+    assert!(dpor < 5e-3, "{model}: porosity moved by {dpor}");
+    let _ = std::fs::remove_dir_all(&settled);
+    let _ = std::fs::remove_dir_all(&held);
+}
+
+#[test]
+fn a_settled_present_model_bed_held_ten_times_its_settling_time_does_not_creep() {
+    held_ten_times_its_settling_time("present");
+}
+
+#[test]
+fn a_settled_hertz_history_bed_held_ten_times_its_settling_time_does_not_creep() {
+    held_ten_times_its_settling_time("hertz_history");
 }
