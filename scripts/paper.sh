@@ -86,12 +86,13 @@ plan() {
     # The Gaussian cases with a wider truncation (d̄ ± 3σ: 5–95 µm instead of 20–80 µm).
     echo "control/gauss50_hh_truncated_3sigma/seed-$s|configs/paper/gauss50_hertz_history.toml|run|--set run.seed=$s --set particles.truncation_sigmas=3.0"
   done
-  # Settling time: the settled beds held on for 1, 3 and 10 times their settling time.
+  # Settling time: the settled beds held on for 1, 3 and 6 more times their settling
+  # time (1, 4 and 10 times in all).
   local m
   for m in present hertz_history; do
     echo "hold/${m}_x1|mono50_$m/seed-${SEEDS[0]}|hold:mono50_$m/seed-${SEEDS[0]}:1|"
     echo "hold/${m}_x3|mono50_$m/seed-${SEEDS[0]}|hold:hold/${m}_x1:3|"
-    echo "hold/${m}_x10|mono50_$m/seed-${SEEDS[0]}|hold:hold/${m}_x3:10|"
+    echo "hold/${m}_x6|mono50_$m/seed-${SEEDS[0]}|hold:hold/${m}_x3:6|"
   done
 }
 quick_plan() {
@@ -152,7 +153,7 @@ run_one() { # index line
 }
 
 # Runs of the plan in order, at most $JOBS at a time. Hold runs wait for their parents:
-# they run after all others, each chain (one model's x1, x3, x10) in order, the chains side
+# they run after all others, each chain (one model's x1, x3, x6) in order, the chains side
 # by side.
 FAILED=0
 throttle() { while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do wait -n || FAILED=1; done; }

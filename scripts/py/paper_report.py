@@ -266,10 +266,10 @@ def hold(runs):
         with open(os.path.join(base_dir, "stats.json")) as f:
             s0 = json.load(f)
         entries = [("0 (at equilibrium)", base_dir, s0)]
-        for k in (1, 3, 10):
+        for k in (1, 3, 6):
             g = f"hold/{model}_x{k}"
             if g in runs.groups:
-                held = {1: 1, 3: 4, 10: 14}[k]
+                held = {1: 1, 3: 4, 6: 10}[k]
                 entries.append((f"{held}× its settling time", runs.groups[g][0][0], runs.groups[g][0][1]))
         for label, run, s in entries:
             with h5py.File(os.path.join(run, "final.h5")) as f:
