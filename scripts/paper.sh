@@ -130,7 +130,9 @@ run_one() { # index line
   ck=$(newest_checkpoint "$dir")
   # shellcheck disable=SC2206
   local extra=($sets)
-  local mpi=(mpirun -n "$RANKS" "$BIN")
+  # --bind-to none: OpenMPI binds a small job's ranks to the first cores, so jobs side by
+  # side would all share core 0.
+  local mpi=(mpirun --bind-to none -n "$RANKS" "$BIN")
   if [ -n "$ck" ]; then
     how="continued from $(basename "$ck")"
     RUST_LOG=warn "${mpi[@]}" restart "$ck" --out "$dir" >"$dir/log.txt" 2>&1 || { echo "$tag: FAILED (see $dir/log.txt)"; return 1; }
