@@ -141,8 +141,10 @@ def sizes(runs):
 
 
 def settling(runs):
-    rows = ["| case | steps to equilibrium | simulated time (ms) | wall time per run (s, at its rank count) |",
-            "|---|---|---|---|"]
+    # No wall times: the study runs side by side, so they measure the load, not the code
+    # (docs/speed-vs-error.md and docs/performance.md time runs one at a time).
+    rows = ["| case | steps to equilibrium | simulated time (ms) |",
+            "|---|---|---|"]
     for model, _ in MODELS:
         for d in DIAMETERS:
             for short, name in DISTS:
@@ -151,8 +153,7 @@ def settling(runs):
                     continue
                 st = runs.stat(g, "equilibrium.step")
                 t = runs.stat(g, "simulated_time_s")
-                w = runs.stat(g, "wall_time_s")
-                rows.append(f"| {g} | {pm(st, 0)} | {pm((t[0]*1e3, t[1]*1e3, t[2]), 1)} | {fmt(w[0], 0)} |")
+                rows.append(f"| {g} | {pm(st, 0)} | {pm((t[0]*1e3, t[1]*1e3, t[2]), 1)} |")
     return "\n".join(rows)
 
 
@@ -206,7 +207,7 @@ def signed(st, digits):
 def controls(runs):
     rows = ["| run (50 µm monosized unless named) | seeds | porosity core | CN core | "
             "Δ porosity core, same seeds | Δ CN core | porosity bed | CN all | "
-            "CN core, factor 1.0 | max dt·Σc/m | speed (10⁶ particle-steps/s, 1 rank) |",
+            "CN core, factor 1.0 | max dt·Σc/m | steps to equilibrium |",
             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for g, label in CONTROLS:
         if g not in runs.groups:
@@ -214,8 +215,6 @@ def controls(runs):
         n = len(runs.groups[g])
         f10 = runs.stat(g, "coordination_vs_contact_factor.0.core")
         b = base_of(g)
-        v = [x / 1e6 for x in runs.values(g, "particle_steps_per_second")]
-        speed = (float(np.mean(v)), float(np.std(v, ddof=1)) if len(v) > 1 else float("nan"), len(v)) if v else None
         dp = signed(paired(runs, g, b, "porosity_core"), 4) if b else ""
         dc = signed(paired(runs, g, b, "coordination_number_core"), 3) if b else ""
         rows.append(
@@ -223,7 +222,7 @@ def controls(runs):
             f"{pm(runs.stat(g, 'coordination_number_core'), 2)} | {dp} | {dc} | "
             f"{pm(runs.stat(g, 'porosity_bed'), 3)} | {pm(runs.stat(g, 'coordination_number'), 2)} | "
             f"{pm(f10, 2)} | {fmt(max(runs.values(g, 'damping.max_stability_number') or [float('nan')]), 2)} | "
-            f"{pm(speed, 2)} |")
+            f"{pm(runs.stat(g, 'steps'), 0)} |")
     return "\n".join(rows)
 
 
