@@ -66,6 +66,12 @@ class Study:
         d = os.path.join(self.a.work, case, "liggghts")
         if os.path.exists(os.path.join(d, "final.txt")) and os.path.exists(os.path.join(d, "done")):
             return d
+        self.run_liggghts(d, h5, box, ntraj, nrest)
+        open(os.path.join(d, "done"), "w").close()
+        return d
+
+    def run_liggghts(self, d, h5, box, ntraj, nrest):
+        """tests/liggghts/in.packing in a fresh folder d from granpack's initial state."""
         shutil.rmtree(d, ignore_errors=True)
         os.makedirs(d)
         self.data_file(h5, os.path.join(d, "init.data"), box)
@@ -74,16 +80,38 @@ class Study:
             "-var", "ly", repr(box[1]), "-var", "lz", repr(box[2]), "-var", "ntraj", str(ntraj),
             "-var", "nrest", str(nrest), "-var", "every", str(self.a.every), "-in", "in.packing",
             "-log", "log.lammps"], cwd=d)
-        open(os.path.join(d, "done"), "w").close()
+
+    def liggghts_dumps(self, case, h5, box, ntraj, settled):
+        """A LIGGGHTS run whose dumps of the first `ntraj` steps are there: the settling run
+        while it still holds them, else a run of those steps only (same start, same deck)."""
+        if glob.glob(os.path.join(settled, "dump.*.txt")):
+            return settled
+        d = os.path.join(self.a.work, case, "liggghts_traj")
+        self.run_liggghts(d, h5, box, ntraj, 0)
         return d
 
     def trajectory(self, case, cfg, sets, lever, ntraj):
         d = os.path.join(self.a.work, case, f"traj_{lever}")
-        if not os.path.exists(os.path.join(d, "final.h5")):
+        if not glob.glob(os.path.join(d, "checkpoint_*.h5")):
             self.granpack("run", cfg, d, sets + [f"contact.lever_arm={lever}", f"run.max_steps={ntraj}",
                                                   f"run.checkpoint_every={self.a.every}", "run.checkpoint_keep=100000",
                                                   "run.stop_at_equilibrium=false"])
         return d
+
+    def divergence(self, case, cfg, sets, lever, ntraj, h5, box, lig, d):
+        """The trajectory measures of one lever arm, cached in traj_<lever>/divergence.json
+        (the checkpoints and dumps behind them are deleted: 1.3 MB each)."""
+        cache = os.path.join(self.a.work, case, f"traj_{lever}", "divergence.json")
+        if os.path.exists(cache):
+            with open(cache) as f:
+                return json.load(f)
+        traj = self.trajectory(case, cfg, sets, lever, ntraj)
+        out = divergence(self.liggghts_dumps(case, h5, box, ntraj, lig), traj, d)
+        with open(cache, "w") as f:
+            json.dump(out, f)
+        for ck in glob.glob(os.path.join(traj, "checkpoint_*")):
+            os.remove(ck)
+        return out
 
     def settled(self, case, cfg, sets):
         # The paper study's run of the same case and seed, if there is one.
@@ -111,7 +139,7 @@ def read_dump(path):
     return a[:, 2:5]
 
 
-def divergence(st, case, lig, traj, d):
+def divergence(lig, traj, d):
     rows = []
     for ck in sorted(glob.glob(os.path.join(traj, "checkpoint_*.h5"))):
         step = int(os.path.basename(ck)[11:-3])
@@ -201,12 +229,10 @@ def main():
                  "liggghts": analyse(st, cfg, sets, os.path.join(lig, "final.txt"))}
         if seed == seeds[0] or a.quick:
             for lever in ("r_minus_half_overlap", "radius"):
-                traj = st.trajectory(case, cfg, sets, lever, ntraj)
-                entry[f"trajectory_{lever}"] = divergence(st, case, lig, traj, d)
-                for ck in glob.glob(os.path.join(traj, "checkpoint_*")):
-                    os.remove(ck)  # 1.3 MB each: keep only the measures
-        for dump in glob.glob(os.path.join(lig, "dump.*.txt")):
-            os.remove(dump)
+                entry[f"trajectory_{lever}"] = st.divergence(case, cfg, sets, lever, ntraj, h5, box, lig, d)
+        for folder in (lig, os.path.join(a.work, case, "liggghts_traj")):
+            for dump in glob.glob(os.path.join(folder, "dump.*.txt")):
+                os.remove(dump)
         for k in ("granpack", "liggghts"):  # keep the report small
             for drop in ("rdf", "forces", "normal_force_per_contact"):
                 entry[k].pop(drop, None)
