@@ -80,6 +80,11 @@ plan() {
     # A tenth of the paper's damping time: ζ 1.73 -> 0.17, collisions rebound (granpack collide:
     # e = 0.42 at 0.01 m/s, 0.26 at 0.1 m/s; none at the paper's γ).
     echo "control/present_damping_2e-6/seed-$s|$P|run|--set run.seed=$s --set material.damping_time=2e-6"
+    # The damping ratio of Hertz History's contacts (ζ 0.015 at the bottom-bed overlap:
+    # γ = 1.7e-7 s), alone and with cohesion and rolling friction off as well: what is
+    # left of the difference from Hertz History is then the tangential law.
+    echo "control/present_damping_1.7e-7/seed-$s|$P|run|--set run.seed=$s --set material.damping_time=1.7e-7"
+    echo "control/present_like_hh/seed-$s|$P|run|--set run.seed=$s --set material.damping_time=1.7e-7 --set contact.van_der_waals=false --set contact.clip_normal_force=true --set contact.rolling_friction=false"
     echo "control/hh_no_tangential/seed-$s|$H|run|--set run.seed=$s --set contact.tangential=false"
     echo "control/hh_clipped/seed-$s|$H|run|--set run.seed=$s --set contact.clip_normal_force=true"
     echo "control/hh_lever_r_minus_half_overlap/seed-$s|$H|run|--set run.seed=$s --set contact.lever_arm=r_minus_half_overlap"
@@ -174,7 +179,8 @@ for chain in "${!CHAINS[@]}"; do
   (
     while IFS=$'\t' read -r idx line; do
       [ -n "$line" ] || continue
-      run_one "$idx" "$line" || exit 1
+      # </dev/null: mpirun forwards stdin to rank 0 and would eat the rest of the chain.
+      run_one "$idx" "$line" </dev/null || exit 1
     done <<<"${CHAINS[$chain]}"
   ) &
 done

@@ -167,6 +167,8 @@ CONTROLS = [
     ("control/present_explicit", "explicit dashpot, paper's dt"),
     ("control/present_explicit_dt5e-8", "explicit dashpot, dt = 5e-8 s (never limited)"),
     ("control/present_damping_2e-6", "damping time γ = 2e-6 s, a tenth of the paper's (ζ 0.17)"),
+    ("control/present_damping_1.7e-7", "damping time γ = 1.7e-7 s (ζ 0.015, as Hertz History's)"),
+    ("control/present_like_hh", "γ = 1.7e-7 s, vdW off, clipped, rolling off: only the tangential law differs from Hertz History"),
     ("mono50_hertz_history", "Hertz History, as the paper (baseline)"),
     ("control/hh_no_tangential", "Hertz History, tangential off"),
     ("control/hh_clipped", "Hertz History, normal force clipped"),
