@@ -14,7 +14,7 @@ use crate::physics::vdw;
 /// 20140103): what switching a component off changed, against the seed scatter of the
 /// scene (porosity ± 0.0013, CN ± 0.03 over 5 seeds). The control runs are in
 /// docs/paper/README.md, the speeds in docs/speed-vs-error.md.
-pub const MEASURED_ON_REFERENCE: [(&str, &str); 3] = [
+pub const MEASURED_ON_REFERENCE: [(&str, &str); 4] = [
     (
         "van der Waals",
         "off on the reference scene: porosity -0.0044, CN +0.08",
@@ -26,6 +26,10 @@ pub const MEASURED_ON_REFERENCE: [(&str, &str); 3] = [
     (
         "tangential force",
         "off on the reference scene: porosity -0.057, CN +1.14",
+    ),
+    (
+        "damping",
+        "on the reference scene (ζ 1.73) a tenth of γ (ζ 0.17) changed porosity by -0.005, Hertz History's ζ 0.015 by -0.017",
     ),
 ];
 
@@ -133,11 +137,16 @@ impl Scene {
             out.push((
                 "damping ratio of a contact".into(),
                 format!(
-                    "ζ = {zeta:.3} {what} at the bottom-bed overlap {overlap:.2e} m ({})",
+                    "ζ = {zeta:.3} {what} at the bottom-bed overlap {overlap:.2e} m ({}){}",
                     if zeta >= 1.0 {
                         "overdamped: collisions do not rebound"
                     } else {
                         "underdamped: collisions rebound"
+                    },
+                    if present {
+                        format!("; {}", measured("damping"))
+                    } else {
+                        String::new()
                     }
                 ),
             ));
