@@ -120,7 +120,14 @@ pub const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 pub fn mpirun(n: usize, args: &[&str]) -> Output {
     Command::new("mpirun")
         // Tests run side by side: unbound, or every 1-rank job would share core 0.
-        .args(["--oversubscribe", "--bind-to", "none", "-n", &n.to_string(), BIN])
+        .args([
+            "--oversubscribe",
+            "--bind-to",
+            "none",
+            "-n",
+            &n.to_string(),
+            BIN,
+        ])
         .args(args)
         .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
         .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
