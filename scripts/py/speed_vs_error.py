@@ -54,7 +54,10 @@ class Granpack:
         env = dict(os.environ, RUST_LOG="warn")
         r = subprocess.run(args, capture_output=True, text=True, env=env)
         if r.returncode != 0:
-            return {"failed": True, "exit_code": r.returncode, "error": r.stderr.strip().splitlines()[-1:]}
+            # granpack's one-line error, not the banner mpirun prints after it.
+            lines = [l for l in r.stderr.splitlines() if l.strip() and not set(l.strip()) <= set("-")]
+            err = next((l for l in lines if "error" in l.lower()), lines[-1] if lines else "?")
+            return {"failed": True, "exit_code": r.returncode, "error": [err]}
         print(f"speed_vs_error: {name} done", flush=True)
         with open(os.path.join(out, "stats.json")) as f:
             return json.load(f)
