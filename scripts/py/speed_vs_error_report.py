@@ -324,6 +324,7 @@ def main():
             text = text.replace("{{" + k + "}}", f() if k in res or (k == "orders" and "two_body" in res) else "(not measured)")
     for k, v in figs.items():
         text = text.replace("{{figure:" + k + "}}", f"![{k}]({rel}/{v})" if v else "(no data)")
+    text = re.sub(r"\{\{figure:[^}]+\}\}", "(not measured)", text)
     # {{paper:GROUP:KEY}}: a paper-study run of the first seed (the seed of the beds here).
     text = re.sub(r"\{\{paper:([^}:]+):([^}]+)\}\}",
                   lambda m: fmt(paper.get(m.group(1), {}).get(m.group(2), {}).get("seed-20140103"),

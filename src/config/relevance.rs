@@ -3,9 +3,10 @@
 //! Each switched-on component gets the numbers that decide whether it can matter: the
 //! vdW pull at contact against the weight and the load of a contact, the rolling torque
 //! against the sliding-limit torque and the distance it takes to stop a rolling sphere,
-//! the damping ratio of a typical contact. What switching each off did to speed and to the
-//! bed of the reference scene (the paper's 50 µm monosized case) was measured once and is
-//! quoted from [`MEASURED_ON_REFERENCE`] (docs/speed-vs-error.md and docs/paper/).
+//! the damping ratio of a typical contact. What switching each off did to the bed of the
+//! reference scene (the paper's 50 µm monosized case) was measured once and is quoted from
+//! [`MEASURED_ON_REFERENCE`] (docs/paper/README.md; the time each saves is in
+//! docs/speed-vs-error.md).
 
 use super::scene::{Model, Scene};
 use crate::physics::vdw;
@@ -13,7 +14,8 @@ use crate::physics::vdw;
 /// Measured once on the reference scene (configs/default.toml, present model, seed
 /// 20140103): what switching a component off changed, against the seed scatter of the
 /// scene (porosity ± 0.0013, CN ± 0.03 over 5 seeds). The control runs are in
-/// docs/paper/README.md, the speeds in docs/speed-vs-error.md.
+/// docs/paper/README.md; what each switch saves in time is timed in
+/// docs/speed-vs-error.md ("Model only what a scene needs").
 pub const MEASURED_ON_REFERENCE: [(&str, &str); 4] = [
     (
         "van der Waals",
