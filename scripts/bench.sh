@@ -59,7 +59,7 @@ P2=$(run_gp 2 p2)
 printf 'granpack  present       1 rank  : %.4g particle-steps/s\n' "$P1"
 printf 'granpack  present       2 ranks : %.4g particle-steps/s  (speed-up %s)\n' "$P2" "$(ratio "$P2" "$P1")"
 
-# Checkpoints (issue 4): write and read times on 2 ranks, and the cost of a cadence.
+# Checkpoints: write and read times on 2 ranks, and the cost of a cadence.
 ck_times() { # name, particles -> "write_s read_s"
   local name="$1" n="$2" dir="$TMP/$1"
   RUST_LOG=info mpirun -n 2 target/release/granpack run configs/default.toml --out "$dir" \

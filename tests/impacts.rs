@@ -103,7 +103,7 @@ fn elastic_hertz_sphere_sphere_and_sphere_wall() {
                 got.max_overlap / d_max - 1.0,
                 got.ke_ratio - 1.0
             );
-            // 1%: the tolerance; the step resolution is 1/2000 of the duration.
+            // 1%: the tolerance asked of this check; the step resolution is 1/2000 of the duration.
             assert!(
                 ((got.duration - t_c) / t_c).abs() < 0.01,
                 "v={v} wall={wall}: duration {} vs Hertz {t_c}",
