@@ -123,9 +123,17 @@ fn bad_command_lines() {
 
 #[test]
 fn check_prints_the_derived_quantities() {
-    let out = granpack(&["check", "configs/default.toml"]);
-    assert!(out.status.success());
-    let s = String::from_utf8_lossy(&out.stdout);
+    // `granpack check` of the default scene with the given overrides: its stdout.
+    let check = |sets: &[&str]| {
+        let mut args = vec!["check", "configs/default.toml"];
+        for s in sets {
+            args.extend(["--set", s]);
+        }
+        let out = granpack(&args);
+        assert!(out.status.success());
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let s = check(&[]);
     for key in [
         "particle mass",
         "Rayleigh time",
@@ -140,13 +148,7 @@ fn check_prints_the_derived_quantities() {
     ] {
         assert!(s.contains(key), "check output lacks `{key}`:\n{s}");
     }
-    let out = granpack(&[
-        "check",
-        "configs/default.toml",
-        "--set",
-        "contact.model=hertz_history",
-    ]);
-    let s = String::from_utf8_lossy(&out.stdout);
+    let s = check(&["contact.model=hertz_history"]);
     assert!(
         s.contains("hertz_history") && !s.contains("vdW Bond"),
         "{s}"
@@ -158,13 +160,7 @@ fn check_prints_the_derived_quantities() {
         "{s}"
     );
     assert!(s.contains("ζ = 0.015 "), "{s}");
-    let out = granpack(&[
-        "check",
-        "configs/default.toml",
-        "--set",
-        "contact.rolling_friction=false",
-    ]);
-    let s = String::from_utf8_lossy(&out.stdout);
+    let s = check(&["contact.rolling_friction=false"]);
     assert!(
         !s.contains("matters? rolling") && s.contains("overdamped"),
         "{s}"

@@ -338,21 +338,6 @@ fn dense_bed_at_the_largest_dt_granpack_accepts_stays_bounded() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Final positions of a run by particle id, and the mean diameter.
-fn positions_by_id(dir: &std::path::Path) -> (std::collections::HashMap<u64, [f64; 3]>, f64) {
-    let f = hdf5::File::open(dir.join("final.h5")).unwrap();
-    let ids: Vec<u64> = f.dataset("particles/id").unwrap().read_raw().unwrap();
-    let x: Vec<f64> = f.dataset("particles/position").unwrap().read_raw().unwrap();
-    let r: Vec<f64> = f.dataset("particles/radius").unwrap().read_raw().unwrap();
-    let d = 2.0 * r.iter().sum::<f64>() / r.len() as f64;
-    let map = ids
-        .iter()
-        .enumerate()
-        .map(|(k, &id)| (id, [x[3 * k], x[3 * k + 1], x[3 * k + 2]]))
-        .collect();
-    (map, d)
-}
-
 /// A settled bed (300 spheres in the paper's box scaled to the same fill) held for ten
 /// times its settling time. No creep: the kinetic energy stays below the equilibrium
 /// criterion's bound (every sphere at 1 mm/s) and, over the second half of the hold, below
@@ -397,17 +382,23 @@ fn held_ten_times_its_settling_time(model: &str) {
     let ke_max = max_of(&ke);
     let ke_early = max_of(&ke[..ke.len() / 10]);
     let ke_late = max_of(&ke[ke.len() / 2..]);
-    let (x0, d) = positions_by_id(&settled);
-    let (x1, _) = positions_by_id(&held);
-    // configs/default.toml: density 2504 kg/m³, equilibrium speed 1 mm/s.
-    let ke_bound = x0.len() as f64 * 0.5 * (std::f64::consts::PI / 6.0 * d.powi(3) * 2504.0) * 1e-6;
-    let moves: Vec<f64> = x0
+    // Both beds come back in id order (the reader of `granpack analyse`).
+    let read =
+        |dir: &std::path::Path| granpack::io::particles::read(&dir.join("final.h5")).unwrap();
+    let (b0, b1) = (read(&settled), read(&held));
+    assert_eq!(b0.id, b1.id);
+    let sc = scene(&sets);
+    let d = sc.mean_diameter;
+    let ke_bound: f64 = b0
+        .radius
         .iter()
-        .map(|(id, a)| {
-            let b = x1[id];
-            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt() / d
-        })
-        .collect();
+        .map(|&r| 0.5 * sc.material.mass(r) * sc.eq_max_speed.powi(2))
+        .sum();
+    let moves: Vec<f64> =
+        b0.x.iter()
+            .zip(&b1.x)
+            .map(|(a, b)| (a - b).norm() / d)
+            .collect();
     let max_move = moves.iter().cloned().fold(0.0, f64::max);
     let rms = (moves.iter().map(|m| m * m).sum::<f64>() / moves.len() as f64).sqrt();
     let s1 = stats(&held);

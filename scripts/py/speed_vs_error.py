@@ -13,6 +13,7 @@ Runs are cached in --work: a finished run is not repeated.
 """
 
 import argparse
+import functools
 import json
 import math
 import os
@@ -263,15 +264,13 @@ def main():
     a = ap.parse_args()
     os.makedirs(a.work, exist_ok=True)
     fractions = [float(x) for x in a.fractions.split(",") if x]
+    parts = {"two_body": two_body, "beds": functools.partial(beds, fractions=fractions),
+             "cutoffs": cutoffs, "skins": skins, "components": components}
     gp = Granpack(a.bin, a.config, a.ranks, a.work)
     path = os.path.join(a.work, "results.json")
     results = json.load(open(path)) if os.path.exists(path) else {}
     for part in a.only.split(","):
-        if part == "beds":
-            results[part] = beds(gp, a.quick, fractions)
-        else:
-            results[part] = {"two_body": two_body, "cutoffs": cutoffs, "skins": skins,
-                             "components": components}[part](gp, a.quick)
+        results[part] = parts[part](gp, a.quick)
         with open(path, "w") as f:
             json.dump(results, f, indent=1)
     print(f"speed_vs_error: results in {path}")

@@ -5,42 +5,24 @@
 //! against the sliding-limit torque and the distance it takes to stop a rolling sphere,
 //! the damping ratio of a typical contact. What switching each off did to the bed of the
 //! reference scene (the paper's 50 µm monosized case) was measured once and is quoted from
-//! [`MEASURED_ON_REFERENCE`] (docs/paper/README.md; the time each saves is in
+//! [`measured_on_reference`] (docs/paper/README.md; the time each saves is in
 //! docs/speed-vs-error.md).
 
 use super::scene::{Model, Scene};
 use crate::physics::vdw;
+use measured_on_reference as measured;
 
 /// Measured once on the reference scene (configs/default.toml, present model, seed
 /// 20140103): what switching a component off changed, against the seed scatter of the
 /// scene (porosity ± 0.0013, CN ± 0.03 over 5 seeds). The control runs are in
 /// docs/paper/README.md; what each switch saves in time is timed in
 /// docs/speed-vs-error.md ("Model only what a scene needs").
-pub const MEASURED_ON_REFERENCE: [(&str, &str); 4] = [
-    (
-        "van der Waals",
-        "off on the reference scene: porosity -0.0044, CN +0.08",
-    ),
-    (
-        "rolling friction",
-        "off on the reference scene: porosity -0.0016, CN +0.00 (within the seed scatter)",
-    ),
-    (
-        "tangential force",
-        "off on the reference scene: porosity -0.057, CN +1.14",
-    ),
-    (
-        "damping",
-        "on the reference scene (ζ 1.73) a tenth of γ (ζ 0.17) changed porosity by -0.005, Hertz History's ζ 0.015 by -0.017",
-    ),
-];
-
-fn measured(name: &str) -> &'static str {
-    MEASURED_ON_REFERENCE
-        .iter()
-        .find(|(n, _)| *n == name)
-        .map(|(_, m)| *m)
-        .unwrap_or("")
+pub mod measured_on_reference {
+    pub const VDW: &str = "off on the reference scene: porosity -0.0044, CN +0.08";
+    pub const ROLLING: &str =
+        "off on the reference scene: porosity -0.0016, CN +0.00 (within the seed scatter)";
+    pub const TANGENTIAL: &str = "off on the reference scene: porosity -0.057, CN +1.14";
+    pub const DAMPING: &str = "on the reference scene (ζ 1.73) a tenth of γ (ζ 0.17) changed porosity by -0.005, Hertz History's ζ 0.015 by -0.017";
 }
 
 /// The size of a force or torque from its ratio to what it competes with, against the
@@ -85,7 +67,7 @@ impl Scene {
                     "force {}: pull at contact {f:.2e} N = {bond:.2} weight = {:.2} of a bottom contact's load; {}",
                     verdict(bond, 1e-2, 5e-2),
                     f / (load + f),
-                    measured("van der Waals")
+                    measured::VDW
                 ),
             ));
         }
@@ -105,7 +87,7 @@ impl Scene {
                     verdict(mat.mu_r / mat.mu_s.max(1e-300), 1e-4, 1e-2),
                     mat.mu_r / mat.mu_s.max(1e-300),
                     stop / self.mean_diameter,
-                    measured("rolling friction")
+                    measured::ROLLING
                 ),
             ));
         }
@@ -116,7 +98,7 @@ impl Scene {
                     "force {}: μ_s = {} (sets the packing: frictionless spheres settle denser); {}",
                     verdict(mat.mu_s, 1e-3, 1e-2),
                     mat.mu_s,
-                    measured("tangential force")
+                    measured::TANGENTIAL
                 ),
             ));
         }
@@ -146,7 +128,7 @@ impl Scene {
                         "underdamped: collisions rebound"
                     },
                     if present {
-                        format!("; {}", measured("damping"))
+                        format!("; {}", measured::DAMPING)
                     } else {
                         String::new()
                     }
