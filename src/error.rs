@@ -23,6 +23,28 @@ impl Error {
     pub fn run(msg: impl Into<String>) -> Self {
         Error::Run(msg.into())
     }
+    /// The error as bytes (a kind byte, then the message), to send to other ranks.
+    pub fn to_wire(&self) -> Vec<u8> {
+        let (kind, msg) = match self {
+            Error::Input(m) => (b'I', m),
+            Error::Run(m) => (b'R', m),
+            Error::Stopped(m) => (b'S', m),
+        };
+        let mut out = vec![kind];
+        out.extend_from_slice(msg.as_bytes());
+        out
+    }
+
+    /// The inverse of [`Error::to_wire`].
+    pub fn from_wire(bytes: &[u8]) -> Error {
+        let msg = String::from_utf8_lossy(bytes.get(1..).unwrap_or_default()).into_owned();
+        match bytes.first() {
+            Some(b'I') => Error::Input(msg),
+            Some(b'S') => Error::Stopped(msg),
+            _ => Error::Run(msg),
+        }
+    }
+
     /// The process exit code for this error (documented in README and docs/formats.md).
     pub fn exit_code(&self) -> i32 {
         match self {

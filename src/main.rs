@@ -59,6 +59,13 @@ fn main() {
                         _ => eprintln!("granpack: error: {e}"),
                     }
                 }
+                if granpack::io::checkpoint::hdf5_unusable() {
+                    // HDF5 holds a file it cannot close; MPI_Finalize would crash in it.
+                    use std::io::Write;
+                    let _ = std::io::stdout().flush();
+                    let _ = std::io::stderr().flush();
+                    unsafe { libc::_exit(e.exit_code()) };
+                }
                 e.exit_code()
             }
         }

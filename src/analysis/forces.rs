@@ -14,9 +14,11 @@ pub struct Histogram {
     /// Bin edges (nondimensional), `counts.len() + 1` of them.
     pub bins: Vec<f64>,
     pub counts: Vec<u64>,
-    /// Mean of the values.
+    /// Values binned (0: nothing to measure, e.g. a bed without contacts).
+    pub count: u64,
+    /// Mean of the values (0 when `count` is 0).
     pub mean: f64,
-    /// Population standard deviation of the values.
+    /// Population standard deviation of the values (0 when `count` is 0).
     pub std: f64,
 }
 
@@ -32,7 +34,8 @@ pub struct ForceStats {
 /// not positive); bins are half-open except the last, which includes `max`. Negative
 /// values go to the first bin (magnitudes are never negative). Non-finite values are
 /// skipped (they only come from a blown-up simulation and have no bin); `bins = 0` is
-/// treated as 1. Mean and population std are over the values binned; NaN if none.
+/// treated as 1. Mean and population std are over the values binned; 0 with `count` 0
+/// if there are none (never NaN: stats.json holds numbers only).
 pub fn histogram(values: &[f64], bins: usize) -> Histogram {
     let bins = bins.max(1);
     let finite = || values.iter().copied().filter(|v| v.is_finite());
@@ -49,7 +52,7 @@ pub fn histogram(values: &[f64], bins: usize) -> Histogram {
         sum += v;
     }
     let (mean, std) = if n == 0 {
-        (f64::NAN, f64::NAN)
+        (0.0, 0.0)
     } else {
         let mean = sum / n as f64;
         // Two-pass variance: no cancellation between large sums.
@@ -59,6 +62,7 @@ pub fn histogram(values: &[f64], bins: usize) -> Histogram {
     Histogram {
         bins: edges,
         counts,
+        count: n as u64,
         mean,
         std,
     }
@@ -143,7 +147,9 @@ mod tests {
         assert_eq!(h.counts, vec![7, 0, 0, 0]);
         assert_eq!((h.mean, h.std), (0.0, 0.0));
         let e = histogram(&[], 3);
-        assert!(e.mean.is_nan() && e.counts.iter().all(|&c| c == 0));
+        // Nothing to bin: count 0 with mean and std 0, never NaN (stats.json holds numbers).
+        assert_eq!((e.count, e.mean, e.std), (0, 0.0, 0.0));
+        assert!(e.counts.iter().all(|&c| c == 0));
         let skip = histogram(&[1.0, f64::NAN, f64::INFINITY, 3.0], 2);
         assert_eq!(skip.counts, vec![1, 1]);
         assert_eq!(skip.mean, 2.0);

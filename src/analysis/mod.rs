@@ -108,13 +108,17 @@ pub struct BedStats {
     /// Bed height H (m).
     pub bed_height: f64,
     /// Porosity of `[0,Lx]×[0,Ly]×[0,H]`.
+    #[serde(skip_serializing_if = "undefined")]
     pub porosity_bed: f64,
     /// Porosity of the core window.
+    #[serde(skip_serializing_if = "undefined")]
     pub porosity_core: f64,
     pub core_window: Window,
     /// `2 · pairs / N` over all particles.
+    #[serde(skip_serializing_if = "undefined")]
     pub coordination_number: f64,
     /// Mean contact count of the particles whose centre is in the core window.
+    #[serde(skip_serializing_if = "undefined")]
     pub coordination_number_core: f64,
     /// Number of particles whose centre is in the core window.
     pub core_particles: usize,
@@ -134,6 +138,11 @@ pub struct BedStats {
 }
 
 /// Measures a bed snapshot. See the module documentation and docs/analysis.md.
+/// A measure without a value (an empty core window): left out of stats.json.
+fn undefined(v: &f64) -> bool {
+    v.is_nan()
+}
+
 pub fn analyse(input: &BedInput, params: &AnalysisParams) -> BedStats {
     let n = input.positions.len().min(input.radii.len());
     let positions = &input.positions[..n];
@@ -324,7 +333,8 @@ mod tests {
         assert!(s.porosity_bed.is_nan() && s.porosity_core.is_nan());
         assert!(s.coordination_number.is_nan());
         let json = serde_json::to_string(&s).unwrap_or_default();
-        assert!(json.contains("\"porosity_core\":null"));
+        // Undefined measures are left out of stats.json, never written as null.
+        assert!(!json.contains("null") && !json.contains("\"porosity_core\""));
         // One layer: the core window (2 d from floor and surface) is empty.
         let p = vec![Vec3::new(1e-4, 1e-4, 2.5e-5)];
         let s = run(&p, &[2.5e-5], Vec3::new(2e-4, 2e-4, 1e-3), 5e-5);

@@ -7,6 +7,7 @@
 //! Unknown keys are found by walking the user's TOML against the schema of the default
 //! config, so the error names the full key path and the keys allowed there.
 
+mod limits;
 mod relevance;
 pub mod scene;
 
@@ -74,8 +75,11 @@ pub struct RunCfg {
     /// ... and/or every this many seconds of wall time (0: off); always at the end and on
     /// SIGTERM/SIGUSR1.
     pub checkpoint_interval: f64,
-    /// Checkpoints kept in the output folder (the newest).
+    /// Checkpoints of this run kept in the output folder (the newest; at least 1).
     pub checkpoint_keep: u64,
+    /// Seconds a checkpoint write may take before the run ends with exit 1 instead of
+    /// hanging on a file system that stopped answering (0: wait forever).
+    pub checkpoint_timeout: f64,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -201,6 +205,7 @@ impl Default for RunCfg {
             checkpoint_every: 0,
             checkpoint_interval: 1800.0,
             checkpoint_keep: 2,
+            checkpoint_timeout: 600.0,
         }
     }
 }
@@ -455,6 +460,53 @@ fn kind(v: &Value) -> &'static str {
     }
 }
 
+/// The smallest value of an integer key (0 unless a key needs at least one).
+fn integer_minimum(path: &str) -> i64 {
+    match path {
+        "particles.count" | "analysis.force_bins" | "run.checkpoint_keep" => 1,
+        _ => 0,
+    }
+}
+
+/// A list of any length: `run.trace_ids` (particle ids) or `particles.explicit` (rows
+/// of numbers), the two keys whose default is an empty list.
+fn check_list(items: &mut [Value], path: &str, source: &str) -> Result<()> {
+    for (k, item) in items.iter_mut().enumerate() {
+        match (path, &mut *item) {
+            ("particles.explicit", Value::Array(row)) => {
+                for x in row.iter_mut() {
+                    check_type(x, &Value::Float(0.0), &format!("{path}[{k}]"), source)?;
+                }
+            }
+            ("particles.explicit", other) => {
+                return Err(Error::input(format!(
+                    "{source}: {path}: item {k} is {} ({other}), expected a row [d, x, y, z, vx, vy, vz, wx, wy, wz]",
+                    kind(other)
+                )))
+            }
+            (_, Value::Integer(i)) if *i >= 0 => {}
+            (_, other) => {
+                return Err(Error::input(format!(
+                    "{source}: {path}: item {k} is {}, expected a particle id (a whole number >= 0)",
+                    shown(other)
+                )))
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A value as a message shows it: its kind and, for simple values, the value.
+fn shown(v: &Value) -> String {
+    match v {
+        Value::String(s) => format!("the string \"{s}\""),
+        Value::Datetime(d) => format!("a date ({d})"),
+        Value::Table(_) => "a table".to_string(),
+        Value::Array(_) => "an array".to_string(),
+        other => format!("{} ({other})", kind(other)),
+    }
+}
+
 fn check_type(v: &mut Value, schema: &Value, path: &str, source: &str) -> Result<()> {
     if let (Value::Integer(i), Value::Float(_)) = (&*v, schema) {
         *v = Value::Float(*i as f64);
@@ -462,24 +514,7 @@ fn check_type(v: &mut Value, schema: &Value, path: &str, source: &str) -> Result
     }
     if let (Value::Array(items), Value::Array(proto)) = (&mut *v, schema) {
         if proto.is_empty() {
-            // A list of any length (trace ids, explicit particle rows): numbers or rows of them.
-            for item in items.iter_mut() {
-                match item {
-                    Value::Array(row) => {
-                        for x in row.iter_mut() {
-                            check_type(x, &Value::Float(0.0), path, source)?;
-                        }
-                    }
-                    Value::Integer(_) => {}
-                    other => {
-                        return Err(Error::input(format!(
-                            "{source}: {path}: expected numbers, got {}",
-                            kind(other)
-                        )))
-                    }
-                }
-            }
-            return Ok(());
+            return check_list(items, path, source);
         }
         if items.len() != proto.len() {
             return Err(Error::input(format!(
@@ -494,19 +529,17 @@ fn check_type(v: &mut Value, schema: &Value, path: &str, source: &str) -> Result
         return Ok(());
     }
     if std::mem::discriminant(&*v) != std::mem::discriminant(schema) {
-        let got = match &*v {
-            Value::String(s) => format!("the string \"{s}\""),
-            other => format!("{} ({other})", kind(other)),
-        };
         return Err(Error::input(format!(
-            "{source}: {path}: expected {}, got {got}",
-            kind(schema)
+            "{source}: {path}: expected {}, got {}",
+            kind(schema),
+            shown(v)
         )));
     }
     if let (Value::Integer(i), Value::Integer(_)) = (&*v, schema) {
-        if *i < 0 {
+        let min = integer_minimum(path);
+        if *i < min {
             return Err(Error::input(format!(
-                "{source}: {path}: must be >= 0, got {i}"
+                "{source}: {path}: must be a whole number >= {min}, got {i}"
             )));
         }
     }
@@ -525,6 +558,12 @@ fn apply_override(value: &mut Value, schema: &Value, spec: &str, source: &str) -
     let parts: Vec<&str> = key.split('.').collect();
     let mut s = schema;
     for (i, p) in parts.iter().enumerate() {
+        if !s.is_table() {
+            let here = parts[..i].join(".");
+            return Err(Error::input(format!(
+                "--set {key}: `{here}` is a value, not a table; set it with --set {here}=VALUE"
+            )));
+        }
         s = match s.get(p) {
             Some(v) => v,
             None => {

@@ -155,6 +155,7 @@ impl Scene {
                         format!("uniform sizes need spread < mean_diameter ({half} >= {mean_d})"),
                     ));
                 }
+                super::limits::size_classes(s, half, step)?;
                 Distribution::Uniform { half, step }
             }
             "gaussian" => {
@@ -391,7 +392,14 @@ impl Scene {
         positive(s, "analysis.unit_mass", a.unit_mass)?;
         positive(s, "analysis.unit_energy", a.unit_energy)?;
         if a.force_bins == 0 {
-            return Err(bad(s, "analysis.force_bins", "must be >= 1"));
+            return Err(bad(s, "analysis.force_bins", "must be >= 1, got 0"));
+        }
+        if c.run.checkpoint_keep == 0 {
+            return Err(bad(
+                s,
+                "run.checkpoint_keep",
+                "must be >= 1, got 0 (the newest checkpoint is always kept)",
+            ));
         }
 
         let slab_axis = match c.parallel.slab_axis.as_str() {
@@ -419,7 +427,7 @@ impl Scene {
             c.parallel.rebalance_tolerance,
         )?;
 
-        Ok(Scene {
+        let scene = Scene {
             explicit,
             trace_ids: c.run.trace_ids.clone(),
             slab_axis,
@@ -462,7 +470,9 @@ impl Scene {
             },
             eq_hold_steps: eq.hold_steps,
             eq_min_time,
-        })
+        };
+        super::limits::check(&scene)?;
+        Ok(scene)
     }
 
     /// Most ranks the box can be cut into along the slab axis: one mean diameter of slab

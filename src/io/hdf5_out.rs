@@ -4,7 +4,6 @@
 //! contact_force}, /contacts/{pair_ids, normal_force}, root attributes `config` (the
 //! effective scene TOML), `granpack_version`, `box_size`, `step`, `time`.
 
-use super::{commit, temp_path};
 use crate::error::{Error, Result};
 use crate::parallel::GlobalBed;
 use crate::physics::Vec3;
@@ -25,7 +24,8 @@ pub struct Contacts<'a> {
     pub normal_force: &'a [f64],
 }
 
-/// Write the bed to `path` (via a temporary file).
+/// Write the bed to `path` (a temporary name: the caller renames it with stats.json,
+/// [`super::commit_all`], and removes it on failure).
 pub fn write_final(
     path: &Path,
     bed: &GlobalBed,
@@ -35,10 +35,9 @@ pub fn write_final(
     step: u64,
     time: f64,
 ) -> Result<()> {
-    let tmp = temp_path(path);
     let e = |err| h5err(path, err);
     {
-        let file = hdf5::File::create(&tmp).map_err(e)?;
+        let file = hdf5::File::create(path).map_err(e)?;
         let text: VarLenUnicode = config_text
             .parse()
             .map_err(|_| Error::run("config text is not valid for HDF5".to_string()))?;
@@ -112,8 +111,8 @@ pub fn write_final(
             .map_err(e)?
             .write_raw(contacts.normal_force)
             .map_err(e)?;
+        drop((g, c));
         file.flush().map_err(e)?;
+        file.close().map_err(e)
     }
-    commit(&tmp, path)?;
-    super::xdmf::write_sidecar(path, bed.id.len(), "particles")
 }

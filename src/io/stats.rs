@@ -1,6 +1,5 @@
 //! stats.json: the run summary and the measures of the settled bed (docs/formats.md).
 
-use super::{commit, temp_path};
 use crate::analysis::BedStats;
 use crate::error::{Error, Result};
 use serde::Serialize;
@@ -9,7 +8,8 @@ use std::path::Path;
 #[derive(Debug, Clone, Serialize)]
 pub struct EquilibriumReport {
     pub reached: bool,
-    /// Step at which the criterion was met (null if never).
+    /// Step at which the criterion was met (absent if never).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub step: Option<u64>,
     pub criterion: String,
     /// Particles faster than the criterion's speed at the end of the run.
@@ -74,10 +74,36 @@ pub struct RunStats {
     pub damping: DampingReport,
 }
 
+/// Write `stats` to `path` (a temporary name, renamed with final.h5 by the caller).
 pub fn write(path: &Path, stats: &RunStats) -> Result<()> {
-    let tmp = temp_path(path);
     let text = serde_json::to_string_pretty(stats).expect("stats serialise");
-    std::fs::write(&tmp, text + "\n")
-        .map_err(|e| Error::run(format!("{}: cannot write: {e}", tmp.display())))?;
-    commit(&tmp, path)
+    std::fs::write(path, text + "\n")
+        .map_err(|e| Error::run(format!("{}: cannot write: {e}", path.display())))
+}
+
+/// stats.json holds numbers only: a value that serialises as null (a NaN or an infinity)
+/// is a failed measurement, reported with its key instead of written.
+pub fn check_finite(stats: &RunStats) -> Result<()> {
+    fn first_null(v: &serde_json::Value, at: &str) -> Option<String> {
+        match v {
+            serde_json::Value::Null => Some(at.to_string()),
+            serde_json::Value::Array(a) => a
+                .iter()
+                .enumerate()
+                .find_map(|(k, x)| first_null(x, &format!("{at}[{k}]"))),
+            serde_json::Value::Object(o) => o.iter().find_map(|(k, x)| {
+                let path = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
+                first_null(x, &path)
+            }),
+            _ => None,
+        }
+    }
+    let value = serde_json::to_value(stats).expect("stats serialise");
+    match first_null(&value, "") {
+        Some(key) => Err(Error::run(format!(
+            "stats.json: `{key}` is not a finite number at step {}; no results written",
+            stats.steps
+        ))),
+        None => Ok(()),
+    }
 }

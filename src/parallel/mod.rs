@@ -171,6 +171,32 @@ impl Comm {
             w.barrier();
         }
     }
+
+    /// One verdict on every rank: `Ok` if `local` is `Ok` on all ranks, else the error of
+    /// the lowest failing rank (its kind and message, sent to all), so that every rank
+    /// takes the same way out and rank 0 can report what went wrong elsewhere.
+    pub fn agree(&self, local: crate::error::Result<()>) -> crate::error::Result<()> {
+        if self.size == 1 {
+            return local;
+        }
+        let w = self.mpi();
+        let mine = if local.is_err() { self.rank } else { self.size };
+        let mut first = self.size;
+        w.all_reduce_into(&mine, &mut first, SystemOperation::min());
+        if first == self.size {
+            return Ok(());
+        }
+        let root = w.process_at_rank(first);
+        let mut bytes = match &local {
+            Err(e) if self.rank == first => e.to_wire(),
+            _ => Vec::new(),
+        };
+        let mut len = bytes.len() as u64;
+        root.broadcast_into(&mut len);
+        bytes.resize(len as usize, 0);
+        root.broadcast_into(&mut bytes[..]);
+        Err(crate::error::Error::from_wire(&bytes))
+    }
 }
 
 /// The whole bed on rank 0: what the analysis and final.h5 need, in global id order.

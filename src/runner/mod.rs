@@ -1,22 +1,24 @@
-//! What the commands do: `check`, `run` and `restart` (load, validate, settle, measure,
-//! write) here; `analyse` and `collide` in [`tools`]; the run's side outputs (series.csv,
-//! trace.txt) in [`outputs`].
+//! What the commands do: `check`, `run` and `restart` (load, validate, settle) here; the
+//! end of a run (measure, write, summary) in [`report`]; the results folder and the run's
+//! own checkpoints in [`results`]; `analyse` and `collide` in [`tools`]; the run's side
+//! outputs (series.csv, trace.txt) in [`outputs`].
 //!
 //! Collective on every rank: each rank reads the same scene, so input errors are seen
 //! by all of them alike; rank 0 alone logs, checks the output folder and writes files.
 
 mod outputs;
+mod report;
+mod results;
 mod tools;
 
 use outputs::{Series, Tracer};
+use results::Checkpoints;
 pub use tools::{analyse, collide};
 
-use crate::analysis::{self, AnalysisParams, BedInput};
 use crate::config::{self, Scene};
-use crate::engine::init;
 use crate::engine::Simulation;
 use crate::error::{Error, Result};
-use crate::io::{self, checkpoint, stats};
+use crate::io::{checkpoint, FolderUse};
 use crate::parallel::Comm;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -59,19 +61,11 @@ fn check_ranks(comm: &Comm, scene: &Scene, source: &str) -> Result<()> {
     Ok(())
 }
 
-/// Rank 0 checks (and creates) the output folder; every rank learns the verdict.
-fn prepare_out(comm: &Comm, out_dir: &Path, overwrite: bool) -> Result<()> {
-    let prep = if comm.is_root() {
-        io::prepare_out_dir(out_dir, overwrite)
-    } else {
-        Ok(())
-    };
-    if comm.any(prep.is_err()) {
-        return Err(prep
-            .err()
-            .unwrap_or_else(|| Error::input("output folder refused on rank 0")));
-    }
-    Ok(())
+/// Disk a run needs before its first checkpoint: one checkpoint of the scene with about
+/// three pair histories per particle (a settled bed's contacts).
+fn checkpoint_need(scene: &Scene) -> u64 {
+    let n = scene.count as u64;
+    checkpoint::estimated_bytes(n, 3 * n, scene.config_text.len())
 }
 
 pub fn run(
@@ -84,14 +78,15 @@ pub fn run(
     let scene = load_scene(path, sets)?;
     check_ranks(comm, &scene, path)?;
     let out_dir = out.map(PathBuf::from).unwrap_or_else(|| default_out(path));
-    prepare_out(comm, &out_dir, overwrite)?;
+    let need = checkpoint_need(&scene);
+    results::prepare(comm, &out_dir, overwrite, FolderUse::Fresh, need)?;
     let t0 = Instant::now();
     let sim = Simulation::new(scene, comm)?;
-    settle(comm, sim, path, &out_dir, t0)
+    settle(comm, sim, path, &out_dir, overwrite, t0)
 }
 
 /// Settings a restart may change: they do not touch the physics of the trajectory.
-pub const RESTART_KEYS: [&str; 7] = [
+pub const RESTART_KEYS: [&str; 8] = [
     "run.max_steps",
     "run.log_every",
     "run.stop_at_equilibrium",
@@ -99,6 +94,7 @@ pub const RESTART_KEYS: [&str; 7] = [
     "run.checkpoint_every",
     "run.checkpoint_interval",
     "run.checkpoint_keep",
+    "run.checkpoint_timeout",
 ];
 
 pub fn restart(
@@ -110,11 +106,13 @@ pub fn restart(
 ) -> Result<()> {
     let t0 = Instant::now();
     let path = Path::new(checkpoint);
-    let ck = crate::io::checkpoint::read(path)?;
+    let ck = checkpoint::read(path)?;
     let read_time = t0.elapsed().as_secs_f64();
     for spec in sets {
         let key = spec.split_once('=').map(|(k, _)| k.trim()).unwrap_or(spec);
         if !RESTART_KEYS.contains(&key) {
+            // An unknown key or a malformed --set gets its own message first.
+            config::from_text(&ck.header.config, checkpoint, std::slice::from_ref(spec))?;
             return Err(Error::input(format!(
                 "--set {key}: a restart cannot change `{key}`, it would change the physics of the run (allowed: {})",
                 RESTART_KEYS.join(", ")
@@ -123,22 +121,23 @@ pub fn restart(
     }
     let loaded = config::from_text(&ck.header.config, checkpoint, sets)?;
     let scene = Scene::new(&loaded)?;
-    if scene.model.name() != ck.header.model || scene.dt != ck.header.dt {
-        return Err(Error::input(format!(
-            "{checkpoint}: inconsistent checkpoint: it was written by model {} with dt {:e}, its config says model {} with dt {:e}",
-            ck.header.model,
-            ck.header.dt,
-            scene.model.name(),
-            scene.dt
-        )));
-    }
+    ck.validate(&scene, path)?;
     check_ranks(comm, &scene, checkpoint)?;
-    let out_dir = out.map(PathBuf::from).unwrap_or_else(|| {
-        path.parent()
-            .map(Path::to_path_buf)
-            .unwrap_or_else(|| PathBuf::from("."))
-    });
-    prepare_out(comm, &out_dir, overwrite)?;
+    let own_dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let out_dir = out.map(PathBuf::from).unwrap_or_else(|| own_dir.clone());
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    let usage = if same(&out_dir, &own_dir) {
+        FolderUse::Continue
+    } else {
+        FolderUse::Fresh
+    };
+    results::prepare(comm, &out_dir, overwrite, usage, checkpoint_need(&scene))?;
     if comm.is_root() {
         // Logged only once the file is known to be good: bad input gets one line.
         log::info!("{checkpoint}: read in {read_time:.3} s");
@@ -149,14 +148,23 @@ pub fn restart(
         );
     }
     let sim = Simulation::restore(scene, comm, ck);
-    settle(comm, sim, checkpoint, &out_dir, t0)
+    settle(comm, sim, checkpoint, &out_dir, overwrite && usage == FolderUse::Fresh, t0)
 }
 
 /// Steps between wall-clock checks for `run.checkpoint_interval`.
 const CLOCK_CHECK_STEPS: u64 = 100;
 
 /// Run `sim` to equilibrium or `run.max_steps`, with checkpoints, then measure and write.
-fn settle(comm: &Comm, mut sim: Simulation, path: &str, out_dir: &Path, t0: Instant) -> Result<()> {
+/// `replaces` (a fresh run with --overwrite): once this run's results are in place, the
+/// earlier run's checkpoints are removed.
+fn settle(
+    comm: &Comm,
+    mut sim: Simulation,
+    path: &str,
+    out_dir: &Path,
+    replaces: bool,
+    t0: Instant,
+) -> Result<()> {
     let scene = sim.scene.clone();
     let n_total = comm.sum_u64(sim.store.n_owned as u64);
     let max_steps = scene.max_steps;
@@ -185,13 +193,18 @@ fn settle(comm: &Comm, mut sim: Simulation, path: &str, out_dir: &Path, t0: Inst
     sim.stop_flag = Some(stop);
     sim.report_every = log_every;
     let run = &scene.config.run;
-    let keep = run.checkpoint_keep.max(1) as usize;
+    let mut checkpoints = Checkpoints::new(
+        out_dir,
+        run.checkpoint_keep as usize,
+        run.checkpoint_timeout,
+    );
     let t_run = Instant::now();
     let first_step = sim.step;
-    let mut last = (sim.step, Instant::now());
+    let fresh = sim.step == 0;
+    let mut progress = Progress::new(n_total, max_steps);
     let mut last_checkpoint = Instant::now();
-    let mut tracer = Tracer::new(comm, &scene.trace_ids, out_dir)?;
-    let mut series = Series::open(comm, out_dir, sim.step == 0)?;
+    let mut tracer = Tracer::new(comm, &scene.trace_ids, out_dir, fresh)?;
+    let mut series = Series::open(comm, out_dir, fresh)?;
     loop {
         let stopped = sim.equilibrium.reached_at.is_some() && scene.stop_at_equilibrium;
         if sim.step >= max_steps || stopped {
@@ -204,227 +217,92 @@ fn settle(comm: &Comm, mut sim: Simulation, path: &str, out_dir: &Path, t0: Inst
         sim.run(comm, target - sim.step, |s| {
             tracer.record(comm, s);
             if s.step % log_every == 0 || s.step == max_steps {
-                let ke = comm.sum_f64(s.store.kinetic_energy());
-                let contacts = comm.sum_u64(s.totals.last.contacts);
-                series.record(s, ke, contacts);
-                if comm.is_root() {
-                    let dt_wall = last.1.elapsed().as_secs_f64().max(1e-9);
-                    let rate = (s.step - last.0) as f64 * n_total as f64 / dt_wall;
-                    let left = (max_steps - s.step) as f64 * n_total as f64 / rate.max(1e-9);
-                    log::info!(
-                        "step {:>9}  t {:.4e} s  KE {:.3e} J  vmax {:.3e} m/s  moving {:>6}  contacts {:>7}  {:.3e} particle-steps/s  left {:.0} s",
-                        s.step,
-                        s.time,
-                        ke,
-                        s.totals.max_speed,
-                        s.totals.moving,
-                        contacts,
-                        rate,
-                        left
-                    );
-                }
-                last = (s.step, Instant::now());
+                progress.report(comm, s, &mut series);
             }
         })?;
         if sim.interrupted {
-            let ck = checkpoint::write(comm, &sim, out_dir, keep)?;
+            let ck = checkpoints.save(comm, &sim)?;
             return Err(Error::Stopped(format!(
                 "signal received: finished step {}, wrote {}; continue with `granpack restart {}`",
                 sim.step,
                 ck.display(),
-                ck.display()
+                out_dir.join(checkpoint::LATEST).display()
             )));
         }
         let due_steps = run.checkpoint_every > 0 && sim.step % run.checkpoint_every == 0;
         let due_clock = run.checkpoint_interval > 0.0
             && comm.max(last_checkpoint.elapsed().as_secs_f64()) >= run.checkpoint_interval;
         if (due_steps || due_clock) && sim.step < max_steps {
-            checkpoint::write(comm, &sim, out_dir, keep)?;
+            checkpoints.save(comm, &sim)?;
             last_checkpoint = Instant::now();
         }
     }
-    checkpoint::write(comm, &sim, out_dir, keep)?;
-    let ke = comm.sum_f64(sim.store.kinetic_energy());
-    let contacts = comm.sum_u64(sim.totals.last.contacts);
-    series.record(&sim, ke, contacts);
+    checkpoints.save(comm, &sim)?;
+    // The last progress line and series.csv row are the state stats.json reports.
+    progress.report(comm, &sim, &mut series);
     series.finish()?;
-    let steps_run = sim.step - first_step;
-    let run_wall = t_run.elapsed().as_secs_f64();
-    let eq = sim.equilibrium;
     if comm.is_root() {
-        match eq.reached_at {
+        match sim.equilibrium.reached_at {
             Some(st) => log::info!("static equilibrium at step {st}"),
             None => log::warn!("no static equilibrium within {} steps", sim.step),
         }
     }
-
-    let breakdown = sim.force_breakdown(comm);
-    let contacts = comm.sum_u64(sim.totals.last.contacts);
-    let wall_contacts = comm.sum_u64(sim.totals.last.wall_contacts);
-    // Per-contact normal forces, keyed by the id pair (ids < 2^32), gathered in key order.
-    let keys: Vec<u64> = breakdown
-        .pair_normal
-        .iter()
-        .map(|(k, _)| (k.0 << 32) | k.1)
-        .collect();
-    let normals: Vec<f64> = breakdown.pair_normal.iter().map(|(_, f)| *f).collect();
-    let per_contact = comm.gather_rows(&keys, &normals, 1);
-    let bed = comm.gather_bed(&sim.store, &breakdown.vdw, &breakdown.contact);
-    let (Some(bed), Some((pair_keys, normals))) = (bed, per_contact) else {
-        return Ok(());
+    let info = report::RunInfo {
+        config: path,
+        out: out_dir,
+        t0,
+        steps_run: sim.step - first_step,
+        run_wall: t_run.elapsed().as_secs_f64(),
     };
-
-    let params = AnalysisParams::from_config(&scene.config.analysis);
-    let unit = params.unit_force;
-    let normal_per_contact = crate::analysis::histogram(
-        &normals.iter().map(|f| f / unit).collect::<Vec<f64>>(),
-        params.force_bins,
-    );
-    let bed_stats = analysis::analyse(
-        &BedInput {
-            positions: &bed.x,
-            radii: &bed.radius,
-            box_size: scene.box_size,
-            mean_diameter: scene.mean_diameter,
-            vdw_force: &bed.vdw,
-            contact_force: &bed.contact,
-        },
-        &params,
-    );
-    // From the gathered bed in id order: the same bits on any rank count.
-    let ke: f64 = (0..bed.id.len())
-        .map(|k| {
-            let m = scene.material.mass(bed.radius[k]);
-            let inertia = 0.4 * m * bed.radius[k] * bed.radius[k];
-            0.5 * m * bed.v[k].norm_squared() + 0.5 * inertia * bed.omega[k].norm_squared()
-        })
-        .sum();
-    let diam: Vec<f64> = bed.radius.iter().map(|r| 2.0 * r).collect();
-    let (mean_d, std_d) = init::mean_std(&diam);
-    let report = stats::RunStats {
-        granpack_version: env!("CARGO_PKG_VERSION").into(),
-        config: path.into(),
-        model: scene.model.name().into(),
-        particles: stats::SizeReport {
-            distribution: scene.config.particles.distribution.clone(),
-            count: diam.len(),
-            mean_diameter_m: mean_d,
-            std_diameter_m: std_d,
-            min_diameter_m: diam.iter().cloned().fold(f64::INFINITY, f64::min),
-            max_diameter_m: diam.iter().cloned().fold(0.0, f64::max),
-        },
-        bed: bed_stats,
-        steps: sim.step,
-        simulated_time_s: sim.time,
-        wall_time_s: t0.elapsed().as_secs_f64(),
-        particle_steps_per_second: steps_run as f64 * n_total as f64 / run_wall.max(1e-9),
-        equilibrium: stats::EquilibriumReport {
-            reached: eq.reached_at.is_some(),
-            step: eq.reached_at,
-            criterion: format!(
-                "at most {} particles ({} of {}) faster than {:e} m/s for {} consecutive steps after t >= {:.4e} s",
-                scene.eq_moving_allowed,
-                scene.config.equilibrium.moving_fraction,
-                n_total,
-                scene.eq_max_speed,
-                scene.eq_hold_steps,
-                scene.eq_min_time
-            ),
-            moving_particles: sim.totals.moving,
-        },
-        ranks: comm.size,
-        contacts,
-        wall_contacts,
-        neighbor_rebuilds: sim.totals.rebuilds,
-        kinetic_energy_j: ke,
-        max_speed_m_s: sim.totals.max_speed,
-        normal_force_per_contact: normal_per_contact,
-        load_balance: stats::BalanceReport {
-            slab_axis: ["x", "y", "z"][scene.slab_axis].into(),
-            slab_bounds_m: sim.slabs.bounds.clone(),
-            rebalances: sim.balance.rebalances,
-            migrations: sim.balance.migrations,
-            imbalance_max: sim.balance.imbalance_max,
-            imbalance_mean: sim.balance.imbalance_sum / sim.balance.samples.max(1) as f64,
-            imbalance_final: sim.balance.imbalance_last,
-        },
-        damping: stats::DampingReport {
-            integration: format!("{:?}", scene.damping).to_lowercase(),
-            max_stability_number: sim.totals.max_damp_number,
-        },
-    };
-    let pairs: Vec<(u64, u64)> = pair_keys
-        .iter()
-        .map(|k| (k >> 32, k & 0xffff_ffff))
-        .collect();
-    io::hdf5_out::write_final(
-        &out_dir.join("final.h5"),
-        &bed,
-        &io::hdf5_out::Contacts {
-            pairs: &pairs,
-            normal_force: &normals,
-        },
-        &scene.config_text,
-        scene.box_size.into(),
-        sim.step,
-        sim.time,
-    )?;
-    stats::write(&out_dir.join("stats.json"), &report)?;
-    print_summary(&report, out_dir);
+    report::finish(comm, &mut sim, &info)?;
+    if replaces {
+        checkpoints.remove_foreign(comm);
+    }
     Ok(())
 }
 
-fn print_summary(r: &stats::RunStats, out: &Path) {
-    println!(
-        "granpack {} — {} ({}), {} particles",
-        r.granpack_version, r.config, r.model, r.particles.count
-    );
-    println!(
-        "  steps {}  simulated {:.4e} s  wall {:.1} s  {:.3e} particle-steps/s  ranks {}",
-        r.steps, r.simulated_time_s, r.wall_time_s, r.particle_steps_per_second, r.ranks
-    );
-    println!(
-        "  equilibrium {}  ({})",
-        match r.equilibrium.step {
-            Some(s) => format!("reached at step {s}"),
-            None => "not reached".into(),
-        },
-        r.equilibrium.criterion
-    );
-    println!(
-        "  diameters: mean {:.4e} m  std {:.4e} m",
-        r.particles.mean_diameter_m, r.particles.std_diameter_m
-    );
-    let b = &r.bed;
-    println!("  bed height {:.4e} m", b.bed_height);
-    println!(
-        "  porosity: bed {:.4}  core {:.4}",
-        b.porosity_bed, b.porosity_core
-    );
-    println!(
-        "  coordination number: all {:.3}  core {:.3} ({} particles)",
-        b.coordination_number, b.coordination_number_core, b.core_particles
-    );
-    if let Some((k, g)) = b.rdf.g.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) {
-        println!("  RDF first peak g = {:.3} at r = {:.3} L", g, b.rdf.r[k]);
+/// The progress line on rank 0 and the matching row of series.csv.
+struct Progress {
+    n_total: u64,
+    max_steps: u64,
+    last: (u64, Instant),
+}
+
+impl Progress {
+    fn new(n_total: u64, max_steps: u64) -> Progress {
+        Progress {
+            n_total,
+            max_steps,
+            last: (0, Instant::now()),
+        }
     }
-    let f = &b.forces;
-    println!(
-        "  forces (E/L): vdW mean {:.3} std {:.3}; contact mean {:.3} std {:.3}; resultant mean {:.3} std {:.3}",
-        f.vdw.mean, f.vdw.std, f.contact.mean, f.contact.std, f.resultant.mean, f.resultant.std
-    );
-    let pc = &r.normal_force_per_contact;
-    println!(
-        "  normal force per contact (E/L): mean {:.3} std {:.3}",
-        pc.mean, pc.std
-    );
-    println!(
-        "  max damping stability number {:.3} ({})",
-        r.damping.max_stability_number, r.damping.integration
-    );
-    println!(
-        "  wrote {}/final.h5 and {}/stats.json",
-        out.display(),
-        out.display()
-    );
+
+    /// Collective: reduces the kinetic energy and the contacts.
+    fn report(&mut self, comm: &Comm, s: &Simulation, series: &mut Series) {
+        if self.last.0 == s.step && s.step > 0 {
+            return;
+        }
+        let ke = comm.sum_f64(s.store.kinetic_energy());
+        let contacts = comm.sum_u64(s.totals.last.contacts);
+        series.record(s, ke, contacts);
+        if comm.is_root() {
+            let dt_wall = self.last.1.elapsed().as_secs_f64().max(1e-9);
+            let done = s.step.saturating_sub(self.last.0) as f64;
+            let rate = done * self.n_total as f64 / dt_wall;
+            let left = (self.max_steps - s.step.min(self.max_steps)) as f64 * self.n_total as f64
+                / rate.max(1e-9);
+            log::info!(
+                "step {:>9}  t {:.4e} s  KE {:.3e} J  vmax {:.3e} m/s  moving {:>6}  contacts {:>7}  {:.3e} particle-steps/s  left {:.0} s",
+                s.step,
+                s.time,
+                ke,
+                s.totals.max_speed,
+                s.totals.moving,
+                contacts,
+                rate,
+                left
+            );
+        }
+        self.last = (s.step, Instant::now());
+    }
 }

@@ -83,14 +83,20 @@ pub(super) struct Tracer {
 const TRACE_ROW: usize = 12;
 
 impl Tracer {
-    pub(super) fn new(comm: &Comm, ids: &[u64], dir: &Path) -> Result<Tracer> {
+    /// A restart (`fresh` false) appends to the trace of the run it continues.
+    pub(super) fn new(comm: &Comm, ids: &[u64], dir: &Path, fresh: bool) -> Result<Tracer> {
         let mut ids = ids.to_vec();
         ids.sort_unstable();
         ids.dedup();
         let out = if comm.is_root() && !ids.is_empty() {
             let path = dir.join("trace.txt");
-            let f = std::fs::File::create(&path)
-                .map_err(|e| Error::run(format!("{}: cannot create: {e}", path.display())))?;
+            let f = std::fs::OpenOptions::new()
+                .create(true)
+                .write(true)
+                .append(!fresh)
+                .truncate(fresh)
+                .open(&path)
+                .map_err(|e| Error::run(format!("{}: cannot write: {e}", path.display())))?;
             Some(std::io::BufWriter::new(f))
         } else {
             None

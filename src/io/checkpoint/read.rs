@@ -1,0 +1,332 @@
+//! Reading a checkpoint as untrusted input: every value is checked before it is used, and
+//! a bad file is refused with one line naming the dataset and the problem (exit 2).
+//!
+//! [`read`] checks what the file can say about itself: that every dataset is there with
+//! its shape, that all values are finite, radii and masses positive, ids unique and in
+//! range, pair histories between distinct existing ids, step, time and equilibrium state
+//! consistent. [`Loaded::validate`] then checks the file against the scene its stored
+//! config describes: model, dt, particle count, masses from the density, positions inside
+//! the box, the slab axis and bounds.
+
+use super::{Header, Loaded, FORMAT_VERSION, SCALAR_SETS, VEC_SETS};
+use crate::config::Scene;
+use crate::engine::store::N_WALLS;
+use crate::engine::{Equilibrium, Store};
+use crate::error::{Error, Result};
+use crate::physics::Vec3;
+use hdf5::types::VarLenUnicode;
+use std::path::Path;
+
+/// Relative tolerance of values the file stores and the scene derives again (time from
+/// step·dt, mass from the radius, slab ends from the box): both are computed by the same
+/// expressions, so they agree to rounding; anything beyond is an edited or foreign file.
+const DERIVED_RTOL: f64 = 1e-9;
+
+fn bad(path: &Path, what: impl std::fmt::Display) -> Error {
+    Error::input(format!("{}: {what}", path.display()))
+}
+
+struct Reader<'a> {
+    file: hdf5::File,
+    path: &'a Path,
+}
+
+impl Reader<'_> {
+    fn corrupt(&self, what: impl std::fmt::Display) -> Error {
+        bad(self.path, format!("not a granpack checkpoint or damaged: {what}"))
+    }
+
+    fn attr<T: hdf5::H5Type>(&self, n: &str) -> Result<T> {
+        self.file
+            .attr(n)
+            .and_then(|a| a.read_scalar::<T>())
+            .map_err(|_| self.corrupt(format!("attribute `{n}` missing or not a scalar of its type")))
+    }
+
+    fn text(&self, n: &str) -> Result<String> {
+        self.attr::<VarLenUnicode>(n).map(|s| s.as_str().to_string())
+    }
+
+    fn finite_attr(&self, n: &str) -> Result<f64> {
+        let v = self.attr::<f64>(n)?;
+        if !v.is_finite() {
+            return Err(bad(self.path, format!("attribute `{n}` is {v}, must be finite")));
+        }
+        Ok(v)
+    }
+
+    /// Dataset `n` with exactly `shape`, its values in row-major order.
+    fn data<T: hdf5::H5Type>(&self, n: &str, shape: &[usize]) -> Result<Vec<T>> {
+        let d = self
+            .file
+            .dataset(n)
+            .map_err(|_| self.corrupt(format!("dataset `{n}` missing")))?;
+        let got = d.shape();
+        if got != shape {
+            return Err(bad(
+                self.path,
+                format!("{n}: shape {got:?}, expected {shape:?}"),
+            ));
+        }
+        d.read_raw::<T>()
+            .map_err(|_| self.corrupt(format!("`{n}` cannot be read as {}", std::any::type_name::<T>())))
+    }
+
+    /// An f64 dataset whose every value is finite.
+    fn finite(&self, n: &str, shape: &[usize]) -> Result<Vec<f64>> {
+        let v = self.data::<f64>(n, shape)?;
+        let cols = shape.get(1).copied().unwrap_or(1);
+        if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+            return Err(bad(
+                self.path,
+                format!("{n}: row {} holds {}, every value must be finite", k / cols, v[k]),
+            ));
+        }
+        Ok(v)
+    }
+
+    /// Length of the first axis of dataset `n`.
+    fn rows(&self, n: &str) -> Result<usize> {
+        let d = self
+            .file
+            .dataset(n)
+            .map_err(|_| self.corrupt(format!("dataset `{n}` missing")))?;
+        d.shape()
+            .first()
+            .copied()
+            .ok_or_else(|| bad(self.path, format!("{n}: a scalar, expected rows")))
+    }
+}
+
+/// Read a checkpoint and check everything it says about itself (every rank reads the
+/// whole file). Bad files are input errors naming the dataset.
+pub fn read(path: &Path) -> Result<Loaded> {
+    if !path.exists() {
+        return Err(bad(path, "no such checkpoint file"));
+    }
+    let file = hdf5::File::open(path).map_err(|_| {
+        bad(
+            path,
+            "not a readable HDF5 file (truncated, or not a checkpoint)",
+        )
+    })?;
+    let r = Reader { file, path };
+    let version = r.attr::<u64>("format_version")?;
+    if version != FORMAT_VERSION {
+        return Err(bad(
+            path,
+            format!(
+                "checkpoint format version {version}, this granpack reads version {FORMAT_VERSION}"
+            ),
+        ));
+    }
+    let header = read_header(&r)?;
+    let n = r.rows("particles/id")?;
+    if n == 0 {
+        return Err(bad(path, "particles/id: no particles, a checkpoint holds at least one"));
+    }
+    let id = r.data::<u64>("particles/id", &[n])?;
+    let mut sorted = id.clone();
+    sorted.sort_unstable();
+    if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+        return Err(bad(path, format!("particles/id: id {} appears twice", w[0])));
+    }
+    if let Some(k) = id.iter().position(|&i| i >= n as u64) {
+        return Err(bad(
+            path,
+            format!("particles/id: row {k} holds id {}, ids run from 0 to {} (the particle count - 1)", id[k], n - 1),
+        ));
+    }
+    let scalars: Vec<Vec<f64>> = SCALAR_SETS
+        .iter()
+        .map(|s| r.finite(&format!("particles/{s}"), &[n]))
+        .collect::<Result<_>>()?;
+    let (radius, mass, damp) = (&scalars[0], &scalars[1], &scalars[2]);
+    for (name, v, strict) in [("radius", radius, true), ("mass", mass, true), ("damp_rate", damp, false)] {
+        if let Some(k) = v.iter().position(|&x| if strict { x <= 0.0 } else { x < 0.0 }) {
+            return Err(bad(
+                path,
+                format!(
+                    "particles/{name}: row {k} (id {}) holds {:e}, must be {}",
+                    id[k],
+                    v[k],
+                    if strict { "> 0" } else { ">= 0" }
+                ),
+            ));
+        }
+    }
+    let vecs: Vec<Vec<f64>> = VEC_SETS
+        .iter()
+        .map(|s| r.finite(&format!("particles/{s}"), &[n, 3]))
+        .collect::<Result<_>>()?;
+    let walls = r.finite("particles/wall_history", &[n, 3 * N_WALLS])?;
+    let m = r.rows("contacts/pair_ids")?;
+    let pid = r.data::<u64>("contacts/pair_ids", &[m, 2])?;
+    let ph = r.finite("contacts/pair_history", &[m, 3])?;
+
+    let v3 = |v: &[f64], k: usize| Vec3::new(v[3 * k], v[3 * k + 1], v[3 * k + 2]);
+    let mut pairs: Vec<((u64, u64), Vec3)> = (0..m)
+        .map(|k| ((pid[2 * k], pid[2 * k + 1]), v3(&ph, k)))
+        .collect();
+    for (k, ((a, b), _)) in pairs.iter().enumerate() {
+        if a >= b || *b >= n as u64 {
+            return Err(bad(
+                path,
+                format!("contacts/pair_ids: row {k} holds ({a}, {b}); a pair is two existing ids, the lower first (ids 0 to {})", n - 1),
+            ));
+        }
+    }
+    pairs.sort_unstable_by_key(|p| p.0);
+    if let Some(w) = pairs.windows(2).find(|w| w[0].0 == w[1].0) {
+        return Err(bad(
+            path,
+            format!("contacts/pair_ids: the pair {:?} appears twice", w[0].0),
+        ));
+    }
+    let mut store = Store::default();
+    for k in 0..n {
+        store.push_owned(id[k], radius[k], mass[k], v3(&vecs[0], k));
+        store.v[k] = v3(&vecs[1], k);
+        store.omega[k] = v3(&vecs[2], k);
+        store.force[k] = v3(&vecs[3], k);
+        store.torque[k] = v3(&vecs[4], k);
+        store.damp_rate[k] = damp[k];
+        for w in 0..N_WALLS {
+            store.wall_history[k][w] = v3(&walls[3 * N_WALLS * k..], w);
+        }
+    }
+    Ok(Loaded {
+        header,
+        store,
+        pairs,
+    })
+}
+
+fn read_header(r: &Reader) -> Result<Header> {
+    let path = r.path;
+    let eq = r.data::<u64>("state/equilibrium", &[3])?;
+    let counters = r.data::<u64>("state/counters", &[3])?;
+    let nb = r.rows("state/slab_bounds")?;
+    let slab_bounds = r.finite("state/slab_bounds", &[nb])?;
+    let h = Header {
+        config: r.text("config")?,
+        model: r.text("model")?,
+        step: r.attr::<u64>("step")?,
+        time: r.finite_attr("time")?,
+        dt: r.finite_attr("dt")?,
+        slab_axis: r.attr::<u64>("slab_axis")?,
+        slab_bounds,
+        equilibrium: Equilibrium {
+            calm_steps: eq[0],
+            reached_at: (eq[1] != 0).then_some(eq[2]),
+        },
+        counters: [counters[0], counters[1], counters[2]],
+        max_damp_number: r.finite_attr("max_damp_number")?,
+    };
+    if !(h.dt > 0.0) {
+        return Err(bad(path, format!("attribute `dt` is {:e}, must be > 0", h.dt)));
+    }
+    let expect = h.step as f64 * h.dt;
+    if (h.time - expect).abs() > DERIVED_RTOL * expect.max(h.dt) {
+        return Err(bad(
+            path,
+            format!(
+                "attribute `time` is {:e} s, but step {} × dt {:e} s = {expect:e} s",
+                h.time, h.step, h.dt
+            ),
+        ));
+    }
+    if eq[1] > 1 || eq[0] > h.step || (eq[1] == 1 && eq[2] > h.step) {
+        return Err(bad(
+            path,
+            format!(
+                "state/equilibrium: {eq:?} is not [calm steps <= step, reached 0|1, step reached <= step] at step {}",
+                h.step
+            ),
+        ));
+    }
+    if h.slab_axis > 2 {
+        return Err(bad(
+            path,
+            format!("attribute `slab_axis` is {}, allowed: 0, 1, 2 (x, y, z)", h.slab_axis),
+        ));
+    }
+    if h.slab_bounds.len() < 2 || h.slab_bounds.windows(2).any(|w| w[1] < w[0]) {
+        return Err(bad(
+            path,
+            format!(
+                "state/slab_bounds: {:?} are not at least two non-decreasing boundaries",
+                h.slab_bounds
+            ),
+        ));
+    }
+    if !(h.max_damp_number >= 0.0) {
+        return Err(bad(path, "attribute `max_damp_number` must be >= 0"));
+    }
+    Ok(h)
+}
+
+impl Loaded {
+    /// Check the file against `scene`, the scene of its own stored config: the physics the
+    /// config describes must be the physics of the stored state.
+    pub fn validate(&self, scene: &Scene, path: &Path) -> Result<()> {
+        let h = &self.header;
+        if scene.model.name() != h.model || scene.dt != h.dt {
+            return Err(bad(
+                path,
+                format!(
+                    "inconsistent checkpoint: it was written by model {} with dt {:e}, its config says model {} with dt {:e}",
+                    h.model,
+                    h.dt,
+                    scene.model.name(),
+                    scene.dt
+                ),
+            ));
+        }
+        let st = &self.store;
+        let n = st.id.len();
+        if n != scene.count {
+            return Err(bad(
+                path,
+                format!("particles/id: {n} particles, its config says particles.count = {}", scene.count),
+            ));
+        }
+        let b = scene.box_size;
+        for k in 0..n {
+            let (r, x) = (st.radius[k], st.x[k]);
+            // As the engine's lost-particle check: a centre may touch a wall's far side.
+            if !(0..3).all(|a| x[a] > -r && x[a] < b[a] + r) {
+                return Err(bad(
+                    path,
+                    format!(
+                        "particles/position: row {k} (id {}) at ({:.4e}, {:.4e}, {:.4e}) m is outside the box ({:.4e}, {:.4e}, {:.4e}) m",
+                        st.id[k], x.x, x.y, x.z, b.x, b.y, b.z
+                    ),
+                ));
+            }
+            let m = scene.material.mass(r);
+            if (st.mass[k] - m).abs() > DERIVED_RTOL * m {
+                return Err(bad(
+                    path,
+                    format!(
+                        "particles/mass: row {k} (id {}) is {:e} kg, its radius {r:e} m and particles.density = {} give {m:e} kg",
+                        st.id[k], st.mass[k], scene.density
+                    ),
+                ));
+            }
+        }
+        let axis = h.slab_axis as usize;
+        let len = b[axis];
+        let (first, last) = (h.slab_bounds[0], *h.slab_bounds.last().unwrap_or(&0.0));
+        if first != 0.0 || (last - len).abs() > DERIVED_RTOL * len {
+            return Err(bad(
+                path,
+                format!(
+                    "state/slab_bounds: run from {first:e} to {last:e} m, the box along {} runs from 0 to {len:e} m",
+                    ["x", "y", "z"][axis]
+                ),
+            ));
+        }
+        Ok(())
+    }
+}

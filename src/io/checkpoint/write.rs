@@ -1,0 +1,392 @@
+//! Writing a checkpoint collectively, so that a failure on any rank ends the same way on
+//! every rank.
+//!
+//! HDF5's create, flush and close are collective over MPI-IO: a rank that leaves early
+//! while the others are inside one of them hangs the job. So no rank returns on its own.
+//! Each phase (room on disk, create the file and its datasets, write this rank's rows,
+//! flush, close, rename) records its failure, and all ranks take the verdict of
+//! [`Comm::agree`] before the next collective call. On a failure every rank abandons the
+//! file together: rank 0 truncates it (freeing the disk, so that HDF5's closing writes
+//! succeed even on a full disk), all close it, rank 0 removes it, the previous checkpoint
+//! stays. A watchdog ends the process if a write hangs anyway (a file system that stops
+//! answering): `run.checkpoint_timeout`.
+
+use super::{fault, header_of, name, owned_pair_histories, LATEST, FORMAT_VERSION, VEC_SETS};
+use crate::engine::store::N_WALLS;
+use crate::engine::Simulation;
+use crate::error::{Error, Result};
+use crate::io::{space, temp_path};
+use crate::parallel::Comm;
+use crate::physics::Vec3;
+use hdf5::types::VarLenUnicode;
+use mpi::traits::AsRaw;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// Set when HDF5 kept a failed checkpoint open (see [`hdf5_unusable`]).
+static HDF5_UNUSABLE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// True after a failed checkpoint that HDF5 could not close: the process must then end
+/// with `libc::_exit` (every rank alike), since MPI_Finalize would crash inside HDF5.
+pub fn hdf5_unusable() -> bool {
+    HDF5_UNUSABLE.load(std::sync::atomic::Ordering::SeqCst)
+}
+
+/// Bytes per particle: id, radius, mass, damp_rate, five vectors, the wall histories.
+const PARTICLE_BYTES: u64 = 8 * (4 + 3 * 5 + 3 * N_WALLS as u64);
+/// Bytes per pair history: two ids and a vector.
+const PAIR_BYTES: u64 = 8 * (2 + 3);
+/// HDF5's own structures (measured: about 10 kB for this layout), with room to spare.
+const METADATA_BYTES: u64 = 16 << 10;
+
+/// Size of a checkpoint of `particles` particles and `pairs` pair histories, whose config
+/// text is `config_len` bytes long.
+pub fn estimated_bytes(particles: u64, pairs: u64, config_len: usize) -> u64 {
+    particles * PARTICLE_BYTES + pairs * PAIR_BYTES + 2 * config_len as u64 + METADATA_BYTES
+}
+
+/// What this rank writes, and where its rows start.
+struct Layout {
+    ranks: u64,
+    n: usize,
+    offset: usize,
+    total: usize,
+    pairs: Vec<((u64, u64), Vec3)>,
+    poffset: usize,
+    ptotal: usize,
+}
+
+impl Layout {
+    fn of(comm: &Comm, sim: &Simulation) -> Layout {
+        let n = sim.store.n_owned;
+        // Rows of this rank start after those of the lower ranks.
+        let counts = comm.all_gather_u64(n as u64);
+        let pairs = owned_pair_histories(sim);
+        let pcounts = comm.all_gather_u64(pairs.len() as u64);
+        let r = comm.rank as usize;
+        Layout {
+            ranks: comm.size as u64,
+            n,
+            offset: counts[..r].iter().sum::<u64>() as usize,
+            total: counts.iter().sum::<u64>() as usize,
+            poffset: pcounts[..r].iter().sum::<u64>() as usize,
+            ptotal: pcounts.iter().sum::<u64>() as usize,
+            pairs,
+        }
+    }
+}
+
+/// Write a checkpoint of `sim` into `dir` (collective) and point `DIR/latest.h5` at it.
+/// On failure no rank has left early, the temporary file is gone and the previous
+/// checkpoint is untouched; every rank returns the same error.
+pub fn write(comm: &Comm, sim: &Simulation, dir: &Path, timeout_s: f64) -> Result<PathBuf> {
+    let started = Instant::now();
+    let path = name(dir, sim.step);
+    let tmp = temp_path(&path);
+    let layout = Layout::of(comm, sim);
+    let kept = "the previous checkpoint is kept";
+    let room = if comm.is_root() && fault("no-space-check").is_none() {
+        let bytes = estimated_bytes(
+            layout.total as u64,
+            layout.ptotal as u64,
+            sim.scene.config_text.len(),
+        );
+        space::ensure_room(dir, bytes, |m| {
+            Error::run(format!("{}: no room for the checkpoint: {m}; {kept}", path.display()))
+        })
+    } else {
+        Ok(())
+    };
+    comm.agree(room)?;
+    let watchdog = Watchdog::arm(timeout_s, &tmp, comm.is_root());
+    let result = write_file(comm, sim, &layout, &tmp, &path)
+        .and_then(|()| comm.agree(if comm.is_root() { publish(&tmp, &path, layout.total) } else { Ok(()) }));
+    drop(watchdog);
+    if let Err(e) = result {
+        if comm.is_root() {
+            space::remove_if_present(&tmp);
+        }
+        return Err(Error::run(format!("{e}; {kept}")));
+    }
+    if comm.is_root() {
+        log::info!(
+            "checkpoint {} ({} particles, {} contact histories) written in {:.3} s",
+            path.display(),
+            layout.total,
+            layout.ptotal,
+            started.elapsed().as_secs_f64()
+        );
+    }
+    Ok(path)
+}
+
+/// Rank 0, once every rank has closed the file: rename it into place, write its sidecar,
+/// move `latest.h5` onto it.
+fn publish(tmp: &Path, path: &Path, particles: usize) -> Result<()> {
+    crate::io::commit(tmp, path)?;
+    crate::io::xdmf::write_sidecar(path, particles, "particles")?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let link = dir.join(LATEST);
+    let link_tmp = temp_path(&link);
+    space::remove_if_present(&link_tmp);
+    let target = path.file_name().unwrap_or_default();
+    std::os::unix::fs::symlink(target, &link_tmp)
+        .and_then(|()| std::fs::rename(&link_tmp, &link))
+        .map_err(|e| Error::run(format!("{}: cannot point at {}: {e}", link.display(), path.display())))
+}
+
+/// Create, fill, flush and close the file at `tmp` with every rank in step.
+fn write_file(comm: &Comm, sim: &Simulation, l: &Layout, tmp: &Path, path: &Path) -> Result<()> {
+    let e = |err: hdf5::Error| Error::run(format!("{}: HDF5 error: {err}", path.display()));
+    let created = match comm.raw_world() {
+        Some(world) => hdf5::FileBuilder::new()
+            .with_fapl(|p| p.mpio(world.as_raw(), None))
+            .create(tmp),
+        None => hdf5::File::create(tmp),
+    }
+    .map_err(e);
+    comm.agree(created.as_ref().map(|_| ()).map_err(Clone::clone))?;
+    let file = created?;
+    // Claim the disk space before HDF5 writes anything: a full disk or quota met inside
+    // HDF5's collective flush desynchronises the ranks there (one fails and moves on, the
+    // others wait), which no agreement outside HDF5 can mend.
+    let reserved = if comm.is_root() {
+        reserve(tmp, estimated_bytes(l.total as u64, l.ptotal as u64, sim.scene.config_text.len()))
+            .map_err(|m| Error::run(format!("{}: no room for the checkpoint: {m}", path.display())))
+    } else {
+        Ok(())
+    };
+    let mut outcome = comm.agree(reserved);
+    if outcome.is_ok() {
+        outcome = comm.agree(create_datasets(&file, sim, l).map_err(e));
+    }
+    if outcome.is_ok() {
+        outcome = comm.agree(write_rows(comm, &file, sim, l).map_err(e));
+    }
+    if outcome.is_ok() {
+        outcome = comm.agree(file.flush().map_err(e));
+    }
+    if outcome.is_err() {
+        // Free the disk first: HDF5 writes its structures again when it closes the file.
+        if comm.is_root() {
+            let _ = std::fs::OpenOptions::new()
+                .write(true)
+                .open(tmp)
+                .and_then(|f| f.set_len(0));
+        }
+        comm.barrier();
+        let closed = comm.agree(file.close().map_err(e));
+        if closed.is_err() {
+            // HDF5 cannot close a file after some failed flushes, and would then crash at
+            // MPI_Finalize trying again: the process must end without finalising.
+            HDF5_UNUSABLE.store(true, std::sync::atomic::Ordering::SeqCst);
+        }
+        return outcome;
+    }
+    comm.agree(file.close().map_err(e))
+}
+
+/// Allocate `bytes` of disk for the file at `path` (open elsewhere by HDF5), so that its
+/// writes cannot meet a full disk. Skipped in the fault-injection test of a full disk met
+/// inside HDF5.
+fn reserve(path: &Path, bytes: u64) -> std::result::Result<(), String> {
+    if fault("no-reserve").is_some() {
+        return Ok(());
+    }
+    use std::os::unix::io::AsRawFd;
+    let f = std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .map_err(|e| e.to_string())?;
+    // SAFETY: a valid open descriptor; posix_fallocate only extends the allocation.
+    match unsafe { libc::posix_fallocate(f.as_raw_fd(), 0, bytes as libc::off_t) } {
+        0 => Ok(()),
+        err => Err(format!(
+            "cannot allocate {} on disk: {}",
+            space::human(bytes),
+            std::io::Error::from_raw_os_error(err)
+        )),
+    }
+}
+
+fn text(s: &str) -> VarLenUnicode {
+    // Config text is UTF-8 from a TOML file; an interior NUL cannot occur in TOML.
+    s.parse().unwrap_or_default()
+}
+
+/// Attributes and empty datasets (collective: the same calls on every rank).
+fn create_datasets(file: &hdf5::File, sim: &Simulation, l: &Layout) -> hdf5::Result<()> {
+    let h = header_of(sim);
+    for (name, v) in [
+        ("config", h.config.as_str()),
+        ("model", h.model.as_str()),
+        ("granpack_version", env!("CARGO_PKG_VERSION")),
+    ] {
+        file.new_attr::<VarLenUnicode>()
+            .create(name)?
+            .write_scalar(&text(v))?;
+    }
+    for (name, v) in [
+        ("format_version", FORMAT_VERSION),
+        ("step", h.step),
+        ("slab_axis", h.slab_axis),
+        ("ranks", l.ranks),
+    ] {
+        file.new_attr::<u64>().create(name)?.write_scalar(&v)?;
+    }
+    for (name, v) in [
+        ("time", h.time),
+        ("dt", h.dt),
+        ("max_damp_number", h.max_damp_number),
+    ] {
+        file.new_attr::<f64>().create(name)?.write_scalar(&v)?;
+    }
+    let state = file.create_group("state")?;
+    state.new_dataset::<u64>().shape(3).create("equilibrium")?;
+    state.new_dataset::<u64>().shape(3).create("counters")?;
+    state
+        .new_dataset::<f64>()
+        .shape(h.slab_bounds.len())
+        .create("slab_bounds")?;
+    let g = file.create_group("particles")?;
+    g.new_dataset::<u64>().shape(l.total).create("id")?;
+    for name in super::SCALAR_SETS {
+        g.new_dataset::<f64>().shape(l.total).create(name)?;
+    }
+    for name in VEC_SETS {
+        g.new_dataset::<f64>().shape((l.total, 3)).create(name)?;
+    }
+    g.new_dataset::<f64>()
+        .shape((l.total, 3 * N_WALLS))
+        .create("wall_history")?;
+    let c = file.create_group("contacts")?;
+    c.new_dataset::<u64>().shape((l.ptotal, 2)).create("pair_ids")?;
+    c.new_dataset::<f64>()
+        .shape((l.ptotal, 3))
+        .create("pair_history")?;
+    Ok(())
+}
+
+/// This rank's rows, independent writes. Rank 0 also writes the small state datasets.
+fn write_rows(comm: &Comm, file: &hdf5::File, sim: &Simulation, l: &Layout) -> hdf5::Result<()> {
+    if fault("write-error-on-rank").and_then(|r| r.parse().ok()) == Some(comm.rank) {
+        return Err(hdf5::Error::from(format!(
+            "{}: injected write error on rank {}",
+            super::FAULT_ENV,
+            comm.rank
+        )));
+    }
+    let h = header_of(sim);
+    if comm.is_root() {
+        let eq = [
+            h.equilibrium.calm_steps,
+            h.equilibrium.reached_at.is_some() as u64,
+            h.equilibrium.reached_at.unwrap_or(0),
+        ];
+        file.dataset("state/equilibrium")?.write_raw(&eq)?;
+        file.dataset("state/counters")?.write_raw(&h.counters)?;
+        file.dataset("state/slab_bounds")?
+            .write_raw(&h.slab_bounds)?;
+    }
+    let st = &sim.store;
+    let (o, n) = (l.offset, l.n);
+    if n > 0 {
+        file.dataset("particles/id")?
+            .write_slice(&st.id[..n], o..o + n)?;
+        for (name, v) in super::SCALAR_SETS
+            .iter()
+            .zip([&st.radius, &st.mass, &st.damp_rate])
+        {
+            file.dataset(&format!("particles/{name}"))?
+                .write_slice(&v[..n], o..o + n)?;
+        }
+        for (name, data) in VEC_SETS
+            .iter()
+            .zip([&st.x, &st.v, &st.omega, &st.force, &st.torque])
+        {
+            let flat: Vec<f64> = data[..n].iter().flat_map(|v| [v.x, v.y, v.z]).collect();
+            let view = ndarray::ArrayView2::from_shape((n, 3), &flat).expect("n x 3");
+            file.dataset(&format!("particles/{name}"))?
+                .write_slice(view, (o..o + n, ..))?;
+        }
+        let flat: Vec<f64> = st.wall_history[..n]
+            .iter()
+            .flat_map(|w| w.iter().flat_map(|v| [v.x, v.y, v.z]))
+            .collect();
+        let view = ndarray::ArrayView2::from_shape((n, 3 * N_WALLS), &flat).expect("n x 18");
+        file.dataset("particles/wall_history")?
+            .write_slice(view, (o..o + n, ..))?;
+    }
+    if let Some(at) = fault("abort-during-checkpoint") {
+        if at.is_empty() || at.parse() == Ok(sim.step) {
+            log::error!(
+                "{}: aborting during the checkpoint write (fault injection)",
+                super::FAULT_ENV
+            );
+            std::process::abort();
+        }
+    }
+    let (po, pn) = (l.poffset, l.pairs.len());
+    if pn > 0 {
+        let ids: Vec<u64> = l.pairs.iter().flat_map(|(k, _)| [k.0, k.1]).collect();
+        let hs: Vec<f64> = l.pairs.iter().flat_map(|(_, v)| [v.x, v.y, v.z]).collect();
+        let ids = ndarray::ArrayView2::from_shape((pn, 2), &ids).expect("m x 2");
+        let hs = ndarray::ArrayView2::from_shape((pn, 3), &hs).expect("m x 3");
+        file.dataset("contacts/pair_ids")?
+            .write_slice(ids, (po..po + pn, ..))?;
+        file.dataset("contacts/pair_history")?
+            .write_slice(hs, (po..po + pn, ..))?;
+    }
+    Ok(())
+}
+
+/// Ends the process if a checkpoint write has not finished within its time: a rank stuck
+/// in a collective call of a file system that stopped answering cannot be unwound, and a
+/// hung job burns its allocation. Disarmed when dropped.
+struct Watchdog {
+    done: Option<std::sync::mpsc::Sender<()>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Watchdog {
+    fn arm(timeout_s: f64, tmp: &Path, root: bool) -> Watchdog {
+        if !(timeout_s > 0.0) {
+            return Watchdog {
+                done: None,
+                thread: None,
+            };
+        }
+        let (tx, rx) = std::sync::mpsc::channel::<()>();
+        let tmp = tmp.to_path_buf();
+        let thread = std::thread::spawn(move || {
+            if let Err(std::sync::mpsc::RecvTimeoutError::Timeout) =
+                rx.recv_timeout(Duration::from_secs_f64(timeout_s))
+            {
+                if root {
+                    space::remove_if_present(&tmp);
+                    eprintln!(
+                        "granpack: error: {}: the checkpoint write did not finish within run.checkpoint_timeout = {timeout_s} s (a file system that stopped answering?); the run ends, the previous checkpoint is kept",
+                        tmp.display()
+                    );
+                }
+                // Not exit(): its handlers would call into HDF5 and MPI, which are stuck.
+                unsafe { libc::_exit(1) };
+            }
+        });
+        Watchdog {
+            done: Some(tx),
+            thread: Some(thread),
+        }
+    }
+}
+
+impl Drop for Watchdog {
+    fn drop(&mut self) {
+        if let Some(tx) = self.done.take() {
+            let _ = tx.send(());
+        }
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}

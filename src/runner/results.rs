@@ -1,0 +1,127 @@
+//! The results folder of a run: checking it before step 0, the run's own checkpoints
+//! (written, pruned, never another run's), and the final pair final.h5 + stats.json.
+
+use crate::engine::Simulation;
+use crate::error::{Error, Result};
+use crate::io::{self, checkpoint, space, FolderUse};
+use crate::parallel::Comm;
+use std::path::{Path, PathBuf};
+
+/// Rank 0 checks (and creates) the output folder; every rank learns the same verdict.
+pub(super) fn prepare(
+    comm: &Comm,
+    out_dir: &Path,
+    overwrite: bool,
+    usage: FolderUse,
+    need_bytes: u64,
+) -> Result<()> {
+    comm.agree(if comm.is_root() {
+        io::prepare_out_dir(out_dir, overwrite, usage, need_bytes)
+    } else {
+        Ok(())
+    })
+}
+
+/// The checkpoints this run writes. Pruning keeps the newest `keep` of them and touches
+/// nothing this run did not write: an earlier run's checkpoints in the folder are
+/// results.
+pub(super) struct Checkpoints {
+    dir: PathBuf,
+    keep: usize,
+    timeout_s: f64,
+    own: Vec<PathBuf>,
+}
+
+impl Checkpoints {
+    pub(super) fn new(dir: &Path, keep: usize, timeout_s: f64) -> Checkpoints {
+        Checkpoints {
+            dir: dir.to_path_buf(),
+            keep: keep.max(1),
+            timeout_s,
+            own: Vec::new(),
+        }
+    }
+
+    /// Write a checkpoint of `sim` (collective), then prune this run's older ones.
+    pub(super) fn save(&mut self, comm: &Comm, sim: &Simulation) -> Result<PathBuf> {
+        let path = checkpoint::write(comm, sim, &self.dir, self.timeout_s)?;
+        if !self.own.contains(&path) {
+            self.own.push(path.clone());
+        }
+        if comm.is_root() {
+            let excess = self.own.len().saturating_sub(self.keep);
+            for old in self.own.drain(..excess) {
+                space::remove_if_present(&old);
+                space::remove_if_present(&old.with_extension("xmf"));
+            }
+        }
+        Ok(path)
+    }
+
+    /// After this run's results replaced an earlier run's (`--overwrite` of a fresh run):
+    /// remove the earlier run's checkpoints, so that the folder holds one run.
+    pub(super) fn remove_foreign(&self, comm: &Comm) {
+        if !comm.is_root() {
+            return;
+        }
+        for name in io::outputs_in(&self.dir) {
+            let path = self.dir.join(&name);
+            let own = self
+                .own
+                .iter()
+                .any(|p| *p == path || p.with_extension("xmf") == path);
+            if checkpoint::is_checkpoint_name(&name) && !own {
+                space::remove_if_present(&path);
+            }
+        }
+    }
+}
+
+/// Write final.h5 and stats.json under temporary names and rename them together (rank 0).
+/// On any failure both temporary files are removed and the earlier pair is untouched.
+pub(super) fn write_pair(
+    dir: &Path,
+    write_final: impl FnOnce(&Path) -> Result<()>,
+    write_stats: impl FnOnce(&Path) -> Result<()>,
+) -> Result<()> {
+    let files: Vec<(PathBuf, PathBuf)> = io::RESULT_FILES
+        .iter()
+        .map(|f| {
+            let path = dir.join(f);
+            (io::temp_path(&path), path)
+        })
+        .collect();
+    let written = write_final(&files[0].0).and_then(|()| write_stats(&files[1].0));
+    let result = written.and_then(|()| io::commit_all(&files));
+    if result.is_err() {
+        for (tmp, _) in &files {
+            space::remove_if_present(tmp);
+        }
+    }
+    result
+}
+
+/// A non-finite value in the bed is a failed run, never a result.
+pub(super) fn check_finite(bed: &crate::parallel::GlobalBed, step: u64) -> Result<()> {
+    for k in 0..bed.id.len() {
+        let fields = [
+            ("position", bed.x[k]),
+            ("velocity", bed.v[k]),
+            ("angular velocity", bed.omega[k]),
+            ("van der Waals force", bed.vdw[k]),
+            ("contact force", bed.contact[k]),
+        ];
+        let radius_ok = bed.radius[k].is_finite() && bed.radius[k] > 0.0;
+        if let Some((what, _)) = fields
+            .iter()
+            .find(|(_, v)| !v.iter().all(|x| x.is_finite()))
+            .or((!radius_ok).then_some(&("radius", fields[0].1)))
+        {
+            return Err(Error::run(format!(
+                "step {step}: particle {} has a non-finite {what}; no results written (try a smaller run.dt)",
+                bed.id[k]
+            )));
+        }
+    }
+    Ok(())
+}
