@@ -22,7 +22,10 @@ pub const USAGE: &str = "usage:
   collide one two-body impact with the scene's material, model and dt; prints JSON
           (speed in m/s, default 0.1; angle from the normal in degrees; spin of sphere 1
           about y in rad/s; --wall: against the floor; diameter default the mean)
-exit codes: 0 success, 1 the run failed, 2 bad input";
+exit codes: 0 success; 1 the run failed (earlier results and the previous checkpoint
+  are kept); 2 bad input (refused before any file is touched); 75 stopped by SIGTERM or
+  SIGUSR1 after writing a checkpoint: continue with `granpack restart DIR/latest.h5`
+  (under mpirun, mpirun may report its own code: DIR/latest.h5 names the checkpoint)";
 
 #[derive(Debug, Clone, PartialEq)]
 pub enum Command {

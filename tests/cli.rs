@@ -1,18 +1,19 @@
 //! The binary as a user meets it: bad input (one line, exit 2, nothing overwritten), a
 //! short run with its output files, and a run under `mpirun -n 1`.
 
+mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 const BIN: &str = env!("CARGO_BIN_EXE_granpack");
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
+/// Bounded: a scene that used to hang `check` (endless size classes or redraws) must
+/// fail the test, not stall the suite.
 fn granpack(args: &[&str]) -> Output {
-    Command::new(BIN)
-        .args(args)
-        .current_dir(ROOT)
-        .output()
-        .expect("granpack starts")
+    let mut c = Command::new(BIN);
+    c.args(args).current_dir(ROOT);
+    common::output_within(c, 120, &args.join(" "))
 }
 
 fn assert_one_line_error(out: &Output, expect: &str, what: &str) {
@@ -104,7 +105,7 @@ fn bad_command_lines() {
                 "--set",
                 "particles.count=-3",
             ],
-            "particles.count: must be >= 0",
+            "particles.count: must be a whole number >= 1, got -3",
         ),
         (
             &["frobnicate", "configs/default.toml"],
@@ -115,9 +116,37 @@ fn bad_command_lines() {
             &["run", "configs/default.toml", "--fast"],
             "unknown option `--fast`",
         ),
+        (
+            &["run", "configs/default.toml", "--out", ""],
+            "--out: an empty folder name (it would write into the current folder)",
+        ),
+        (
+            &["check", "configs/default.toml", "--set", "run.dt.x=1"],
+            "--set run.dt.x: `run.dt` is a value, not a table; set it with --set run.dt=VALUE",
+        ),
     ];
     for (args, expect) in cases {
         assert_one_line_error(&granpack(args), expect, &args.join(" "));
+    }
+}
+
+#[test]
+fn help_lists_every_command_and_exit_code() {
+    let out = granpack(&["--help"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    for key in [
+        "granpack run",
+        "granpack check",
+        "granpack restart",
+        "granpack collide",
+        "granpack analyse",
+        "1 the run failed",
+        "2 bad input",
+        "75 stopped by SIGTERM or\n  SIGUSR1",
+        "latest.h5",
+    ] {
+        assert!(text.contains(key), "--help lacks `{key}`:\n{text}");
     }
 }
 

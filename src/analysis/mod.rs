@@ -138,8 +138,8 @@ pub struct BedStats {
 }
 
 /// Measures a bed snapshot. See the module documentation and docs/analysis.md.
-/// A measure without a value (an empty core window): left out of stats.json.
-fn undefined(v: &f64) -> bool {
+/// A measure without a value (an empty core window or layer): left out of stats.json.
+pub(crate) fn undefined(v: &f64) -> bool {
     v.is_nan()
 }
 
@@ -334,7 +334,11 @@ mod tests {
         assert!(s.coordination_number.is_nan());
         let json = serde_json::to_string(&s).unwrap_or_default();
         // Undefined measures are left out of stats.json, never written as null.
-        assert!(!json.contains("null") && !json.contains("\"porosity_core\""));
+        let nulls: Vec<&str> = json.split(",").filter(|f| f.contains("null")).collect();
+        assert!(
+            nulls.is_empty() && !json.contains("\"porosity_core\""),
+            "{nulls:?}"
+        );
         // One layer: the core window (2 d from floor and surface) is empty.
         let p = vec![Vec3::new(1e-4, 1e-4, 2.5e-5)];
         let s = run(&p, &[2.5e-5], Vec3::new(2e-4, 2e-4, 1e-3), 5e-5);

@@ -18,8 +18,10 @@ pub struct Layer {
     pub z_lo: f64,
     pub z_hi: f64,
     /// Porosity of the layer (exact sphere–box volumes).
+    #[serde(skip_serializing_if = "super::undefined")]
     pub porosity: f64,
     /// Mean contact count of the particles whose centre is in the layer.
+    #[serde(skip_serializing_if = "super::undefined")]
     pub coordination_number: f64,
     pub particles: usize,
 }
@@ -29,11 +31,14 @@ pub struct Layer {
 pub struct FactorRow {
     pub factor: f64,
     /// Particle–particle, all particles.
+    #[serde(skip_serializing_if = "super::undefined")]
     pub all: f64,
     /// Particle–particle, particles in the core window.
+    #[serde(skip_serializing_if = "super::undefined")]
     pub core: f64,
     /// All particles, counting particle–wall contacts too (centre within factor·R of a
     /// face of the box).
+    #[serde(skip_serializing_if = "super::undefined")]
     pub all_with_walls: f64,
 }
 

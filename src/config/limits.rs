@@ -31,7 +31,11 @@ fn finite_non_negative(s: &Scene, key: &str, v: f64, meaning: &str) -> Result<()
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        Err(bad(s, key, format!("must be a number >= 0 ({meaning}), got {v}")))
+        Err(bad(
+            s,
+            key,
+            format!("must be a number >= 0 ({meaning}), got {v}"),
+        ))
     }
 }
 
@@ -87,12 +91,13 @@ pub fn check(s: &Scene) -> Result<()> {
         return Err(bad(
             s,
             "analysis.rdf_bin",
-            format!(
-                "rdf_max / rdf_bin = {rdf_bins:.2e} bins, at most {MAX_BINS:e} are allowed"
-            ),
+            format!("rdf_max / rdf_bin = {rdf_bins:.2e} bins, at most {MAX_BINS:e} are allowed"),
         ));
     }
-    let (lo, hi) = (s.mean_diameter / UNIT_LENGTH_FACTOR, s.mean_diameter * UNIT_LENGTH_FACTOR);
+    let (lo, hi) = (
+        s.mean_diameter / UNIT_LENGTH_FACTOR,
+        s.mean_diameter * UNIT_LENGTH_FACTOR,
+    );
     if !(a.unit_length >= lo && a.unit_length <= hi) {
         return Err(bad(
             s,
@@ -112,9 +117,24 @@ pub fn check(s: &Scene) -> Result<()> {
         ));
     }
     let r = &s.config.run;
-    finite_non_negative(s, "equilibrium.min_time", s.config.equilibrium.min_time, "s; 0: the free-fall time from the box top")?;
-    finite_non_negative(s, "run.checkpoint_interval", r.checkpoint_interval, "s of wall time; 0: off")?;
-    finite_non_negative(s, "run.checkpoint_timeout", r.checkpoint_timeout, "s; 0: no limit")?;
+    finite_non_negative(
+        s,
+        "equilibrium.min_time",
+        s.config.equilibrium.min_time,
+        "s; 0: the free-fall time from the box top",
+    )?;
+    finite_non_negative(
+        s,
+        "run.checkpoint_interval",
+        r.checkpoint_interval,
+        "s of wall time; 0: off",
+    )?;
+    finite_non_negative(
+        s,
+        "run.checkpoint_timeout",
+        r.checkpoint_timeout,
+        "s; 0: no limit",
+    )?;
     if let Some(id) = s.trace_ids.iter().find(|&&id| id >= s.count as u64) {
         return Err(bad(
             s,

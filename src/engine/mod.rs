@@ -407,7 +407,7 @@ impl Simulation {
             }
         }
         self.interrupted = false;
-        for _ in 0..n {
+        for k in 0..n {
             if self.equilibrium.reached_at.is_some() && self.scene.stop_at_equilibrium {
                 break;
             }
@@ -454,7 +454,9 @@ impl Simulation {
                 self.update_equilibrium(moving);
             }
             let done = self.equilibrium.reached_at.is_some() && self.scene.stop_at_equilibrium;
-            if self.step % self.report_every.max(1) == 0 || done {
+            // Also on the last step of this call: on_step may report the run's last step,
+            // which must show the totals stats.json will hold.
+            if self.step % self.report_every.max(1) == 0 || done || k + 1 == n {
                 self.reduce_totals(comm)?;
             }
             on_step(self);

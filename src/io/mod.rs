@@ -23,7 +23,9 @@ const SIDE_FILES: [&str; 4] = ["final.xmf", "series.csv", "trace.txt", checkpoin
 /// files included).
 pub fn is_output_name(file_name: &str) -> bool {
     let base = file_name.strip_suffix(".tmp").unwrap_or(file_name);
-    RESULT_FILES.contains(&base) || SIDE_FILES.contains(&base) || checkpoint::is_checkpoint_name(base)
+    RESULT_FILES.contains(&base)
+        || SIDE_FILES.contains(&base)
+        || checkpoint::is_checkpoint_name(base)
 }
 
 /// The granpack outputs in `dir`, sorted by name (empty if `dir` does not exist).
@@ -53,7 +55,12 @@ pub enum FolderUse {
 /// Make sure `dir` can take a run's outputs without destroying earlier results (unless
 /// `overwrite`), creating it if needed, and that it can be written and holds `need_bytes`.
 /// Input errors (exit 2), before any step is taken.
-pub fn prepare_out_dir(dir: &Path, overwrite: bool, usage: FolderUse, need_bytes: u64) -> Result<()> {
+pub fn prepare_out_dir(
+    dir: &Path,
+    overwrite: bool,
+    usage: FolderUse,
+    need_bytes: u64,
+) -> Result<()> {
     let shown = dir.display();
     if dir.as_os_str().is_empty() {
         return Err(Error::input(
@@ -119,7 +126,10 @@ pub fn commit_all(files: &[(PathBuf, PathBuf)]) -> Result<()> {
             let old = backup(path);
             space::remove_if_present(&old);
             if let Err(e) = std::fs::hard_link(path, &old) {
-                result = Err(Error::run(format!("{}: cannot keep the earlier file: {e}", path.display())));
+                result = Err(Error::run(format!(
+                    "{}: cannot keep the earlier file: {e}",
+                    path.display()
+                )));
                 break;
             }
             kept.push((old, path.clone()));

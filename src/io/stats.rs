@@ -92,7 +92,11 @@ pub fn check_finite(stats: &RunStats) -> Result<()> {
                 .enumerate()
                 .find_map(|(k, x)| first_null(x, &format!("{at}[{k}]"))),
             serde_json::Value::Object(o) => o.iter().find_map(|(k, x)| {
-                let path = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
+                let path = if at.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{at}.{k}")
+                };
                 first_null(x, &path)
             }),
             _ => None,

@@ -148,7 +148,14 @@ pub fn restart(
         );
     }
     let sim = Simulation::restore(scene, comm, ck);
-    settle(comm, sim, checkpoint, &out_dir, overwrite && usage == FolderUse::Fresh, t0)
+    settle(
+        comm,
+        sim,
+        checkpoint,
+        &out_dir,
+        overwrite && usage == FolderUse::Fresh,
+        t0,
+    )
 }
 
 /// Steps between wall-clock checks for `run.checkpoint_interval`.

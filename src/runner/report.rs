@@ -24,6 +24,9 @@ pub(super) struct RunInfo<'a> {
 
 /// Measure and write (collective); every rank returns rank 0's verdict.
 pub(super) fn finish(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Result<()> {
+    // A restart that runs no step (max_steps already reached) has no neighbor list and no
+    // ghosts yet; zero steps build them and change nothing else.
+    sim.run(comm, 0, |_| {})?;
     let local = measure_and_write(comm, sim, info);
     comm.agree(local)
 }
@@ -148,6 +151,13 @@ fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
         )
     };
     let write_stats = |tmp: &Path| {
+        if std::env::var(io::checkpoint::FAULT_ENV).is_ok_and(|v| v.contains("final-write-error")) {
+            return Err(crate::error::Error::run(format!(
+                "{}: injected write error ({})",
+                tmp.display(),
+                io::checkpoint::FAULT_ENV
+            )));
+        }
         stats::check_finite(&report)?;
         stats::write(tmp, &report)
     };
@@ -156,7 +166,6 @@ fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
     print_summary(&report, out);
     Ok(())
 }
-
 
 fn print_summary(r: &stats::RunStats, out: &Path) {
     println!(
@@ -193,15 +202,24 @@ fn print_summary(r: &stats::RunStats, out: &Path) {
         println!("  RDF first peak g = {:.3} at r = {:.3} L", g, b.rdf.r[k]);
     }
     let f = &b.forces;
+    let h = |h: &crate::analysis::Histogram| match h.count {
+        0 => "none".to_string(),
+        _ => format!("mean {:.3} std {:.3}", h.mean, h.std),
+    };
     println!(
-        "  forces (E/L): vdW mean {:.3} std {:.3}; contact mean {:.3} std {:.3}; resultant mean {:.3} std {:.3}",
-        f.vdw.mean, f.vdw.std, f.contact.mean, f.contact.std, f.resultant.mean, f.resultant.std
+        "  forces (E/L): vdW {}; contact {}; resultant {}",
+        h(&f.vdw),
+        h(&f.contact),
+        h(&f.resultant)
     );
     let pc = &r.normal_force_per_contact;
-    println!(
-        "  normal force per contact (E/L): mean {:.3} std {:.3}",
-        pc.mean, pc.std
-    );
+    match pc.count {
+        0 => println!("  normal force per contact: no contacts"),
+        _ => println!(
+            "  normal force per contact (E/L): mean {:.3} std {:.3}",
+            pc.mean, pc.std
+        ),
+    }
     println!(
         "  max damping stability number {:.3} ({})",
         r.damping.max_stability_number, r.damping.integration

@@ -118,7 +118,15 @@ pub const BIN: &str = env!("CARGO_BIN_EXE_granpack");
 pub const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
 pub fn mpirun(n: usize, args: &[&str]) -> Output {
-    Command::new("mpirun")
+    mpirun_command(n, args)
+        .output()
+        .expect("mpirun is installed (scripts/setup.sh)")
+}
+
+/// `mpirun -n N granpack ARGS` as a command, to be started by the caller.
+pub fn mpirun_command(n: usize, args: &[&str]) -> Command {
+    let mut c = Command::new("mpirun");
+    c
         // Tests run side by side: unbound, or every 1-rank job would share core 0.
         .args([
             "--oversubscribe",
@@ -132,9 +140,114 @@ pub fn mpirun(n: usize, args: &[&str]) -> Output {
         .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
         .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
         .env("RUST_LOG", "warn")
-        .current_dir(ROOT)
-        .output()
-        .expect("mpirun is installed (scripts/setup.sh)")
+        .current_dir(ROOT);
+    c
+}
+
+/// Run `cmd` to its end, killing it and failing the test after `secs` seconds: a fault
+/// test must fail, not hang the suite, if a hang comes back.
+pub fn output_within(mut cmd: Command, secs: u64, what: &str) -> Output {
+    use std::io::Read;
+    use std::process::Stdio;
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the command starts");
+    let drain = |mut r: Box<dyn Read + Send>| {
+        std::thread::spawn(move || {
+            let mut b = Vec::new();
+            let _ = r.read_to_end(&mut b);
+            b
+        })
+    };
+    let out = drain(Box::new(child.stdout.take().unwrap()));
+    let err = drain(Box::new(child.stderr.take().unwrap()));
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(secs);
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{what}: did not finish within {secs} s (a hang)");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    Output {
+        status,
+        stdout: out.join().unwrap(),
+        stderr: err.join().unwrap(),
+    }
+}
+
+/// The lines granpack itself wrote to stderr (mpirun adds its own banner to a failed job).
+pub fn granpack_lines(out: &Output) -> Vec<String> {
+    String::from_utf8_lossy(&out.stderr)
+        .lines()
+        .filter(|l| l.starts_with("granpack: "))
+        .map(String::from)
+        .collect()
+}
+
+/// Every file of `dir` (recursively) with its bytes, to prove a command touched nothing.
+pub fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let bytes = std::fs::read(&p).unwrap_or_default();
+                out.push((p, bytes));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// A tmpfs of `bytes` at a fresh folder, unmounted when dropped. Needs root (mounting);
+/// elsewhere the reason, for the test to print as it skips.
+pub struct Tmpfs {
+    pub dir: PathBuf,
+}
+
+impl Tmpfs {
+    pub fn mount(name: &str, bytes: u64, options: &str) -> Result<Tmpfs, String> {
+        if unsafe { libc::geteuid() } != 0 {
+            return Err("not root: cannot mount a small file system".into());
+        }
+        let dir = out_dir(&format!("tmpfs-{name}"));
+        std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+        let opts = format!("size={bytes}{options}");
+        let ok = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &opts, "tmpfs"])
+            .arg(&dir)
+            .status()
+            .map(|s| s.success())
+            .unwrap_or(false);
+        if !ok {
+            let _ = std::fs::remove_dir(&dir);
+            return Err(format!(
+                "mount -t tmpfs -o {opts} failed (no mount permission here)"
+            ));
+        }
+        Ok(Tmpfs { dir })
+    }
+}
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg("-l").arg(&self.dir).status();
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
 }
 
 pub fn out_dir(name: &str) -> PathBuf {

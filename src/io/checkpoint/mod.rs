@@ -34,7 +34,8 @@ pub const LATEST: &str = "latest.h5";
 /// - `no-space-check`: skip the free-space check before a checkpoint, so that a full disk
 ///   is met when the file's space is claimed;
 /// - `no-reserve`: do not claim the space either, so that a full disk is met inside
-///   HDF5's writes (where only the watchdog ends the run).
+///   HDF5's writes (where only the watchdog ends the run);
+/// - `final-write-error`: writing stats.json fails, after final.h5 was written.
 pub const FAULT_ENV: &str = "GRANPACK_FAULT";
 
 /// The value of fault `name` in [`FAULT_ENV`]: Some("") for a bare name, Some(arg) for

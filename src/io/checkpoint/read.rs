@@ -33,24 +33,35 @@ struct Reader<'a> {
 
 impl Reader<'_> {
     fn corrupt(&self, what: impl std::fmt::Display) -> Error {
-        bad(self.path, format!("not a granpack checkpoint or damaged: {what}"))
+        bad(
+            self.path,
+            format!("not a granpack checkpoint or damaged: {what}"),
+        )
     }
 
     fn attr<T: hdf5::H5Type>(&self, n: &str) -> Result<T> {
         self.file
             .attr(n)
             .and_then(|a| a.read_scalar::<T>())
-            .map_err(|_| self.corrupt(format!("attribute `{n}` missing or not a scalar of its type")))
+            .map_err(|_| {
+                self.corrupt(format!(
+                    "attribute `{n}` missing or not a scalar of its type"
+                ))
+            })
     }
 
     fn text(&self, n: &str) -> Result<String> {
-        self.attr::<VarLenUnicode>(n).map(|s| s.as_str().to_string())
+        self.attr::<VarLenUnicode>(n)
+            .map(|s| s.as_str().to_string())
     }
 
     fn finite_attr(&self, n: &str) -> Result<f64> {
         let v = self.attr::<f64>(n)?;
         if !v.is_finite() {
-            return Err(bad(self.path, format!("attribute `{n}` is {v}, must be finite")));
+            return Err(bad(
+                self.path,
+                format!("attribute `{n}` is {v}, must be finite"),
+            ));
         }
         Ok(v)
     }
@@ -68,8 +79,12 @@ impl Reader<'_> {
                 format!("{n}: shape {got:?}, expected {shape:?}"),
             ));
         }
-        d.read_raw::<T>()
-            .map_err(|_| self.corrupt(format!("`{n}` cannot be read as {}", std::any::type_name::<T>())))
+        d.read_raw::<T>().map_err(|_| {
+            self.corrupt(format!(
+                "`{n}` cannot be read as {}",
+                std::any::type_name::<T>()
+            ))
+        })
     }
 
     /// An f64 dataset whose every value is finite.
@@ -79,7 +94,11 @@ impl Reader<'_> {
         if let Some(k) = v.iter().position(|x| !x.is_finite()) {
             return Err(bad(
                 self.path,
-                format!("{n}: row {} holds {}, every value must be finite", k / cols, v[k]),
+                format!(
+                    "{n}: row {} holds {}, every value must be finite",
+                    k / cols,
+                    v[k]
+                ),
             ));
         }
         Ok(v)
@@ -123,18 +142,28 @@ pub fn read(path: &Path) -> Result<Loaded> {
     let header = read_header(&r)?;
     let n = r.rows("particles/id")?;
     if n == 0 {
-        return Err(bad(path, "particles/id: no particles, a checkpoint holds at least one"));
+        return Err(bad(
+            path,
+            "particles/id: no particles, a checkpoint holds at least one",
+        ));
     }
     let id = r.data::<u64>("particles/id", &[n])?;
     let mut sorted = id.clone();
     sorted.sort_unstable();
     if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
-        return Err(bad(path, format!("particles/id: id {} appears twice", w[0])));
+        return Err(bad(
+            path,
+            format!("particles/id: id {} appears twice", w[0]),
+        ));
     }
     if let Some(k) = id.iter().position(|&i| i >= n as u64) {
         return Err(bad(
             path,
-            format!("particles/id: row {k} holds id {}, ids run from 0 to {} (the particle count - 1)", id[k], n - 1),
+            format!(
+                "particles/id: row {k} holds id {}, ids run from 0 to {} (the particle count - 1)",
+                id[k],
+                n - 1
+            ),
         ));
     }
     let scalars: Vec<Vec<f64>> = SCALAR_SETS
@@ -142,8 +171,15 @@ pub fn read(path: &Path) -> Result<Loaded> {
         .map(|s| r.finite(&format!("particles/{s}"), &[n]))
         .collect::<Result<_>>()?;
     let (radius, mass, damp) = (&scalars[0], &scalars[1], &scalars[2]);
-    for (name, v, strict) in [("radius", radius, true), ("mass", mass, true), ("damp_rate", damp, false)] {
-        if let Some(k) = v.iter().position(|&x| if strict { x <= 0.0 } else { x < 0.0 }) {
+    for (name, v, strict) in [
+        ("radius", radius, true),
+        ("mass", mass, true),
+        ("damp_rate", damp, false),
+    ] {
+        if let Some(k) = v
+            .iter()
+            .position(|&x| if strict { x <= 0.0 } else { x < 0.0 })
+        {
             return Err(bad(
                 path,
                 format!(
@@ -223,8 +259,11 @@ fn read_header(r: &Reader) -> Result<Header> {
         counters: [counters[0], counters[1], counters[2]],
         max_damp_number: r.finite_attr("max_damp_number")?,
     };
-    if !(h.dt > 0.0) {
-        return Err(bad(path, format!("attribute `dt` is {:e}, must be > 0", h.dt)));
+    if h.dt <= 0.0 {
+        return Err(bad(
+            path,
+            format!("attribute `dt` is {:e}, must be > 0", h.dt),
+        ));
     }
     let expect = h.step as f64 * h.dt;
     if (h.time - expect).abs() > DERIVED_RTOL * expect.max(h.dt) {
@@ -248,7 +287,10 @@ fn read_header(r: &Reader) -> Result<Header> {
     if h.slab_axis > 2 {
         return Err(bad(
             path,
-            format!("attribute `slab_axis` is {}, allowed: 0, 1, 2 (x, y, z)", h.slab_axis),
+            format!(
+                "attribute `slab_axis` is {}, allowed: 0, 1, 2 (x, y, z)",
+                h.slab_axis
+            ),
         ));
     }
     if h.slab_bounds.len() < 2 || h.slab_bounds.windows(2).any(|w| w[1] < w[0]) {
@@ -260,7 +302,7 @@ fn read_header(r: &Reader) -> Result<Header> {
             ),
         ));
     }
-    if !(h.max_damp_number >= 0.0) {
+    if h.max_damp_number < 0.0 {
         return Err(bad(path, "attribute `max_damp_number` must be >= 0"));
     }
     Ok(h)
@@ -288,7 +330,10 @@ impl Loaded {
         if n != scene.count {
             return Err(bad(
                 path,
-                format!("particles/id: {n} particles, its config says particles.count = {}", scene.count),
+                format!(
+                    "particles/id: {n} particles, its config says particles.count = {}",
+                    scene.count
+                ),
             ));
         }
         let b = scene.box_size;

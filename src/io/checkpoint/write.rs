@@ -11,7 +11,7 @@
 //! stays. A watchdog ends the process if a write hangs anyway (a file system that stops
 //! answering): `run.checkpoint_timeout`.
 
-use super::{fault, header_of, name, owned_pair_histories, LATEST, FORMAT_VERSION, VEC_SETS};
+use super::{fault, header_of, name, owned_pair_histories, FORMAT_VERSION, LATEST, VEC_SETS};
 use crate::engine::store::N_WALLS;
 use crate::engine::Simulation;
 use crate::error::{Error, Result};
@@ -92,15 +92,23 @@ pub fn write(comm: &Comm, sim: &Simulation, dir: &Path, timeout_s: f64) -> Resul
             sim.scene.config_text.len(),
         );
         space::ensure_room(dir, bytes, |m| {
-            Error::run(format!("{}: no room for the checkpoint: {m}; {kept}", path.display()))
+            Error::run(format!(
+                "{}: no room for the checkpoint: {m}; {kept}",
+                path.display()
+            ))
         })
     } else {
         Ok(())
     };
     comm.agree(room)?;
     let watchdog = Watchdog::arm(timeout_s, &tmp, comm.is_root());
-    let result = write_file(comm, sim, &layout, &tmp, &path)
-        .and_then(|()| comm.agree(if comm.is_root() { publish(&tmp, &path, layout.total) } else { Ok(()) }));
+    let result = write_file(comm, sim, &layout, &tmp, &path).and_then(|()| {
+        comm.agree(if comm.is_root() {
+            publish(&tmp, &path, layout.total)
+        } else {
+            Ok(())
+        })
+    });
     drop(watchdog);
     if let Err(e) = result {
         if comm.is_root() {
@@ -132,7 +140,13 @@ fn publish(tmp: &Path, path: &Path, particles: usize) -> Result<()> {
     let target = path.file_name().unwrap_or_default();
     std::os::unix::fs::symlink(target, &link_tmp)
         .and_then(|()| std::fs::rename(&link_tmp, &link))
-        .map_err(|e| Error::run(format!("{}: cannot point at {}: {e}", link.display(), path.display())))
+        .map_err(|e| {
+            Error::run(format!(
+                "{}: cannot point at {}: {e}",
+                link.display(),
+                path.display()
+            ))
+        })
 }
 
 /// Create, fill, flush and close the file at `tmp` with every rank in step.
@@ -151,8 +165,16 @@ fn write_file(comm: &Comm, sim: &Simulation, l: &Layout, tmp: &Path, path: &Path
     // HDF5's collective flush desynchronises the ranks there (one fails and moves on, the
     // others wait), which no agreement outside HDF5 can mend.
     let reserved = if comm.is_root() {
-        reserve(tmp, estimated_bytes(l.total as u64, l.ptotal as u64, sim.scene.config_text.len()))
-            .map_err(|m| Error::run(format!("{}: no room for the checkpoint: {m}", path.display())))
+        reserve(
+            tmp,
+            estimated_bytes(l.total as u64, l.ptotal as u64, sim.scene.config_text.len()),
+        )
+        .map_err(|m| {
+            Error::run(format!(
+                "{}: no room for the checkpoint: {m}",
+                path.display()
+            ))
+        })
     } else {
         Ok(())
     };
@@ -260,7 +282,9 @@ fn create_datasets(file: &hdf5::File, sim: &Simulation, l: &Layout) -> hdf5::Res
         .shape((l.total, 3 * N_WALLS))
         .create("wall_history")?;
     let c = file.create_group("contacts")?;
-    c.new_dataset::<u64>().shape((l.ptotal, 2)).create("pair_ids")?;
+    c.new_dataset::<u64>()
+        .shape((l.ptotal, 2))
+        .create("pair_ids")?;
     c.new_dataset::<f64>()
         .shape((l.ptotal, 3))
         .create("pair_history")?;
@@ -350,7 +374,7 @@ struct Watchdog {
 
 impl Watchdog {
     fn arm(timeout_s: f64, tmp: &Path, root: bool) -> Watchdog {
-        if !(timeout_s > 0.0) {
+        if timeout_s.is_nan() || timeout_s <= 0.0 {
             return Watchdog {
                 done: None,
                 thread: None,

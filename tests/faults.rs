@@ -1,0 +1,260 @@
+//! Faults during a run: a full disk on 1 and 2 ranks (met before the write, when the
+//! file's space is claimed, and inside HDF5 itself), an I/O error on one rank, and
+//! SIGTERM sent to mpirun. Each must end within a time bound with exit 1 (75 for a
+//! signal), one granpack line, no temporary file, and the previous checkpoint intact
+//! and loadable. The full-disk cases mount a small tmpfs and need root; elsewhere they
+//! print why they are skipped.
+
+mod common;
+use common::{granpack_lines, mpirun_command, out_dir, output_within, run, Tmpfs};
+use std::path::{Path, PathBuf};
+
+/// The scene: 200 particles, a checkpoint every 100 steps.
+const SETS: [&str; 4] = [
+    "particles.count=200",
+    "run.max_steps=400",
+    "run.checkpoint_every=100",
+    "run.checkpoint_interval=0",
+];
+
+/// Bound on every faulty run: the watchdog case waits 5 s for its timeout.
+const BOUND_S: u64 = 90;
+
+fn args(out: &Path, extra: &[&str]) -> Vec<String> {
+    let mut a: Vec<String> = ["run", "configs/default.toml", "--out"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    a.push(out.to_string_lossy().into_owned());
+    for s in SETS.iter().chain(extra) {
+        a.push("--set".into());
+        a.push(s.to_string());
+    }
+    a
+}
+
+/// The faulty run on `ranks` ranks with `fault` (GRANPACK_FAULT) into `out`.
+fn faulty(ranks: usize, out: &Path, fault: &str, extra: &[&str]) -> std::process::Output {
+    let a = args(out, extra);
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    let mut c = mpirun_command(ranks, &a);
+    c.env("GRANPACK_FAULT", fault);
+    output_within(c, BOUND_S, &format!("{fault} on {ranks} ranks"))
+}
+
+/// The previous checkpoint survived whole: latest.h5 names it and it restarts.
+fn assert_previous_intact(dir: &Path, step: u64, what: &str) {
+    let names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        !names.iter().any(|n| n.ends_with(".tmp")),
+        "{what}: a temporary file is left: {names:?}"
+    );
+    let ck = dir.join(format!("checkpoint_{step:010}.h5"));
+    assert_eq!(
+        std::fs::read_link(dir.join("latest.h5")).unwrap(),
+        PathBuf::from(ck.file_name().unwrap()),
+        "{what}"
+    );
+    let cont = out_dir("fault-cont");
+    let ck = ck.to_string_lossy().to_string();
+    let c = mpirun_command(
+        1,
+        &[
+            "restart",
+            &ck,
+            "--out",
+            &cont.to_string_lossy(),
+            "--set",
+            &format!("run.max_steps={}", step + 10),
+        ],
+    );
+    let out = output_within(c, BOUND_S, "restart from the kept checkpoint");
+    assert!(
+        out.status.success(),
+        "{what}: the kept checkpoint restarts: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let _ = std::fs::remove_dir_all(cont);
+}
+
+fn assert_failed_once(out: &std::process::Output, expect: &str, what: &str) {
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{what}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines = granpack_lines(out);
+    assert_eq!(lines.len(), 1, "{what}: one granpack line: {lines:?}");
+    assert!(
+        expect.split('|').any(|e| lines[0].contains(e)),
+        "{what}: expected `{expect}` in {lines:?}"
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !err.contains("Segmentation") && !err.contains("panicked"),
+        "{what}: {err}"
+    );
+}
+
+#[test]
+fn a_full_disk_ends_the_run_cleanly_and_keeps_the_previous_checkpoint() {
+    // Size of one checkpoint of the scene, measured: the disk then holds one and a half.
+    let probe = run(
+        1,
+        "disk-probe",
+        "configs/default.toml",
+        &SETS[..2]
+            .iter()
+            .chain(&["run.max_steps=100"])
+            .copied()
+            .collect::<Vec<_>>(),
+    );
+    let one = std::fs::metadata(probe.join("checkpoint_0000000100.h5"))
+        .unwrap()
+        .len();
+    let _ = std::fs::remove_dir_all(probe);
+    let cases = [
+        // The free-space check before the write.
+        ("", "no room for the checkpoint", 1),
+        ("", "no room for the checkpoint", 2),
+        // Claiming the file's space (what catches a disk filled between check and write).
+        ("no-space-check", "cannot allocate", 1),
+        ("no-space-check", "cannot allocate", 2),
+        // Neither: the full disk is met inside HDF5's collective writes. One rank: HDF5's
+        // error, and an exit without the crash HDF5 would cause in MPI_Finalize. Two
+        // ranks: where a row write fails, the ranks agree on HDF5's error; where HDF5's
+        // own flush fails, it desynchronises them inside and the watchdog ends the run
+        // (which of the two depends on where the disk runs out).
+        ("no-space-check,no-reserve", "HDF5 error", 1),
+        (
+            "no-space-check,no-reserve",
+            "HDF5 error|did not finish within run.checkpoint_timeout = 5 s",
+            2,
+        ),
+    ];
+    for (fault, expect, ranks) in cases {
+        let disk = match Tmpfs::mount("full", one * 3 / 2 + 8192, "") {
+            Ok(d) => d,
+            Err(reason) => {
+                eprintln!("skipped: {reason}");
+                return;
+            }
+        };
+        let dir = disk.dir.join("run");
+        let what = format!("full disk, fault `{fault}`, {ranks} ranks");
+        let out = faulty(ranks, &dir, fault, &["run.checkpoint_timeout=5"]);
+        assert_failed_once(&out, expect, &what);
+        assert!(
+            granpack_lines(&out)[0].contains("the previous checkpoint is kept"),
+            "{what}"
+        );
+        assert_previous_intact(&dir, 100, &what);
+    }
+}
+
+#[test]
+fn a_write_error_on_one_rank_is_the_same_error_on_every_rank() {
+    let dir = out_dir("rank-error");
+    let out = faulty(2, &dir, "write-error-on-rank:1", &[]);
+    assert_failed_once(
+        &out,
+        "injected write error on rank 1",
+        "write error on rank 1 of 2",
+    );
+    let names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        !names.iter().any(|n| n.contains("checkpoint_")),
+        "the failed first checkpoint left nothing: {names:?}"
+    );
+    assert!(!dir.join("latest.h5").exists());
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn sigterm_to_mpirun_leaves_a_complete_checkpoint_named_by_latest() {
+    // What a batch system does: TERM to mpirun. OpenMPI forwards it to the ranks, which
+    // finish the step, write the checkpoint and exit 75; mpirun itself may report 1.
+    // latest.h5 and the `stopped:` line say what was written.
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let dir = out_dir("term-mpirun");
+    let a = [
+        "run",
+        "configs/default.toml",
+        "--out",
+        &dir.to_string_lossy(),
+        "--set",
+        "particles.count=1500",
+        "--set",
+        "run.max_steps=200000",
+        "--set",
+        "run.log_every=200",
+    ];
+    let mut c = mpirun_command(2, &a);
+    c.env("RUST_LOG", "info")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    let mut child = c.spawn().unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    for line in lines.by_ref() {
+        if line.unwrap().contains("step ") {
+            break;
+        }
+    }
+    let started = std::time::Instant::now();
+    std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let rest: Vec<String> = lines.map_while(|l| l.ok()).collect();
+    let code = child.wait().unwrap().code();
+    assert!(
+        started.elapsed().as_secs() < BOUND_S,
+        "ended within the bound"
+    );
+    assert_ne!(code, Some(0), "a stopped run is not a success");
+    let stop = rest
+        .iter()
+        .find(|l| l.starts_with("granpack: stopped: signal received"))
+        .unwrap_or_else(|| panic!("no stop line: {rest:?}"));
+    let latest = dir.join("latest.h5");
+    assert!(
+        stop.contains(&latest.to_string_lossy().to_string()),
+        "{stop}"
+    );
+    let target = std::fs::read_link(&latest).unwrap();
+    assert!(
+        stop.contains(&target.to_string_lossy().to_string()),
+        "the line names the file: {stop}"
+    );
+    assert!(!dir.join("stats.json").exists());
+    // The checkpoint is complete: it restarts and the run finishes.
+    let cont = out_dir("term-cont");
+    let c = mpirun_command(
+        2,
+        &[
+            "restart",
+            &latest.to_string_lossy(),
+            "--out",
+            &cont.to_string_lossy(),
+            "--set",
+            "run.max_steps=1",
+        ],
+    );
+    let out = output_within(c, BOUND_S, "restart from latest.h5");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for d in [dir, cont] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
