@@ -102,7 +102,8 @@ fn assert_failed_once(out: &std::process::Output, expect: &str, what: &str) {
 
 #[test]
 fn a_full_disk_ends_the_run_cleanly_and_keeps_the_previous_checkpoint() {
-    // Size of one checkpoint of the scene, measured: the disk then holds one and a half.
+    // Size of one checkpoint of the scene, measured: the disk then holds 1.7 of them (the
+    // check before step 0 asks for 1.1 × one with pair histories, about 1.6 × one).
     let probe = run(
         1,
         "disk-probe",
@@ -137,7 +138,7 @@ fn a_full_disk_ends_the_run_cleanly_and_keeps_the_previous_checkpoint() {
         ),
     ];
     for (fault, expect, ranks) in cases {
-        let disk = match Tmpfs::mount("full", one * 3 / 2 + 8192, "") {
+        let disk = match Tmpfs::mount("full", one * 17 / 10 + 8192, "") {
             Ok(d) => d,
             Err(reason) => {
                 eprintln!("skipped: {reason}");

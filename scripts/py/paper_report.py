@@ -491,7 +491,7 @@ def fig_settling(runs, out):
                 continue
             a = np.genfromtxt(path, delimiter=",", names=True)
             ax.semilogy(a["time_s"] * 1e3, a["kinetic_energy_j"], color=COLORS[model], label=label)
-            eq = s["equilibrium"]["step"]
+            eq = s["equilibrium"].get("step")
             if eq:
                 ax.axvline(eq * 2e-7 * 1e3, color=COLORS[model], ls=":", lw=1)
     ax.set_xlabel("time (ms)")

@@ -109,7 +109,7 @@ def beds_table(res):
                 msg = (s.get("error") or ["?"])[-1].split("error: ")[-1][:80]
                 rows.append(f"| {model} | {mode} | {b['dt_over_tr']:g}{mark} | failed: {msg}… | | | | | | |")
                 continue
-            eq = s["equilibrium"]["step"]
+            eq = s["equilibrium"].get("step")
             rows.append(f"| {model} | {mode} | {b['dt_over_tr']:g}{mark} | {eq if eq else 'not reached (' + str(s['steps']) + ')'} | "
                         f"{s['wall_time_s']:.0f} | {s['porosity_core']:.4f} | {s['coordination_number_core']:.3f} | "
                         f"{s['porosity_core'] - ref['porosity_core']:+.4f} | "

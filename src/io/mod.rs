@@ -125,7 +125,10 @@ pub fn commit_all(files: &[(PathBuf, PathBuf)]) -> Result<()> {
         if path.exists() {
             let old = backup(path);
             space::remove_if_present(&old);
-            if let Err(e) = std::fs::hard_link(path, &old) {
+            // A hard link costs nothing; a file system without them gets a copy.
+            let kept_copy =
+                std::fs::hard_link(path, &old).or_else(|_| std::fs::copy(path, &old).map(|_| ()));
+            if let Err(e) = kept_copy {
                 result = Err(Error::run(format!(
                     "{}: cannot keep the earlier file: {e}",
                     path.display()

@@ -101,7 +101,7 @@ pub fn write(comm: &Comm, sim: &Simulation, dir: &Path, timeout_s: f64) -> Resul
         Ok(())
     };
     comm.agree(room)?;
-    let watchdog = Watchdog::arm(timeout_s, &tmp, comm.is_root());
+    let watchdog = Watchdog::arm(timeout_s, &tmp, &path, comm.is_root());
     let result = write_file(comm, sim, &layout, &tmp, &path).and_then(|()| {
         comm.agree(if comm.is_root() {
             publish(&tmp, &path, layout.total)
@@ -373,7 +373,7 @@ struct Watchdog {
 }
 
 impl Watchdog {
-    fn arm(timeout_s: f64, tmp: &Path, root: bool) -> Watchdog {
+    fn arm(timeout_s: f64, tmp: &Path, path: &Path, root: bool) -> Watchdog {
         if timeout_s.is_nan() || timeout_s <= 0.0 {
             return Watchdog {
                 done: None,
@@ -381,7 +381,7 @@ impl Watchdog {
             };
         }
         let (tx, rx) = std::sync::mpsc::channel::<()>();
-        let tmp = tmp.to_path_buf();
+        let (tmp, path) = (tmp.to_path_buf(), path.to_path_buf());
         let thread = std::thread::spawn(move || {
             if let Err(std::sync::mpsc::RecvTimeoutError::Timeout) =
                 rx.recv_timeout(Duration::from_secs_f64(timeout_s))
@@ -390,7 +390,7 @@ impl Watchdog {
                     space::remove_if_present(&tmp);
                     eprintln!(
                         "granpack: error: {}: the checkpoint write did not finish within run.checkpoint_timeout = {timeout_s} s (a file system that stopped answering?); the run ends, the previous checkpoint is kept",
-                        tmp.display()
+                        path.display()
                     );
                 }
                 // Not exit(): its handlers would call into HDF5 and MPI, which are stuck.
