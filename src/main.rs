@@ -54,12 +54,16 @@ fn main() {
             Ok(()) => 0,
             Err(e) => {
                 if comm.is_root() {
+                    // One line, whatever a library put into the message.
+                    let line = e.to_string().replace(['\n', '\r'], " ");
                     match e {
-                        granpack::error::Error::Stopped(_) => eprintln!("granpack: stopped: {e}"),
-                        _ => eprintln!("granpack: error: {e}"),
+                        granpack::error::Error::Stopped(_) => {
+                            eprintln!("granpack: stopped: {line}")
+                        }
+                        _ => eprintln!("granpack: error: {line}"),
                     }
                 }
-                if granpack::io::checkpoint::hdf5_unusable() {
+                if granpack::io::space::hdf5_unusable() {
                     // HDF5 holds a file it cannot close; MPI_Finalize would crash in it.
                     use std::io::Write;
                     let _ = std::io::stdout().flush();

@@ -150,7 +150,7 @@ fn a_full_disk_ends_the_run_cleanly_and_keeps_the_previous_checkpoint() {
         let out = faulty(ranks, &dir, fault, &["run.checkpoint_timeout=5"]);
         assert_failed_once(&out, expect, &what);
         assert!(
-            granpack_lines(&out)[0].contains("the previous checkpoint is kept"),
+            granpack_lines(&out)[0].contains("earlier checkpoints are kept"),
             "{what}"
         );
         assert_previous_intact(&dir, 100, &what);
@@ -258,4 +258,74 @@ fn sigterm_to_mpirun_leaves_a_complete_checkpoint_named_by_latest() {
     for d in [dir, cont] {
         let _ = std::fs::remove_dir_all(d);
     }
+}
+
+#[test]
+fn a_disk_that_fills_during_the_run_still_gets_the_results_if_they_fit() {
+    // Only the final checkpoint is written; while the run steps, a filler file leaves room
+    // for final.h5 + stats.json (a fifth of a checkpoint each, measured) but not for the
+    // checkpoint. The results are written, the run says the checkpoint failed: exit 1.
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let disk = match Tmpfs::mount("fills", 4 << 20, "") {
+        Ok(d) => d,
+        Err(reason) => {
+            eprintln!("skipped: {reason}");
+            return;
+        }
+    };
+    let dir = disk.dir.join("run");
+    let a = [
+        "run",
+        "configs/default.toml",
+        "--out",
+        &dir.to_string_lossy(),
+        "--set",
+        "particles.count=200",
+        "--set",
+        "run.max_steps=300000",
+        "--set",
+        "run.log_every=20000",
+        "--set",
+        "run.checkpoint_interval=0",
+    ];
+    let mut c = mpirun_command(1, &a);
+    c.env("RUST_LOG", "info")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    let mut child = c.spawn().unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    for line in lines.by_ref() {
+        if line.unwrap().contains("step ") {
+            break;
+        }
+    }
+    // Leave 80 kB: final.h5 (38 kB for 200 particles, 16 kB more claimed for HDF5's
+    // structures) and stats.json (20 kB) fit, a checkpoint (94 kB asked) does not.
+    let free = {
+        let c = std::ffi::CString::new(disk.dir.to_string_lossy().as_bytes()).unwrap();
+        let mut s: libc::statvfs = unsafe { std::mem::zeroed() };
+        assert_eq!(unsafe { libc::statvfs(c.as_ptr(), &mut s) }, 0);
+        s.f_bavail as u64 * s.f_frsize as u64
+    };
+    std::fs::write(disk.dir.join("filler"), vec![1u8; (free - 80_000) as usize]).unwrap();
+    let rest: Vec<String> = lines.map_while(|l| l.ok()).collect();
+    let code = child.wait().unwrap().code();
+    assert_eq!(code, Some(1), "{rest:?}");
+    let err: Vec<&String> = rest
+        .iter()
+        .filter(|l| l.starts_with("granpack: "))
+        .collect();
+    assert_eq!(err.len(), 1, "{rest:?}");
+    assert!(
+        err[0].contains("no room for the checkpoint")
+            && err[0].contains("final.h5 and stats.json were written"),
+        "{err:?}"
+    );
+    assert!(dir.join("final.h5").exists() && dir.join("stats.json").exists());
+    let names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(!names.iter().any(|n| n.ends_with(".tmp")), "{names:?}");
 }

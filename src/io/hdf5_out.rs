@@ -4,6 +4,7 @@
 //! contact_force}, /contacts/{pair_ids, normal_force}, root attributes `config` (the
 //! effective scene TOML), `granpack_version`, `box_size`, `step`, `time`.
 
+use super::space;
 use crate::error::{Error, Result};
 use crate::parallel::GlobalBed;
 use crate::physics::Vec3;
@@ -36,8 +37,52 @@ pub fn write_final(
     time: f64,
 ) -> Result<()> {
     let e = |err| h5err(path, err);
+    let file = hdf5::File::create(path).map_err(e)?;
+    // Claim the disk first: HDF5 cannot close a file whose flush failed (a full disk).
+    let bytes = bed.id.len() as u64 * PARTICLE_BYTES
+        + contacts.pairs.len() as u64 * PAIR_BYTES
+        + 2 * config_text.len() as u64
+        + METADATA_BYTES;
+    let written = space::reserve(path, bytes)
+        .map_err(|m| Error::run(format!("{}: no room for the results: {m}", path.display())))
+        .and_then(|()| {
+            fill(
+                &file,
+                path,
+                bed,
+                contacts,
+                config_text,
+                box_size,
+                step,
+                time,
+            )
+        });
+    let closed = file.close().map_err(e);
+    if closed.is_err() {
+        space::mark_hdf5_unusable();
+    }
+    written.and(closed)
+}
+
+/// Bytes per particle of final.h5: id, radius, five vectors; per pair: two ids, a force.
+const PARTICLE_BYTES: u64 = 8 * (2 + 3 * 5);
+const PAIR_BYTES: u64 = 8 * 3;
+/// HDF5's own structures, with room to spare.
+const METADATA_BYTES: u64 = 16 << 10;
+
+#[allow(clippy::too_many_arguments)]
+fn fill(
+    file: &hdf5::File,
+    path: &Path,
+    bed: &GlobalBed,
+    contacts: &Contacts,
+    config_text: &str,
+    box_size: [f64; 3],
+    step: u64,
+    time: f64,
+) -> Result<()> {
+    let e = |err| h5err(path, err);
     {
-        let file = hdf5::File::create(path).map_err(e)?;
         let text: VarLenUnicode = config_text
             .parse()
             .map_err(|_| Error::run("config text is not valid for HDF5".to_string()))?;
@@ -112,7 +157,6 @@ pub fn write_final(
             .write_raw(contacts.normal_force)
             .map_err(e)?;
         drop((g, c));
-        file.flush().map_err(e)?;
-        file.close().map_err(e)
+        file.flush().map_err(e)
     }
 }

@@ -57,3 +57,38 @@ pub fn remove_if_present(path: &Path) {
         }
     }
 }
+
+/// Allocate `bytes` of disk for the file at `path` (open elsewhere, by HDF5), so that its
+/// writes cannot meet a full disk or quota: HDF5 does not recover from a failed flush
+/// (the file can then not be closed, and in parallel the ranks fall out of step).
+pub fn reserve(path: &Path, bytes: u64) -> std::result::Result<(), String> {
+    use std::os::unix::io::AsRawFd;
+    let f = std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .map_err(|e| e.to_string())?;
+    // SAFETY: a valid open descriptor; posix_fallocate only extends the allocation.
+    match unsafe { libc::posix_fallocate(f.as_raw_fd(), 0, bytes as libc::off_t) } {
+        0 => Ok(()),
+        err => Err(format!(
+            "cannot allocate {} on disk: {}",
+            human(bytes),
+            std::io::Error::from_raw_os_error(err)
+        )),
+    }
+}
+
+/// Set when HDF5 kept a file it failed to write open (see [`hdf5_unusable`]).
+static HDF5_UNUSABLE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Record that HDF5 could not close a file after a failed write.
+pub fn mark_hdf5_unusable() {
+    HDF5_UNUSABLE.store(true, std::sync::atomic::Ordering::SeqCst);
+}
+
+/// True after a failed write that HDF5 could not close: the process must then end with
+/// `libc::_exit` (every rank alike), since MPI_Finalize would crash inside HDF5 trying to
+/// close that file again.
+pub fn hdf5_unusable() -> bool {
+    HDF5_UNUSABLE.load(std::sync::atomic::Ordering::SeqCst)
+}

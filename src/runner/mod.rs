@@ -244,7 +244,9 @@ fn settle(
             last_checkpoint = Instant::now();
         }
     }
-    checkpoints.save(comm, &sim)?;
+    // The results do not depend on the final checkpoint: if it cannot be written (a full
+    // disk), final.h5 and stats.json are still tried, and the run reports both.
+    let final_checkpoint = checkpoints.save(comm, &sim);
     // The last progress line and series.csv row are the state stats.json reports.
     progress.report(comm, &sim, &mut series);
     series.finish()?;
@@ -261,11 +263,22 @@ fn settle(
         steps_run: sim.step - first_step,
         run_wall: t_run.elapsed().as_secs_f64(),
     };
-    report::finish(comm, &mut sim, &info)?;
-    if replaces {
-        checkpoints.remove_foreign(comm);
+    let results = report::finish(comm, &mut sim, &info);
+    match (final_checkpoint, results) {
+        (Ok(_), Ok(())) => {
+            if replaces {
+                checkpoints.remove_foreign(comm);
+            }
+            Ok(())
+        }
+        (Err(ck), Ok(())) => Err(Error::run(format!(
+            "{ck}; final.h5 and stats.json were written"
+        ))),
+        (Ok(_), Err(e)) => Err(e),
+        (Err(ck), Err(e)) => Err(Error::run(format!(
+            "{ck}; final.h5 and stats.json could not be written either: {e}"
+        ))),
     }
-    Ok(())
 }
 
 /// The progress line on rank 0 and the matching row of series.csv.

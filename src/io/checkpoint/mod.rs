@@ -16,7 +16,7 @@ mod read;
 mod write;
 
 pub use read::read;
-pub use write::{estimated_bytes, hdf5_unusable, write};
+pub use write::{estimated_bytes, write};
 
 use crate::engine::{Equilibrium, Simulation, Store};
 use crate::physics::Vec3;

@@ -23,15 +23,6 @@ use mpi::traits::AsRaw;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-/// Set when HDF5 kept a failed checkpoint open (see [`hdf5_unusable`]).
-static HDF5_UNUSABLE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-
-/// True after a failed checkpoint that HDF5 could not close: the process must then end
-/// with `libc::_exit` (every rank alike), since MPI_Finalize would crash inside HDF5.
-pub fn hdf5_unusable() -> bool {
-    HDF5_UNUSABLE.load(std::sync::atomic::Ordering::SeqCst)
-}
-
 /// Bytes per particle: id, radius, mass, damp_rate, five vectors, the wall histories.
 const PARTICLE_BYTES: u64 = 8 * (4 + 3 * 5 + 3 * N_WALLS as u64);
 /// Bytes per pair history: two ids and a vector.
@@ -84,7 +75,7 @@ pub fn write(comm: &Comm, sim: &Simulation, dir: &Path, timeout_s: f64) -> Resul
     let path = name(dir, sim.step);
     let tmp = temp_path(&path);
     let layout = Layout::of(comm, sim);
-    let kept = "the previous checkpoint is kept";
+    let kept = "earlier checkpoints are kept";
     let room = if comm.is_root() && fault("no-space-check").is_none() {
         let bytes = estimated_bytes(
             layout.total as u64,
@@ -201,34 +192,19 @@ fn write_file(comm: &Comm, sim: &Simulation, l: &Layout, tmp: &Path, path: &Path
         if closed.is_err() {
             // HDF5 cannot close a file after some failed flushes, and would then crash at
             // MPI_Finalize trying again: the process must end without finalising.
-            HDF5_UNUSABLE.store(true, std::sync::atomic::Ordering::SeqCst);
+            space::mark_hdf5_unusable();
         }
         return outcome;
     }
     comm.agree(file.close().map_err(e))
 }
 
-/// Allocate `bytes` of disk for the file at `path` (open elsewhere by HDF5), so that its
-/// writes cannot meet a full disk. Skipped in the fault-injection test of a full disk met
-/// inside HDF5.
+/// [`space::reserve`], skipped in the fault-injection test of a full disk met inside HDF5.
 fn reserve(path: &Path, bytes: u64) -> std::result::Result<(), String> {
     if fault("no-reserve").is_some() {
         return Ok(());
     }
-    use std::os::unix::io::AsRawFd;
-    let f = std::fs::OpenOptions::new()
-        .write(true)
-        .open(path)
-        .map_err(|e| e.to_string())?;
-    // SAFETY: a valid open descriptor; posix_fallocate only extends the allocation.
-    match unsafe { libc::posix_fallocate(f.as_raw_fd(), 0, bytes as libc::off_t) } {
-        0 => Ok(()),
-        err => Err(format!(
-            "cannot allocate {} on disk: {}",
-            space::human(bytes),
-            std::io::Error::from_raw_os_error(err)
-        )),
-    }
+    space::reserve(path, bytes)
 }
 
 fn text(s: &str) -> VarLenUnicode {
@@ -389,7 +365,7 @@ impl Watchdog {
                 if root {
                     space::remove_if_present(&tmp);
                     eprintln!(
-                        "granpack: error: {}: the checkpoint write did not finish within run.checkpoint_timeout = {timeout_s} s (a file system that stopped answering?); the run ends, the previous checkpoint is kept",
+                        "granpack: error: {}: the checkpoint write did not finish within run.checkpoint_timeout = {timeout_s} s (a file system that stopped answering?); the run ends, earlier checkpoints are kept",
                         path.display()
                     );
                 }
