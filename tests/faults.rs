@@ -98,6 +98,19 @@ fn assert_failed_once(out: &std::process::Output, expect: &str, what: &str) {
         !err.contains("Segmentation") && !err.contains("panicked"),
         "{what}: {err}"
     );
+    // One line indeed: what follows it is mpirun's banner or a log line, not the rest of
+    // a library's multi-line message.
+    let all: Vec<&str> = err.lines().collect();
+    let k = all
+        .iter()
+        .position(|l| l.starts_with("granpack: "))
+        .unwrap();
+    if let Some(next) = all.get(k + 1) {
+        assert!(
+            next.is_empty() || next.starts_with('-') || next.starts_with('['),
+            "{what}: the message goes on: {next}"
+        );
+    }
 }
 
 #[test]
