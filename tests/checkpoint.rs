@@ -1,12 +1,11 @@
 //! Checkpoints and restarts: the continued run is bit-identical to the uninterrupted one
-//! on any rank count; signals and a crash during a write lose nothing; bad files are
-//! refused with one line and exit 2, touching no file.
+//! on any rank count; signals and a crash during a write lose nothing (damaged files:
+//! tests/bad_checkpoints.rs; faults during a write: tests/faults.rs).
 
 mod common;
-use common::{assert_same, hard_bed_scene, launch, out_dir, run, BIN, ROOT};
-use std::io::{BufRead, BufReader};
+use common::{assert_same, hard_bed_scene, launch, out_dir, run, start_logging, BIN, ROOT};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 fn checkpoint(dir: &Path, step: u64) -> String {
     dir.join(format!("checkpoint_{step:010}.h5"))
@@ -112,24 +111,12 @@ fn run_and_signal(ranks: usize, signal: &str, name: &str, sets: &[&str]) -> (Opt
         args.push(s.to_string());
     }
     let program = if ranks > 1 { "mpirun" } else { BIN };
-    let mut child = Command::new(program)
-        .args(&args)
+    let mut cmd = Command::new(program);
+    cmd.args(&args)
         .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
         .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-        .env("RUST_LOG", "info")
-        .current_dir(ROOT)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stderr = child.stderr.take().unwrap();
-    let mut lines = BufReader::new(stderr).lines();
-    // The handler is installed before the first step; progress lines come after it.
-    for line in lines.by_ref() {
-        if line.unwrap().contains("step ") {
-            break;
-        }
-    }
+        .current_dir(ROOT);
+    let (mut child, lines) = start_logging(cmd);
     let status = Command::new("kill")
         .args([&format!("-{signal}"), &child.id().to_string()])
         .status()
@@ -229,99 +216,6 @@ fn a_crash_during_a_checkpoint_write_leaves_the_previous_one_loadable() {
     let cont = restart(2, "fault-cont", &ck1000, &[]);
     assert_same(&straight, &cont, "restart after the crash");
     for d in [straight, dir, cont] {
-        let _ = std::fs::remove_dir_all(d);
-    }
-}
-
-#[test]
-fn bad_checkpoints_are_refused_and_touch_nothing() {
-    let good_dir = run(
-        1,
-        "bad-src",
-        "configs/default.toml",
-        &["particles.count=200", "run.max_steps=100"],
-    );
-    let good = checkpoint(&good_dir, 100);
-    let work = out_dir("bad-files");
-    std::fs::create_dir_all(&work).unwrap();
-    let file = |n: &str| work.join(n).to_string_lossy().to_string();
-    // Truncated, not HDF5, wrong version, another model.
-    let bytes = std::fs::read(&good).unwrap();
-    std::fs::write(file("truncated.h5"), &bytes[..bytes.len() / 2]).unwrap();
-    std::fs::write(file("text.h5"), "granpack checkpoint? no\n").unwrap();
-    for (name, attr, value) in [
-        ("version.h5", "format_version", "99"),
-        ("model.h5", "model", "hertz_history"),
-    ] {
-        std::fs::copy(&good, file(name)).unwrap();
-        let f = hdf5::File::open_rw(file(name)).unwrap();
-        f.delete_attr(attr).unwrap();
-        if attr == "format_version" {
-            f.new_attr::<u64>()
-                .create(attr)
-                .unwrap()
-                .write_scalar(&value.parse::<u64>().unwrap())
-                .unwrap();
-        } else {
-            let v: hdf5::types::VarLenUnicode = value.parse().unwrap();
-            f.new_attr::<hdf5::types::VarLenUnicode>()
-                .create(attr)
-                .unwrap()
-                .write_scalar(&v)
-                .unwrap();
-        }
-    }
-    let results = std::fs::read(good_dir.join("stats.json")).unwrap();
-    let cases = [
-        (file("missing.h5"), "no such checkpoint file"),
-        (file("truncated.h5"), "not a readable HDF5 file"),
-        (file("text.h5"), "not a readable HDF5 file"),
-        (
-            file("version.h5"),
-            "checkpoint format version 99, this granpack reads version 1",
-        ),
-        (
-            file("model.h5"),
-            "inconsistent checkpoint: it was written by model hertz_history",
-        ),
-    ];
-    let g = good_dir.to_string_lossy().to_string();
-    for (path, expect) in &cases {
-        // Into the folder of an earlier run, with --overwrite: still nothing may change.
-        // (Started directly: mpirun adds its own banner to a failing job's output.)
-        let out = Command::new(BIN)
-            .args(["restart", path, "--out", &g, "--overwrite"])
-            .current_dir(ROOT)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{path}: {err}");
-        let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
-        assert_eq!(lines.len(), 1, "{path}: one line: {err}");
-        assert!(
-            lines[0].contains(expect),
-            "{path}: expected `{expect}` in {err}"
-        );
-        assert!(!err.contains("panicked"));
-    }
-    // A restart may not change the physics.
-    let out = Command::new(BIN)
-        .args(["restart", &good, "--set", "material.sliding_friction=0.5"])
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(
-        err.contains("a restart cannot change `material.sliding_friction`"),
-        "{err}"
-    );
-    assert_eq!(
-        std::fs::read(good_dir.join("stats.json")).unwrap(),
-        results,
-        "results untouched"
-    );
-    assert!(Path::new(&good).exists(), "the checkpoint is still there");
-    for d in [good_dir, work] {
         let _ = std::fs::remove_dir_all(d);
     }
 }

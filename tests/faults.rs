@@ -6,7 +6,9 @@
 //! print why they are skipped.
 
 mod common;
-use common::{granpack_lines, mpirun_command, out_dir, output_within, run, Tmpfs};
+use common::{
+    file_names, granpack_lines, mpirun_command, out_dir, output_within, run, start_logging, Tmpfs,
+};
 use std::path::{Path, PathBuf};
 
 /// The scene: 200 particles, a checkpoint every 100 steps.
@@ -44,10 +46,7 @@ fn faulty(ranks: usize, out: &Path, fault: &str, extra: &[&str]) -> std::process
 
 /// The previous checkpoint survived whole: latest.h5 names it and it restarts.
 fn assert_previous_intact(dir: &Path, step: u64, what: &str) {
-    let names: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
+    let names = file_names(dir);
     assert!(
         !names.iter().any(|n| n.ends_with(".tmp")),
         "{what}: a temporary file is left: {names:?}"
@@ -179,10 +178,7 @@ fn a_write_error_on_one_rank_is_the_same_error_on_every_rank() {
         "injected write error on rank 1",
         "write error on rank 1 of 2",
     );
-    let names: Vec<String> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
+    let names = file_names(&dir);
     assert!(
         !names.iter().any(|n| n.contains("checkpoint_")),
         "the failed first checkpoint left nothing: {names:?}"
@@ -196,8 +192,6 @@ fn sigterm_to_mpirun_leaves_a_complete_checkpoint_named_by_latest() {
     // What a batch system does: TERM to mpirun. OpenMPI forwards it to the ranks, which
     // finish the step, write the checkpoint and exit 75; mpirun itself may report 1.
     // latest.h5 and the `stopped:` line say what was written.
-    use std::io::{BufRead, BufReader};
-    use std::process::Stdio;
     let dir = out_dir("term-mpirun");
     let a = [
         "run",
@@ -211,17 +205,7 @@ fn sigterm_to_mpirun_leaves_a_complete_checkpoint_named_by_latest() {
         "--set",
         "run.log_every=200",
     ];
-    let mut c = mpirun_command(2, &a);
-    c.env("RUST_LOG", "info")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
-    let mut child = c.spawn().unwrap();
-    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
-    for line in lines.by_ref() {
-        if line.unwrap().contains("step ") {
-            break;
-        }
-    }
+    let (mut child, lines) = start_logging(mpirun_command(2, &a));
     let started = std::time::Instant::now();
     std::process::Command::new("kill")
         .args(["-TERM", &child.id().to_string()])
@@ -278,8 +262,6 @@ fn a_disk_that_fills_during_the_run_still_gets_the_results_if_they_fit() {
     // Only the final checkpoint is written; while the run steps, a filler file leaves room
     // for final.h5 + stats.json (a fifth of a checkpoint each, measured) but not for the
     // checkpoint. The results are written, the run says the checkpoint failed: exit 1.
-    use std::io::{BufRead, BufReader};
-    use std::process::Stdio;
     let disk = match Tmpfs::mount("fills", 4 << 20, "") {
         Ok(d) => d,
         Err(reason) => {
@@ -302,17 +284,7 @@ fn a_disk_that_fills_during_the_run_still_gets_the_results_if_they_fit() {
         "--set",
         "run.checkpoint_interval=0",
     ];
-    let mut c = mpirun_command(1, &a);
-    c.env("RUST_LOG", "info")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
-    let mut child = c.spawn().unwrap();
-    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
-    for line in lines.by_ref() {
-        if line.unwrap().contains("step ") {
-            break;
-        }
-    }
+    let (mut child, lines) = start_logging(mpirun_command(1, &a));
     // Leave 80 kB: final.h5 (38 kB for 200 particles, 16 kB more claimed for HDF5's
     // structures) and stats.json (20 kB) fit, a checkpoint (94 kB asked) does not.
     let free = {
@@ -336,9 +308,6 @@ fn a_disk_that_fills_during_the_run_still_gets_the_results_if_they_fit() {
         "{err:?}"
     );
     assert!(dir.join("final.h5").exists() && dir.join("stats.json").exists());
-    let names: Vec<String> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
+    let names = file_names(&dir);
     assert!(!names.iter().any(|n| n.ends_with(".tmp")), "{names:?}");
 }

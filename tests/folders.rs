@@ -4,7 +4,9 @@
 //! Every case compares the folder's bytes before and after.
 
 mod common;
-use common::{granpack_lines, mpirun_command, out_dir, output_within, snapshot, stats, BIN, ROOT};
+use common::{
+    file_names, granpack_lines, mpirun_command, out_dir, output_within, snapshot, stats, BIN, ROOT,
+};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -31,15 +33,6 @@ fn run_into(dir: &Path, sets: &[&str], extra: &[&str], env: &[(&str, &str)]) -> 
         c.env(k, v);
     }
     output_within(c, 300, &format!("run into {}", dir.display()))
-}
-
-fn names(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
 }
 
 fn checkpoint_step(path: &Path) -> u64 {
@@ -143,7 +136,7 @@ fn a_restart_continues_in_its_own_folder_and_prunes_only_its_own_checkpoints() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let n = names(&dir);
+    let n = file_names(&dir);
     // This run wrote 2000..5000 and kept its newest two; 1000 is the earlier run's.
     for want in [
         "checkpoint_0000001000.h5",
@@ -215,7 +208,7 @@ fn overwrite_replaces_the_whole_earlier_run_only_once_its_results_are_in() {
             "{f} of the earlier run kept"
         );
     }
-    let n = names(&dir);
+    let n = file_names(&dir);
     assert!(
         !n.iter().any(|f| f.ends_with(".tmp") || f.ends_with(".old")),
         "{n:?}"
@@ -237,7 +230,7 @@ fn overwrite_replaces_the_whole_earlier_run_only_once_its_results_are_in() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let n = names(&dir);
+    let n = file_names(&dir);
     let cks: Vec<&String> = n
         .iter()
         .filter(|f| f.starts_with("checkpoint_") && f.ends_with(".h5"))

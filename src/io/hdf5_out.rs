@@ -25,17 +25,21 @@ pub struct Contacts<'a> {
     pub normal_force: &'a [f64],
 }
 
+/// What final.h5 holds.
+pub struct FinalBed<'a> {
+    pub bed: &'a GlobalBed,
+    pub contacts: Contacts<'a>,
+    /// The effective scene TOML.
+    pub config_text: &'a str,
+    pub box_size: [f64; 3],
+    pub step: u64,
+    pub time: f64,
+}
+
 /// Write the bed to `path` (a temporary name: the caller renames it with stats.json,
 /// [`super::commit_all`], and removes it on failure).
-pub fn write_final(
-    path: &Path,
-    bed: &GlobalBed,
-    contacts: &Contacts,
-    config_text: &str,
-    box_size: [f64; 3],
-    step: u64,
-    time: f64,
-) -> Result<()> {
+pub fn write_final(path: &Path, f: &FinalBed) -> Result<()> {
+    let (bed, contacts, config_text) = (f.bed, &f.contacts, f.config_text);
     let e = |err| h5err(path, err);
     let file = hdf5::File::create(path).map_err(e)?;
     // Claim the disk first: HDF5 cannot close a file whose flush failed (a full disk).
@@ -45,18 +49,7 @@ pub fn write_final(
         + METADATA_BYTES;
     let written = space::reserve(path, bytes)
         .map_err(|m| Error::run(format!("{}: no room for the results: {m}", path.display())))
-        .and_then(|()| {
-            fill(
-                &file,
-                path,
-                bed,
-                contacts,
-                config_text,
-                box_size,
-                step,
-                time,
-            )
-        });
+        .and_then(|()| fill(&file, path, f));
     let closed = file.close().map_err(e);
     if closed.is_err() {
         space::mark_hdf5_unusable();
@@ -70,17 +63,9 @@ const PAIR_BYTES: u64 = 8 * 3;
 /// HDF5's own structures, with room to spare.
 const METADATA_BYTES: u64 = 16 << 10;
 
-#[allow(clippy::too_many_arguments)]
-fn fill(
-    file: &hdf5::File,
-    path: &Path,
-    bed: &GlobalBed,
-    contacts: &Contacts,
-    config_text: &str,
-    box_size: [f64; 3],
-    step: u64,
-    time: f64,
-) -> Result<()> {
+fn fill(file: &hdf5::File, path: &Path, f: &FinalBed) -> Result<()> {
+    let (bed, contacts, config_text) = (f.bed, &f.contacts, f.config_text);
+    let (box_size, step, time) = (f.box_size, f.step, f.time);
     let e = |err| h5err(path, err);
     {
         let text: VarLenUnicode = config_text

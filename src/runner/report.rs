@@ -139,15 +139,17 @@ fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
     let write_final = |tmp: &Path| {
         io::hdf5_out::write_final(
             tmp,
-            &bed,
-            &io::hdf5_out::Contacts {
-                pairs: &pairs,
-                normal_force: &normals,
+            &io::hdf5_out::FinalBed {
+                bed: &bed,
+                contacts: io::hdf5_out::Contacts {
+                    pairs: &pairs,
+                    normal_force: &normals,
+                },
+                config_text: &scene.config_text,
+                box_size: scene.box_size.into(),
+                step: sim.step,
+                time: sim.time,
             },
-            &scene.config_text,
-            scene.box_size.into(),
-            sim.step,
-            sim.time,
         )
     };
     let write_stats = |tmp: &Path| {

@@ -182,6 +182,30 @@ pub fn output_within(mut cmd: Command, secs: u64, what: &str) -> Output {
     }
 }
 
+/// Start `cmd` with progress logging and wait for its first progress line (the signal
+/// handler is installed before the first step): the running child and the rest of its
+/// stderr, line by line.
+pub fn start_logging(
+    mut cmd: Command,
+) -> (
+    std::process::Child,
+    std::io::Lines<std::io::BufReader<std::process::ChildStderr>>,
+) {
+    use std::io::BufRead;
+    use std::process::Stdio;
+    cmd.env("RUST_LOG", "info")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    let mut child = cmd.spawn().expect("the command starts");
+    let mut lines = std::io::BufReader::new(child.stderr.take().unwrap()).lines();
+    for line in lines.by_ref() {
+        if line.unwrap().contains("step ") {
+            break;
+        }
+    }
+    (child, lines)
+}
+
 /// The lines granpack itself wrote to stderr (mpirun adds its own banner to a failed job).
 pub fn granpack_lines(out: &Output) -> Vec<String> {
     String::from_utf8_lossy(&out.stderr)
@@ -189,6 +213,16 @@ pub fn granpack_lines(out: &Output) -> Vec<String> {
         .filter(|l| l.starts_with("granpack: "))
         .map(String::from)
         .collect()
+}
+
+/// The names in `dir`, sorted.
+pub fn file_names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
 }
 
 /// Every file of `dir` (recursively) with its bytes, to prove a command touched nothing.
