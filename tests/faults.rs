@@ -252,6 +252,31 @@ fn sigterm_to_mpirun_leaves_a_complete_checkpoint_named_by_latest() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    // That restart ran no step (max_steps is behind it): the checkpoint it writes at the
+    // same step holds the same contact histories, none lost before a list was built.
+    let pairs = |p: &Path| {
+        let f = hdf5::File::open(p).unwrap();
+        let ids: Vec<u64> = f.dataset("contacts/pair_ids").unwrap().read_raw().unwrap();
+        let h: Vec<f64> = f
+            .dataset("contacts/pair_history")
+            .unwrap()
+            .read_raw()
+            .unwrap();
+        let mut rows: Vec<(u64, u64, [u64; 3])> = (0..ids.len() / 2)
+            .map(|k| {
+                (
+                    ids[2 * k],
+                    ids[2 * k + 1],
+                    std::array::from_fn(|c| h[3 * k + c].to_bits()),
+                )
+            })
+            .collect();
+        rows.sort_unstable();
+        rows
+    };
+    let before = pairs(&latest);
+    assert!(!before.is_empty(), "the stopped bed has contact histories");
+    assert_eq!(pairs(&cont.join("latest.h5")), before);
     for d in [dir, cont] {
         let _ = std::fs::remove_dir_all(d);
     }

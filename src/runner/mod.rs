@@ -208,7 +208,7 @@ fn settle(
     let t_run = Instant::now();
     let first_step = sim.step;
     let fresh = sim.step == 0;
-    let mut progress = Progress::new(n_total, max_steps);
+    let mut progress = Progress::new(n_total, max_steps, sim.step);
     let mut last_checkpoint = Instant::now();
     let mut tracer = Tracer::new(comm, &scene.trace_ids, out_dir, fresh)?;
     let mut series = Series::open(comm, out_dir, fresh)?;
@@ -244,6 +244,9 @@ fn settle(
             last_checkpoint = Instant::now();
         }
     }
+    // A restart that ran no step (max_steps already reached) has no neighbor list, ghosts
+    // or merged pair histories yet; zero steps build them and change nothing else.
+    sim.run(comm, 0, |_| {})?;
     // The results do not depend on the final checkpoint: if it cannot be written (a full
     // disk), final.h5 and stats.json are still tried, and the run reports both.
     let final_checkpoint = checkpoints.save(comm, &sim);
@@ -285,23 +288,27 @@ fn settle(
 struct Progress {
     n_total: u64,
     max_steps: u64,
+    /// Step and wall clock of the previous line, for the rate.
     last: (u64, Instant),
+    reported: Option<u64>,
 }
 
 impl Progress {
-    fn new(n_total: u64, max_steps: u64) -> Progress {
+    fn new(n_total: u64, max_steps: u64, first_step: u64) -> Progress {
         Progress {
             n_total,
             max_steps,
-            last: (0, Instant::now()),
+            last: (first_step, Instant::now()),
+            reported: None,
         }
     }
 
-    /// Collective: reduces the kinetic energy and the contacts.
+    /// Collective: reduces the kinetic energy and the contacts. Once per step.
     fn report(&mut self, comm: &Comm, s: &Simulation, series: &mut Series) {
-        if self.last.0 == s.step && s.step > 0 {
+        if self.reported == Some(s.step) {
             return;
         }
+        self.reported = Some(s.step);
         let ke = comm.sum_f64(s.store.kinetic_energy());
         let contacts = comm.sum_u64(s.totals.last.contacts);
         series.record(s, ke, contacts);
@@ -309,8 +316,8 @@ impl Progress {
             let dt_wall = self.last.1.elapsed().as_secs_f64().max(1e-9);
             let done = s.step.saturating_sub(self.last.0) as f64;
             let rate = done * self.n_total as f64 / dt_wall;
-            let left = (self.max_steps - s.step.min(self.max_steps)) as f64 * self.n_total as f64
-                / rate.max(1e-9);
+            let left =
+                self.max_steps.saturating_sub(s.step) as f64 * self.n_total as f64 / rate.max(1e-9);
             log::info!(
                 "step {:>9}  t {:.4e} s  KE {:.3e} J  vmax {:.3e} m/s  moving {:>6}  contacts {:>7}  {:.3e} particle-steps/s  left {:.0} s",
                 s.step,

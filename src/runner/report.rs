@@ -24,9 +24,6 @@ pub(super) struct RunInfo<'a> {
 
 /// Measure and write (collective); every rank returns rank 0's verdict.
 pub(super) fn finish(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Result<()> {
-    // A restart that runs no step (max_steps already reached) has no neighbor list and no
-    // ghosts yet; zero steps build them and change nothing else.
-    sim.run(comm, 0, |_| {})?;
     let local = measure_and_write(comm, sim, info);
     comm.agree(local)
 }
