@@ -48,9 +48,9 @@ impl Checkpoints {
         if !self.own.contains(&path) {
             self.own.push(path.clone());
         }
-        if comm.is_root() {
-            let excess = self.own.len().saturating_sub(self.keep);
-            for old in self.own.drain(..excess) {
+        let excess = self.own.len().saturating_sub(self.keep);
+        for old in self.own.drain(..excess) {
+            if comm.is_root() {
                 space::remove_if_present(&old);
                 space::remove_if_present(&old.with_extension("xmf"));
             }
