@@ -148,7 +148,7 @@ run_one() { # index line
     IFS=':' read -r _ parent mult <<<"$kind"
     if ! done_run "$RUNS/$parent"; then echo "$tag: waits for $parent, which is not finished"; return 1; fi
     # Settling time: the step of the first equilibrium of the case this chain holds.
-    eq=$(python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print(d['equilibrium']['step'] or d['steps'])" "$RUNS/$cfg/stats.json")
+    eq=$(python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print(d['equilibrium'].get('step') or d['steps'])" "$RUNS/$cfg/stats.json")
     local pstep; pstep=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['steps'])" "$RUNS/$parent/stats.json")
     target=$((pstep + mult * eq))
     how="held from step $pstep to $target"
