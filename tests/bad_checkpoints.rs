@@ -4,7 +4,7 @@
 //! at, with --overwrite, stays byte for byte the same).
 
 mod common;
-use common::{out_dir, run, snapshot, BIN, ROOT};
+use common::{out_dir, output_within, run, snapshot, BIN, ROOT};
 use hdf5::types::VarLenUnicode;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -126,6 +126,9 @@ fn corruptions() -> Vec<(&'static str, &'static str, Edit)> {
             "particles/damp_rate: row 0 (id 0) holds -1e0, must be >= 0",
             |f| poke(f, "particles/damp_rate", 0, -1.0),
         ),
+        ("radius_too_large", "particles/radius: row 6 (id 6) is 4e-5 m, its config's particles give 2.5e-5 to 2.5e-5 m", |f| {
+            poke(f, "particles/radius", 6, 4e-5)
+        }),
         ("mass_not_density", "particles/mass: row 4 (id 4) is", |f| {
             let m = read_f64(f, "particles/mass")[4];
             poke(f, "particles/mass", 4, 1.5 * m)
@@ -296,13 +299,12 @@ fn every_damaged_checkpoint_is_refused_with_its_dataset_and_touches_nothing() {
     for (path, expect) in &cases {
         // Into the folder of an earlier run, with --overwrite: still nothing may change.
         // (Started directly: mpirun adds its own banner to a failing job's output.)
-        let out = Command::new(BIN)
-            .arg("restart")
+        let mut c = Command::new(BIN);
+        c.arg("restart")
             .arg(path)
             .args(["--out", &g, "--overwrite"])
-            .current_dir(ROOT)
-            .output()
-            .unwrap();
+            .current_dir(ROOT);
+        let out = output_within(c, 120, &path.display().to_string());
         let err = String::from_utf8_lossy(&out.stderr);
         let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
         let ok = out.status.code() == Some(2)

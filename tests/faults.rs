@@ -7,7 +7,8 @@
 
 mod common;
 use common::{
-    file_names, granpack_lines, mpirun_command, out_dir, output_within, run, start_logging, Tmpfs,
+    file_names, finish_within, granpack_lines, mpirun_command, out_dir, output_within, run,
+    start_logging, Tmpfs,
 };
 use std::path::{Path, PathBuf};
 
@@ -205,14 +206,16 @@ fn sigterm_to_mpirun_leaves_a_complete_checkpoint_named_by_latest() {
         "--set",
         "run.log_every=200",
     ];
-    let (mut child, lines) = start_logging(mpirun_command(2, &a));
+    // OpenMPI kills the ranks `odls_base_sigkill_timeout` (1 s) after forwarding TERM: the
+    // checkpoint of this bed takes about 0.01 s. Large beds should be stopped with SIGUSR1,
+    // which mpirun forwards without a kill (docs/formats.md; tests/checkpoint.rs).
+    let (child, lines) = start_logging(mpirun_command(2, &a));
     let started = std::time::Instant::now();
     std::process::Command::new("kill")
         .args(["-TERM", &child.id().to_string()])
         .status()
         .unwrap();
-    let rest: Vec<String> = lines.map_while(|l| l.ok()).collect();
-    let code = child.wait().unwrap().code();
+    let (code, rest) = finish_within(child, lines, BOUND_S, "TERM to mpirun");
     assert!(
         started.elapsed().as_secs() < BOUND_S,
         "ended within the bound"
@@ -285,54 +288,69 @@ fn sigterm_to_mpirun_leaves_a_complete_checkpoint_named_by_latest() {
 #[test]
 fn a_disk_that_fills_during_the_run_still_gets_the_results_if_they_fit() {
     // Only the final checkpoint is written; while the run steps, a filler file leaves room
-    // for final.h5 + stats.json (a fifth of a checkpoint each, measured) but not for the
-    // checkpoint. The results are written, the run says the checkpoint failed: exit 1.
-    let disk = match Tmpfs::mount("fills", 4 << 20, "") {
-        Ok(d) => d,
-        Err(reason) => {
-            eprintln!("skipped: {reason}");
-            return;
-        }
-    };
-    let dir = disk.dir.join("run");
-    let a = [
-        "run",
-        "configs/default.toml",
-        "--out",
-        &dir.to_string_lossy(),
-        "--set",
-        "particles.count=200",
-        "--set",
-        "run.max_steps=300000",
-        "--set",
-        "run.log_every=20000",
-        "--set",
-        "run.checkpoint_interval=0",
-    ];
-    let (mut child, lines) = start_logging(mpirun_command(1, &a));
-    // Leave 80 kB: final.h5 (38 kB for 200 particles, 16 kB more claimed for HDF5's
-    // structures) and stats.json (20 kB) fit, a checkpoint (94 kB asked) does not.
-    let free = {
-        let c = std::ffi::CString::new(disk.dir.to_string_lossy().as_bytes()).unwrap();
-        let mut s: libc::statvfs = unsafe { std::mem::zeroed() };
-        assert_eq!(unsafe { libc::statvfs(c.as_ptr(), &mut s) }, 0);
-        s.f_bavail as u64 * s.f_frsize as u64
-    };
-    std::fs::write(disk.dir.join("filler"), vec![1u8; (free - 80_000) as usize]).unwrap();
-    let rest: Vec<String> = lines.map_while(|l| l.ok()).collect();
-    let code = child.wait().unwrap().code();
-    assert_eq!(code, Some(1), "{rest:?}");
-    let err: Vec<&String> = rest
-        .iter()
-        .filter(|l| l.starts_with("granpack: "))
-        .collect();
-    assert_eq!(err.len(), 1, "{rest:?}");
-    assert!(
-        err[0].contains("no room for the checkpoint")
-            && err[0].contains("final.h5 and stats.json were written"),
-        "{err:?}"
-    );
-    assert!(dir.join("final.h5").exists() && dir.join("stats.json").exists());
-    let names = file_names(&dir);
-    assert!(!names.iter().any(|n| n.ends_with(".tmp")), "{names:?}");
+    // for final.h5 + stats.json but not for the checkpoint: the results are written and the
+    // run says the checkpoint failed (exit 1). Left no room at all, nothing can be written
+    // (series.csv included, on rank 0 alone): still one line and exit 1, no hang.
+    for (ranks, leave, expect) in [
+        // 80 kB: final.h5 (38 kB for 200 particles, 16 kB more claimed for HDF5's
+        // structures) and stats.json (20 kB) fit, a checkpoint (94 kB asked) does not.
+        (1, 80_000u64, "final.h5 and stats.json were written"),
+        (2, 80_000, "final.h5 and stats.json were written"),
+        (2, 0, "final.h5 and stats.json could not be written either"),
+    ] {
+        let disk = match Tmpfs::mount("fills", 4 << 20, "") {
+            Ok(d) => d,
+            Err(reason) => {
+                eprintln!("skipped: {reason}");
+                return;
+            }
+        };
+        let what = format!("{ranks} ranks, {leave} bytes left");
+        let dir = disk.dir.join("run");
+        let a = [
+            "run",
+            "configs/default.toml",
+            "--out",
+            &dir.to_string_lossy(),
+            "--set",
+            "particles.count=200",
+            "--set",
+            "run.max_steps=100000",
+            "--set",
+            "run.log_every=5000",
+            "--set",
+            "run.checkpoint_interval=0",
+        ];
+        let (child, lines) = start_logging(mpirun_command(ranks, &a));
+        let free = {
+            let c = std::ffi::CString::new(disk.dir.to_string_lossy().as_bytes()).unwrap();
+            let mut s: libc::statvfs = unsafe { std::mem::zeroed() };
+            assert_eq!(unsafe { libc::statvfs(c.as_ptr(), &mut s) }, 0);
+            s.f_bavail as u64 * s.f_frsize as u64
+        };
+        // Filling to the last byte ends in ENOSPC: what was written stays, as intended.
+        let _ = std::fs::write(disk.dir.join("filler"), vec![1u8; (free - leave) as usize]);
+        let (code, rest) = finish_within(child, lines, BOUND_S, &what);
+        assert_eq!(code, Some(1), "{what}: {rest:?}");
+        let err: Vec<&String> = rest
+            .iter()
+            .filter(|l| l.starts_with("granpack: "))
+            .collect();
+        assert_eq!(err.len(), 1, "{what}: {rest:?}");
+        assert!(
+            err[0].contains("no room for the checkpoint") && err[0].contains(expect),
+            "{what}: {err:?}"
+        );
+        assert!(
+            !rest.iter().any(|l| l.contains("Segmentation")),
+            "{what}: {rest:?}"
+        );
+        let written = dir.join("final.h5").exists() && dir.join("stats.json").exists();
+        assert_eq!(written, leave > 0, "{what}: results written iff they fit");
+        let names = file_names(&dir);
+        assert!(
+            !names.iter().any(|n| n.ends_with(".tmp")),
+            "{what}: {names:?}"
+        );
+    }
 }

@@ -19,6 +19,14 @@ pub const MAX_SIZE_CLASSES: f64 = 1e6;
 /// Below this truncation nearly every Gaussian draw would be redrawn (at 0.1 σ, one in
 /// twelve is kept).
 pub const MIN_TRUNCATION_SIGMAS: f64 = 0.1;
+/// Neighbor reach (vdW cutoff + skin) in largest diameters: the neighbor and ghost lists
+/// grow with its cube.
+pub const MAX_REACH_DIAMETERS: f64 = 2.0;
+/// Contact criterion of the analysis: a centre distance below factor·(d1+d2)/2; beyond 2
+/// it counts neighbours, not contacts, and its pair lists grow with the cube.
+pub const MAX_CONTACT_FACTOR: f64 = 2.0;
+/// Longest checkpoint timeout (s): a year; beyond, the timer cannot be set.
+pub const MAX_CHECKPOINT_TIMEOUT: f64 = 3.2e7;
 /// The length unit L must lie within this factor of the mean diameter: the RDF is
 /// binned and forces are scaled in it.
 pub const UNIT_LENGTH_FACTOR: f64 = 1e3;
@@ -64,6 +72,19 @@ pub fn check(s: &Scene) -> Result<()> {
             format!(
                 "the box ({:.3e} × {:.3e} × {:.3e} m) holds {cells:.2e} cells of the largest diameter, more than {limit:.2e} ({GRID_CELLS_PER_PARTICLE} per particle, at least 2^25): its grids would not fit in memory; use a smaller box.size or more particles",
                 s.box_size.x, s.box_size.y, s.box_size.z
+            ),
+        ));
+    }
+    let reach = s.vdw_cutoff + s.skin;
+    if reach > MAX_REACH_DIAMETERS * s.max_diameter {
+        return Err(bad(
+            s,
+            "neighbor.skin",
+            format!(
+                "skin {:e} m + vdW cutoff {:e} m reach {reach:.3e} m, more than {MAX_REACH_DIAMETERS} largest diameters ({:.3e} m): the neighbor lists would grow with its cube",
+                s.skin,
+                s.vdw_cutoff,
+                MAX_REACH_DIAMETERS * s.max_diameter
             ),
         ));
     }
@@ -116,6 +137,16 @@ pub fn check(s: &Scene) -> Result<()> {
             format!("the force unit E/L = {unit_force:e} N is not a positive finite number"),
         ));
     }
+    if a.contact_factor > MAX_CONTACT_FACTOR {
+        return Err(bad(
+            s,
+            "analysis.contact_factor",
+            format!(
+                "{} is above {MAX_CONTACT_FACTOR}: a contact is a centre distance below factor·(d1+d2)/2",
+                a.contact_factor
+            ),
+        ));
+    }
     let r = &s.config.run;
     finite_non_negative(
         s,
@@ -135,6 +166,16 @@ pub fn check(s: &Scene) -> Result<()> {
         r.checkpoint_timeout,
         "s; 0: no limit",
     )?;
+    if r.checkpoint_timeout > MAX_CHECKPOINT_TIMEOUT {
+        return Err(bad(
+            s,
+            "run.checkpoint_timeout",
+            format!(
+                "{:e} s is more than {MAX_CHECKPOINT_TIMEOUT:e} s (a year); 0 means no limit",
+                r.checkpoint_timeout
+            ),
+        ));
+    }
     if let Some(id) = s.trace_ids.iter().find(|&&id| id >= s.count as u64) {
         return Err(bad(
             s,

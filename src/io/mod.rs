@@ -23,6 +23,7 @@ const SIDE_FILES: [&str; 4] = ["final.xmf", "series.csv", "trace.txt", checkpoin
 /// files included).
 pub fn is_output_name(file_name: &str) -> bool {
     let base = file_name.strip_suffix(".tmp").unwrap_or(file_name);
+    let base = base.strip_suffix(".prev").unwrap_or(base);
     RESULT_FILES.contains(&base)
         || SIDE_FILES.contains(&base)
         || checkpoint::is_checkpoint_name(base)
@@ -114,10 +115,11 @@ pub fn commit(tmp: &Path, path: &Path) -> Result<()> {
 /// files they replace are kept under a second name until every rename succeeded, and put
 /// back if one fails. The temporary files are gone afterwards in every case.
 pub fn commit_all(files: &[(PathBuf, PathBuf)]) -> Result<()> {
+    // `final.h5.prev.tmp`: a granpack output name, never a user's file.
     let backup = |p: &Path| {
         let mut name = p.file_name().unwrap_or_default().to_os_string();
-        name.push(".old");
-        p.with_file_name(name)
+        name.push(".prev");
+        temp_path(&p.with_file_name(name))
     };
     let mut kept = Vec::new();
     let mut result = Ok(());
@@ -156,11 +158,24 @@ pub fn commit_all(files: &[(PathBuf, PathBuf)]) -> Result<()> {
             }
         }
         for (old, path) in &kept {
-            let _ = std::fs::rename(old, path);
+            if let Err(e) = std::fs::rename(old, path) {
+                // Keep the only copy under its second name, and say where it is.
+                let shown = result
+                    .as_ref()
+                    .err()
+                    .map(|r| r.to_string())
+                    .unwrap_or_default();
+                result = Err(Error::run(format!(
+                    "{shown}; the earlier {} could not be put back ({e}) and is kept as {}",
+                    path.display(),
+                    old.display()
+                )));
+            }
         }
         for (tmp, _) in files {
             space::remove_if_present(tmp);
         }
+        return result;
     }
     for (old, _) in &kept {
         space::remove_if_present(old);

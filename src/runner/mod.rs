@@ -106,7 +106,11 @@ pub fn restart(
 ) -> Result<()> {
     let t0 = Instant::now();
     let path = Path::new(checkpoint);
-    let ck = checkpoint::read(path)?;
+    // Every rank reads the file itself: one verdict, so that a rank that could not read
+    // it (out of memory, a stale network mount) cannot leave the others waiting.
+    let ck = checkpoint::read(path);
+    comm.agree(opened(&ck))?;
+    let ck = ck?;
     let read_time = t0.elapsed().as_secs_f64();
     for spec in sets {
         let key = spec.split_once('=').map(|(k, _)| k.trim()).unwrap_or(spec);
@@ -121,7 +125,7 @@ pub fn restart(
     }
     let loaded = config::from_text(&ck.header.config, checkpoint, sets)?;
     let scene = Scene::new(&loaded)?;
-    ck.validate(&scene, path)?;
+    comm.agree(ck.validate(&scene, path))?;
     check_ranks(comm, &scene, checkpoint)?;
     let own_dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
@@ -210,8 +214,11 @@ fn settle(
     let fresh = sim.step == 0;
     let mut progress = Progress::new(n_total, max_steps, sim.step);
     let mut last_checkpoint = Instant::now();
-    let mut tracer = Tracer::new(comm, &scene.trace_ids, out_dir, fresh)?;
-    let mut series = Series::open(comm, out_dir, fresh)?;
+    // Rank 0 alone opens these: every rank learns whether it could.
+    let tracer = Tracer::new(comm, &scene.trace_ids, out_dir, fresh);
+    let series = Series::open(comm, out_dir, fresh);
+    comm.agree(opened(&tracer).and(opened(&series)))?;
+    let (mut tracer, mut series) = (tracer?, series?);
     loop {
         let stopped = sim.equilibrium.reached_at.is_some() && scene.stop_at_equilibrium;
         if sim.step >= max_steps || stopped {
@@ -252,7 +259,7 @@ fn settle(
     let final_checkpoint = checkpoints.save(comm, &sim);
     // The last progress line and series.csv row are the state stats.json reports.
     progress.report(comm, &sim, &mut series);
-    series.finish()?;
+    let series_written = comm.agree(series.finish());
     if comm.is_root() {
         match sim.equilibrium.reached_at {
             Some(st) => log::info!("static equilibrium at step {st}"),
@@ -267,21 +274,33 @@ fn settle(
         run_wall: t_run.elapsed().as_secs_f64(),
     };
     let results = report::finish(comm, &mut sim, &info);
-    match (final_checkpoint, results) {
-        (Ok(_), Ok(())) => {
+    // What else was lost; the results were tried regardless.
+    let lost: Vec<String> = [final_checkpoint.map(|_| ()), series_written]
+        .into_iter()
+        .filter_map(|r| r.err().map(|e| e.to_string()))
+        .collect();
+    match (lost.is_empty(), results) {
+        (true, Ok(())) => {
             if replaces {
                 checkpoints.remove_foreign(comm);
             }
             Ok(())
         }
-        (Err(ck), Ok(())) => Err(Error::run(format!(
-            "{ck}; final.h5 and stats.json were written"
+        (false, Ok(())) => Err(Error::run(format!(
+            "{}; final.h5 and stats.json were written",
+            lost.join("; ")
         ))),
-        (Ok(_), Err(e)) => Err(e),
-        (Err(ck), Err(e)) => Err(Error::run(format!(
-            "{ck}; final.h5 and stats.json could not be written either: {e}"
+        (true, Err(e)) => Err(e),
+        (false, Err(e)) => Err(Error::run(format!(
+            "{}; final.h5 and stats.json could not be written either: {e}",
+            lost.join("; ")
         ))),
     }
+}
+
+/// `Ok` if `r` is, else its error (for agreeing on a result that holds a value).
+fn opened<T>(r: &Result<T>) -> Result<()> {
+    r.as_ref().map(|_| ()).map_err(Clone::clone)
 }
 
 /// The progress line on rank 0 and the matching row of series.csv.

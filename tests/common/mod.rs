@@ -206,6 +206,30 @@ pub fn start_logging(
     (child, lines)
 }
 
+/// Wait for a child started by [`start_logging`] to end, collecting the rest of its stderr;
+/// kill it and fail the test after `secs` seconds.
+pub fn finish_within(
+    mut child: std::process::Child,
+    lines: std::io::Lines<std::io::BufReader<std::process::ChildStderr>>,
+    secs: u64,
+    what: &str,
+) -> (Option<i32>, Vec<String>) {
+    let reader = std::thread::spawn(move || lines.map_while(|l| l.ok()).collect::<Vec<_>>());
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(secs);
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{what}: did not finish within {secs} s (a hang)");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    (status.code(), reader.join().unwrap())
+}
+
 /// The lines granpack itself wrote to stderr (mpirun adds its own banner to a failed job).
 pub fn granpack_lines(out: &Output) -> Vec<String> {
     String::from_utf8_lossy(&out.stderr)

@@ -5,10 +5,11 @@
 //! its shape, that all values are finite, radii and masses positive, ids unique and in
 //! range, pair histories between distinct existing ids, step, time and equilibrium state
 //! consistent. [`Loaded::validate`] then checks the file against the scene its stored
-//! config describes: model, dt, particle count, masses from the density, positions inside
-//! the box, the slab axis and bounds.
+//! config describes: model, dt, particle count, radii within its size distribution, masses
+//! from the density, positions inside the box, the slab axis and bounds.
 
 use super::{Header, Loaded, FORMAT_VERSION, SCALAR_SETS, VEC_SETS};
+use crate::config::scene::Distribution;
 use crate::config::Scene;
 use crate::engine::store::N_WALLS;
 use crate::engine::{Equilibrium, Store};
@@ -346,6 +347,24 @@ impl Loaded {
                     format!(
                         "particles/position: row {k} (id {}) at ({:.4e}, {:.4e}, {:.4e}) m is outside the box ({:.4e}, {:.4e}, {:.4e}) m",
                         st.id[k], x.x, x.y, x.z, b.x, b.y, b.z
+                    ),
+                ));
+            }
+            // The ghost layer is as wide as the largest particle needs: a larger radius
+            // would miss contacts across slab boundaries.
+            let (lo, hi) = match scene.distribution {
+                Distribution::Explicit => {
+                    let d = scene.explicit[st.id[k] as usize][0];
+                    (d / 2.0, d / 2.0)
+                }
+                _ => (scene.min_diameter / 2.0, scene.max_diameter / 2.0),
+            };
+            if r < lo * (1.0 - DERIVED_RTOL) || r > hi * (1.0 + DERIVED_RTOL) {
+                return Err(bad(
+                    path,
+                    format!(
+                        "particles/radius: row {k} (id {}) is {r:e} m, its config's particles give {lo:e} to {hi:e} m",
+                        st.id[k]
                     ),
                 ));
             }

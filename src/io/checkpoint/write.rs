@@ -23,6 +23,9 @@ use mpi::traits::AsRaw;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+/// Extra seconds the watchdogs of ranks other than 0 wait.
+const WATCHDOG_GRACE_S: f64 = 3.0;
+
 /// Bytes per particle: id, radius, mass, damp_rate, five vectors, the wall histories.
 const PARTICLE_BYTES: u64 = 8 * (4 + 3 * 5 + 3 * N_WALLS as u64);
 /// Bytes per pair history: two ids and a vector.
@@ -356,6 +359,13 @@ impl Watchdog {
                 thread: None,
             };
         }
+        // The other ranks wait a little longer, so that rank 0 can remove the temporary
+        // file and print its line before mpirun reacts to the first exit.
+        let timeout_s = if root {
+            timeout_s
+        } else {
+            timeout_s + WATCHDOG_GRACE_S
+        };
         let (tx, rx) = std::sync::mpsc::channel::<()>();
         let (tmp, path) = (tmp.to_path_buf(), path.to_path_buf());
         let thread = std::thread::spawn(move || {
