@@ -84,24 +84,6 @@ pub fn write(path: &Path, stats: &RunStats) -> Result<()> {
 /// stats.json holds numbers only: a value that serialises as null (a NaN or an infinity)
 /// is a failed measurement, reported with its key instead of written.
 pub fn check_finite(stats: &RunStats) -> Result<()> {
-    fn first_null(v: &serde_json::Value, at: &str) -> Option<String> {
-        match v {
-            serde_json::Value::Null => Some(at.to_string()),
-            serde_json::Value::Array(a) => a
-                .iter()
-                .enumerate()
-                .find_map(|(k, x)| first_null(x, &format!("{at}[{k}]"))),
-            serde_json::Value::Object(o) => o.iter().find_map(|(k, x)| {
-                let path = if at.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{at}.{k}")
-                };
-                first_null(x, &path)
-            }),
-            _ => None,
-        }
-    }
     let value = serde_json::to_value(stats).expect("stats serialise");
     match first_null(&value, "") {
         Some(key) => Err(Error::run(format!(
@@ -109,5 +91,51 @@ pub fn check_finite(stats: &RunStats) -> Result<()> {
             stats.steps
         ))),
         None => Ok(()),
+    }
+}
+
+/// The key path of the first `null` in `v` (serde_json writes NaN and ±inf as null).
+fn first_null(v: &serde_json::Value, at: &str) -> Option<String> {
+    match v {
+        serde_json::Value::Null => Some(at.to_string()),
+        serde_json::Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .find_map(|(k, x)| first_null(x, &format!("{at}[{k}]"))),
+        serde_json::Value::Object(o) => o.iter().find_map(|(k, x)| {
+            let path = if at.is_empty() {
+                k.clone()
+            } else {
+                format!("{at}.{k}")
+            };
+            first_null(x, &path)
+        }),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::first_null;
+
+    #[test]
+    fn a_nan_anywhere_is_found_with_its_key() {
+        // What serde_json makes of a NaN deep in the report: null, found with its path.
+        let v = serde_json::json!({
+            "steps": 3,
+            "forces": {"vdw": {"counts": [1, 2], "mean": f64::NAN}},
+            "rdf": {"g": [0.5, f64::INFINITY]},
+        });
+        let found = first_null(&v, "");
+        assert!(
+            found.as_deref() == Some("forces.vdw.mean") || found.as_deref() == Some("rdf.g[1]"),
+            "{found:?}"
+        );
+        let clean = serde_json::json!({"steps": 3, "rdf": {"g": [0.5, 1.0]}, "ok": true});
+        assert_eq!(first_null(&clean, ""), None);
+        assert_eq!(
+            first_null(&serde_json::json!({"a": [0.0, f64::NAN]}), "").as_deref(),
+            Some("a[1]")
+        );
     }
 }

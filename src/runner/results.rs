@@ -125,3 +125,46 @@ pub(super) fn check_finite(bed: &crate::parallel::GlobalBed, step: u64) -> Resul
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::check_finite;
+    use crate::parallel::GlobalBed;
+    use crate::physics::Vec3;
+
+    fn bed(n: usize) -> GlobalBed {
+        let zero = vec![Vec3::zeros(); n];
+        GlobalBed {
+            id: (0..n as u64).collect(),
+            radius: vec![25e-6; n],
+            x: vec![Vec3::new(1e-4, 1e-4, 1e-4); n],
+            v: zero.clone(),
+            omega: zero.clone(),
+            vdw: zero.clone(),
+            contact: zero,
+        }
+    }
+
+    #[test]
+    fn a_non_finite_bed_names_the_particle_and_the_quantity() {
+        assert!(check_finite(&bed(3), 7).is_ok());
+        let mut b = bed(3);
+        b.v[2].y = f64::NAN;
+        let e = check_finite(&b, 7).unwrap_err().to_string();
+        assert!(
+            e.contains("step 7: particle 2 has a non-finite velocity"),
+            "{e}"
+        );
+        let mut b = bed(3);
+        b.radius[1] = 0.0;
+        let e = check_finite(&b, 7).unwrap_err().to_string();
+        assert!(e.contains("particle 1 has a non-finite radius"), "{e}");
+        let mut b = bed(3);
+        b.contact[0].z = f64::INFINITY;
+        let e = check_finite(&b, 7).unwrap_err().to_string();
+        assert!(
+            e.contains("particle 0 has a non-finite contact force"),
+            "{e}"
+        );
+    }
+}
