@@ -163,18 +163,7 @@ pub fn output_within(mut cmd: Command, secs: u64, what: &str) -> Output {
     };
     let out = drain(Box::new(child.stdout.take().unwrap()));
     let err = drain(Box::new(child.stderr.take().unwrap()));
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(secs);
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        if std::time::Instant::now() > deadline {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("{what}: did not finish within {secs} s (a hang)");
-        }
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    };
+    let status = wait_deadline(&mut child, secs, what);
     Output {
         status,
         stdout: out.join().unwrap(),
@@ -215,10 +204,20 @@ pub fn finish_within(
     what: &str,
 ) -> (Option<i32>, Vec<String>) {
     let reader = std::thread::spawn(move || lines.map_while(|l| l.ok()).collect::<Vec<_>>());
+    let status = wait_deadline(&mut child, secs, what);
+    (status.code(), reader.join().unwrap())
+}
+
+/// Wait for `child`; kill it and fail the test after `secs` seconds.
+fn wait_deadline(
+    child: &mut std::process::Child,
+    secs: u64,
+    what: &str,
+) -> std::process::ExitStatus {
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(secs);
-    let status = loop {
+    loop {
         if let Some(s) = child.try_wait().unwrap() {
-            break s;
+            return s;
         }
         if std::time::Instant::now() > deadline {
             let _ = child.kill();
@@ -226,8 +225,7 @@ pub fn finish_within(
             panic!("{what}: did not finish within {secs} s (a hang)");
         }
         std::thread::sleep(std::time::Duration::from_millis(50));
-    };
-    (status.code(), reader.join().unwrap())
+    }
 }
 
 /// The lines granpack itself wrote to stderr (mpirun adds its own banner to a failed job).
