@@ -172,6 +172,11 @@ impl Comm {
         }
     }
 
+    /// [`Comm::agree`] on a result that holds a value: the value stays with the caller.
+    pub fn agree_on<T>(&self, local: &crate::error::Result<T>) -> crate::error::Result<()> {
+        self.agree(local.as_ref().map(|_| ()).map_err(Clone::clone))
+    }
+
     /// One verdict on every rank: `Ok` if `local` is `Ok` on all ranks, else the error of
     /// the lowest failing rank (its kind and message, sent to all), so that every rank
     /// takes the same way out and rank 0 can report what went wrong elsewhere.

@@ -109,7 +109,7 @@ pub fn restart(
     // Every rank reads the file itself: one verdict, so that a rank that could not read
     // it (out of memory, a stale network mount) cannot leave the others waiting.
     let ck = checkpoint::read(path);
-    comm.agree(opened(&ck))?;
+    comm.agree_on(&ck)?;
     let ck = ck?;
     let read_time = t0.elapsed().as_secs_f64();
     for spec in sets {
@@ -217,7 +217,8 @@ fn settle(
     // Rank 0 alone opens these: every rank learns whether it could.
     let tracer = Tracer::new(comm, &scene.trace_ids, out_dir, fresh);
     let series = Series::open(comm, out_dir, fresh);
-    comm.agree(opened(&tracer).and(opened(&series)))?;
+    let both = tracer.as_ref().map(|_| ()).and(series.as_ref().map(|_| ()));
+    comm.agree(both.map_err(Clone::clone))?;
     let (mut tracer, mut series) = (tracer?, series?);
     loop {
         let stopped = sim.equilibrium.reached_at.is_some() && scene.stop_at_equilibrium;
@@ -296,11 +297,6 @@ fn settle(
             lost.join("; ")
         ))),
     }
-}
-
-/// `Ok` if `r` is, else its error (for agreeing on a result that holds a value).
-fn opened<T>(r: &Result<T>) -> Result<()> {
-    r.as_ref().map(|_| ()).map_err(Clone::clone)
 }
 
 /// The progress line on rank 0 and the matching row of series.csv.

@@ -153,7 +153,7 @@ fn write_file(comm: &Comm, sim: &Simulation, l: &Layout, tmp: &Path, path: &Path
         None => hdf5::File::create(tmp),
     }
     .map_err(e);
-    comm.agree(created.as_ref().map(|_| ()).map_err(Clone::clone))?;
+    comm.agree_on(&created)?;
     let file = created?;
     // Claim the disk space before HDF5 writes anything: a full disk or quota met inside
     // HDF5's collective flush desynchronises the ranks there (one fails and moves on, the
