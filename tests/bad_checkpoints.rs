@@ -11,6 +11,16 @@ use std::process::Command;
 
 type Edit = fn(&hdf5::File);
 
+/// The tests of this file run one at a time. HDF5 opens files without close-on-exec and
+/// locks them with flock; a process spawned by one test while the other holds a checkpoint
+/// open for editing inherits that descriptor and its lock, and `restart` then cannot open
+/// the edited file ("not a readable HDF5 file") until the child exits.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn replace_f64(f: &hdf5::File, name: &str, shape: &[usize], data: &[f64]) {
     f.unlink(name).unwrap();
     f.new_dataset::<f64>()
@@ -267,6 +277,7 @@ fn corruptions() -> Vec<(&'static str, &'static str, Edit)> {
 
 #[test]
 fn every_damaged_checkpoint_is_refused_with_its_dataset_and_touches_nothing() {
+    let _serial = one_at_a_time();
     let good_dir = run(
         1,
         "badck-src",
@@ -287,10 +298,16 @@ fn every_damaged_checkpoint_is_refused_with_its_dataset_and_touches_nothing() {
     let bytes = std::fs::read(&good).unwrap();
     let truncated = work.join("truncated.h5");
     std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
-    cases.push((truncated, "not a readable HDF5 file".into()));
+    cases.push((
+        truncated,
+        "not a readable HDF5 file: H5Fopen(): unable to open file".into(),
+    ));
     let text = work.join("text.h5");
     std::fs::write(&text, "granpack checkpoint? no\n").unwrap();
-    cases.push((text, "not a readable HDF5 file".into()));
+    cases.push((
+        text,
+        "not a readable HDF5 file: H5Fopen(): unable to open file: file signature not found".into(),
+    ));
     cases.push((work.join("missing.h5"), "no such checkpoint file".into()));
 
     let before = snapshot(&good_dir);
@@ -351,6 +368,7 @@ fn every_damaged_checkpoint_is_refused_with_its_dataset_and_touches_nothing() {
 
 #[test]
 fn restart_overrides_name_the_key_and_what_is_wrong() {
+    let _serial = one_at_a_time();
     let dir = run(
         1,
         "badck-sets",

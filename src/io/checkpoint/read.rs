@@ -124,11 +124,11 @@ pub fn read(path: &Path) -> Result<Loaded> {
     if !path.exists() {
         return Err(bad(path, "no such checkpoint file"));
     }
-    let file = hdf5::File::open(path).map_err(|_| {
-        bad(
-            path,
-            "not a readable HDF5 file (truncated, or not a checkpoint)",
-        )
+    let file = hdf5::File::open(path).map_err(|e| {
+        // HDF5's own reason tells a truncated file from a locked or unreadable one.
+        let reason = e.to_string();
+        let reason = reason.lines().next().unwrap_or("").trim();
+        bad(path, format!("not a readable HDF5 file: {reason}"))
     })?;
     let r = Reader { file, path };
     let version = r.attr::<u64>("format_version")?;
