@@ -132,7 +132,7 @@ pub fn collide(
     let theta = spec.angle_deg.to_radians();
     // Start outside every force's range, so that the impact speed is the speed at the
     // edge of the interaction (vdW accelerates the approach from there).
-    let vdw_range = sc.vdw_cutoff;
+    let vdw_range = sc.gap_cutoff();
     let gap0 = vdw_range + 0.2e-6;
     let b = sc.box_size;
     let c = Vec3::new(0.5 * b.x, 0.5 * b.y, 0.5 * b.z);
@@ -249,7 +249,7 @@ pub fn collide(
     let separated = last.is_some();
     let nan_if_zero = |a: f64, b: f64| if b != 0.0 { a / b } else { f64::NAN };
     Ok(ImpactResult {
-        model: scene.model.name().into(),
+        model: scene.model_name.clone(),
         dt_s: dt,
         dt_over_rayleigh: dt / t_r,
         speed_m_s: v,

@@ -15,3 +15,4 @@ pub mod io;
 pub mod parallel;
 pub mod physics;
 pub mod runner;
+pub mod state;

@@ -9,6 +9,7 @@ mod common;
 use common::*;
 use granpack::engine::rng::{KeyedRng, Purpose};
 use granpack::engine::Simulation;
+use granpack::physics::registry::{Cohesion, Rolling};
 use granpack::physics::Vec3;
 use rand::Rng;
 
@@ -86,7 +87,7 @@ fn wide_polydispersity_lists_every_interacting_pair() {
             &format!("contact.model={model}"),
             "material.restitution=0.5",
         ]);
-        let range = sim.scene.vdw_cutoff;
+        let range = sim.scene.gap_cutoff();
         let mut checked = 0;
         let mut most = 0;
         for _ in 0..60 {
@@ -262,16 +263,15 @@ fn components_of_zero_strength_equal_components_switched_off() {
     // out, and zero dashpots (γ = 0, e = 1) against damping off.
     let off = run_tweaked(&["contact.van_der_waals=false"], |_| {});
     let zero_ha = run_tweaked(&["material.hamaker=0.0"], |s| {
-        assert!(!s.components.vdw, "Ha = 0 switches vdW off");
-        s.components.vdw = true;
-        s.vdw_cutoff = 2.5e-6;
+        assert_eq!(s.law.cohesion, Cohesion::None, "Ha = 0 switches vdW off");
+        s.law.cohesion = Cohesion::Hamaker;
     });
     assert!(off == zero_ha, "vdW with Ha = 0 differs from vdW off");
 
     let off = run_tweaked(&["contact.rolling_friction=false"], |_| {});
     let zero = run_tweaked(&["material.rolling_friction=0.0"], |s| {
-        assert!(!s.components.rolling);
-        s.components.rolling = true;
+        assert_eq!(s.law.rolling, Rolling::None);
+        s.law.rolling = Rolling::ConstantTorque;
     });
     assert!(off == zero, "rolling with μ_r = 0 differs from rolling off");
 

@@ -4,9 +4,32 @@
 
 mod common;
 use common::*;
-use granpack::physics::hertz_history::HertzHistory;
-use granpack::physics::present::Present;
-use granpack::physics::{vdw, ContactGeom, ContactLaw, Dashpot, Vec3};
+use granpack::physics::cohesion::{Hamaker, NoCohesion};
+use granpack::physics::law::Law;
+use granpack::physics::material::Material;
+use granpack::physics::normal::{HertzRestitution, HertzViscoelastic};
+use granpack::physics::rolling::NoRolling;
+use granpack::physics::tangential::{HistorySpring, Mindlin};
+use granpack::physics::{vdw, ContactGeom, ContactLaw, Dashpot, PartContext, Vec3};
+
+/// The present model's contact law with vdW (rolling acts per particle, not per contact).
+type PresentLaw = Law<HertzViscoelastic, Mindlin, Hamaker, NoRolling>;
+/// The present model's contact law without vdW.
+type PresentContact = Law<HertzViscoelastic, Mindlin, NoCohesion, NoRolling>;
+/// LIGGGHTS' Hertz history.
+type HertzHistoryLaw = Law<HertzRestitution, HistorySpring, NoCohesion, NoRolling>;
+
+fn ctx(mat: &Material, damping: bool, clip: bool, dt: f64) -> PartContext {
+    PartContext {
+        material: *mat,
+        dt,
+        damping,
+        clip,
+        vdw_h_min: H_MIN,
+        vdw_cutoff: H_CUT,
+        linear_stiffness: 10.0,
+    }
+}
 
 const R: f64 = 25e-6;
 const HA: f64 = 6.5e-20;
@@ -30,9 +53,9 @@ fn geom(gap: f64, ri: f64, rj: f64, v_rel: Vec3, wall: bool) -> ContactGeom {
     }
 }
 
-fn present() -> Present<true, true> {
+fn present() -> PresentLaw {
     let sc = scene(&[]);
-    Present::new(&sc.material, true, false, H_MIN, H_CUT, 2e-7)
+    PresentLaw::new(&ctx(&sc.material, true, false, 2e-7))
 }
 
 #[test]
@@ -40,7 +63,7 @@ fn normal_force_follows_eq2() {
     let sc = scene(&[]);
     let y_eff = 1e7 / (2.0 * (1.0 - 0.09));
     assert!((sc.material.y_eff - y_eff).abs() < 1e-9 * y_eff);
-    let law = Present::<false, false>::new(&sc.material, true, false, H_MIN, H_CUT, 2e-7);
+    let law = PresentContact::new(&ctx(&sc.material, true, false, 2e-7));
     for &(ri, rj) in &[(R, R), (20e-6, 35e-6)] {
         for &delta in &[1e-9, 1e-8, 1e-7, 1e-6] {
             for &vn in &[-0.1, -1e-3, 0.0, 1e-3] {
@@ -149,7 +172,7 @@ fn mindlin_deresiewicz_stick_slip_loading() {
     let sc = scene(&[]);
     let mat = sc.material;
     let dt = 2e-7;
-    let law = Present::<true, false>::new(&mat, false, false, H_MIN, H_CUT, dt);
+    let law = PresentContact::new(&ctx(&mat, false, false, dt));
     let delta = 1e-7;
     let u = 1e-4; // tangential sliding speed (m/s) along y
     let g = geom(-delta, R, R, Vec3::new(0.0, u, 0.0), false);
@@ -196,7 +219,7 @@ fn mindlin_deresiewicz_stick_slip_loading() {
 fn tangential_history_rotates_with_the_contact() {
     // ξ stored in one tangent plane is turned into the new one with its length kept.
     let sc = scene(&[]);
-    let law = Present::<true, false>::new(&sc.material, false, false, H_MIN, H_CUT, 2e-7);
+    let law = PresentContact::new(&ctx(&sc.material, false, false, 2e-7));
     let mut xi = Vec3::new(0.0, 1e-9, 0.0);
     let mut g = geom(-1e-7, R, R, Vec3::zeros(), false);
     let a: f64 = 0.3;
@@ -211,7 +234,7 @@ fn hertz_history_coulomb_limit_and_reset() {
     let sc = scene(&["contact.model=hertz_history"]);
     let mat = sc.material;
     let dt = 2e-7;
-    let law = HertzHistory::<true>::new(&mat, true, false, dt);
+    let law = HertzHistoryLaw::new(&ctx(&mat, true, false, dt));
     let delta = 1e-7;
     let r_eff = R / 2.0;
     let kn = 4.0 / 3.0 * mat.y_eff * (r_eff * delta).sqrt();
@@ -299,8 +322,8 @@ fn clipped_normal_force_never_pulls() {
     let delta = 1e-9;
     let v_cross = delta / (1.5 * mat.gamma);
     for clip in [false, true] {
-        let p = Present::<true, true>::new(&mat, true, clip, H_MIN, H_CUT, 2e-7);
-        let h = HertzHistory::<true>::new(&mat, true, clip, 2e-7);
+        let p = PresentLaw::new(&ctx(&mat, true, clip, 2e-7));
+        let h = HertzHistoryLaw::new(&ctx(&mat, true, clip, 2e-7));
         for (v_n, pulls) in [(0.5 * v_cross, false), (2.0 * v_cross, true)] {
             // Receding (v_n > 0) with some sliding, so that the tangential part is live.
             let g = geom(-delta, R, R, Vec3::new(v_n, 1e-4, 0.0), false);

@@ -75,7 +75,7 @@ pub fn check(s: &Scene) -> Result<()> {
             ),
         ));
     }
-    let reach = s.vdw_cutoff + s.skin;
+    let reach = s.gap_cutoff() + s.skin;
     if reach > MAX_REACH_DIAMETERS * s.max_diameter {
         return Err(bad(
             s,
@@ -83,7 +83,7 @@ pub fn check(s: &Scene) -> Result<()> {
             format!(
                 "skin {:e} m + vdW cutoff {:e} m reach {reach:.3e} m, more than {MAX_REACH_DIAMETERS} largest diameters ({:.3e} m): the neighbor lists would grow with its cube",
                 s.skin,
-                s.vdw_cutoff,
+                s.gap_cutoff(),
                 MAX_REACH_DIAMETERS * s.max_diameter
             ),
         ));

@@ -7,6 +7,7 @@
 //! Unknown keys are found by walking the user's TOML against the schema of the default
 //! config, so the error names the full key path and the keys allowed there.
 
+mod contact;
 mod limits;
 mod relevance;
 pub mod scene;
@@ -129,18 +130,29 @@ pub struct BoxCfg {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct ContactCfg {
-    /// present | hertz_history
+    /// A preset of the four parts (physics::registry::PRESETS): present | hertz_history
     pub model: String,
+    /// The normal part, or "preset" for the model's (docs/config.md lists the parts).
+    pub normal: String,
+    /// The tangential part, or "preset"; true and false are kept as switches (true: the
+    /// preset's part, false: none).
+    #[serde(deserialize_with = "part_or_switch")]
+    pub tangential: String,
+    /// The cohesion part, or "preset".
+    pub cohesion: String,
+    /// The rolling part, or "preset".
+    pub rolling: String,
     pub normal_damping: bool,
-    pub tangential: bool,
-    /// Rolling friction (present model only).
+    /// Rolling friction (off: no rolling part).
     pub rolling_friction: bool,
-    /// Van der Waals cohesion (present model only).
+    /// Van der Waals cohesion (off: no cohesion part).
     pub van_der_waals: bool,
     /// Minimum surface gap in the Hamaker force (m).
     pub vdw_h_min: f64,
     /// Outer cutoff of the surface gap beyond which vdW is zero (m).
     pub vdw_cutoff: f64,
+    /// Stiffness k_n of the linear normal part (N/m).
+    pub linear_stiffness: f64,
     /// stabilised | explicit: how the normal dashpot is integrated (docs/model.md).
     pub damping_integration: String,
     /// Particle–wall contacts (six planar walls of the particles' material).
@@ -152,6 +164,26 @@ pub struct ContactCfg {
     /// radius | r_minus_half_overlap: the lever arm of the contact point in the tangential
     /// velocity and the torque (R_i, as the paper; or R_i - δ/2, as LIGGGHTS 3.8).
     pub lever_arm: String,
+}
+
+/// The word a part key takes for "the part of contact.model".
+pub const PRESET_PART: &str = "preset";
+/// `contact.tangential = false`: the tangential part switched off.
+pub const TANGENTIAL_OFF: &str = "off";
+
+/// `contact.tangential` as a part name, or as the switch it was before parts had names.
+fn part_or_switch<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<String, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum PartOrSwitch {
+        Switch(bool),
+        Part(String),
+    }
+    Ok(match PartOrSwitch::deserialize(d)? {
+        PartOrSwitch::Switch(true) => PRESET_PART.into(),
+        PartOrSwitch::Switch(false) => TANGENTIAL_OFF.into(),
+        PartOrSwitch::Part(p) => p,
+    })
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -248,12 +280,16 @@ impl Default for ContactCfg {
     fn default() -> Self {
         ContactCfg {
             model: "present".into(),
+            normal: PRESET_PART.into(),
+            tangential: PRESET_PART.into(),
+            cohesion: PRESET_PART.into(),
+            rolling: PRESET_PART.into(),
             normal_damping: true,
-            tangential: true,
             rolling_friction: true,
             van_der_waals: true,
             vdw_h_min: 10e-9,
             vdw_cutoff: 2.5e-6,
+            linear_stiffness: 10.0,
             damping_integration: "stabilised".into(),
             walls: true,
             clip_normal_force: false,
@@ -508,6 +544,9 @@ fn shown(v: &Value) -> String {
 }
 
 fn check_type(v: &mut Value, schema: &Value, path: &str, source: &str) -> Result<()> {
+    if path == "contact.tangential" && v.is_bool() {
+        return Ok(()); // the switch it was before parts had names
+    }
     if let (Value::Integer(i), Value::Float(_)) = (&*v, schema) {
         *v = Value::Float(*i as f64);
         return Ok(());

@@ -8,7 +8,8 @@
 //! [`measured_on_reference`] (docs/paper/README.md; the time each saves is in
 //! docs/speed-vs-error.md).
 
-use super::scene::{Model, Scene};
+use super::scene::Scene;
+use crate::physics::registry::{Normal, Rolling, Tangential};
 use crate::physics::vdw;
 use measured_on_reference as measured;
 
@@ -52,10 +53,10 @@ impl Scene {
         let load = weight * layers / 3.0;
         let (_, overlap) = self.dense_bed_stability_number(bed_height);
         let c = self.components;
-        let present = self.model == Model::Present;
+        let law = self.law;
         let mut out = Vec::new();
-        if present && c.vdw {
-            let f = vdw::sphere_sphere(self.vdw_h_min, r, r, mat.hamaker);
+        if self.has_vdw() {
+            let f = vdw::sphere_sphere(self.parts.vdw_h_min, r, r, mat.hamaker);
             let bond = if weight > 0.0 {
                 f / weight
             } else {
@@ -71,7 +72,7 @@ impl Scene {
                 ),
             ));
         }
-        if present && c.rolling {
+        if law.rolling == Rolling::ConstantTorque {
             // A sphere rolling on a flat at the equilibrium speed stops within
             // v² · 1.4 / (2 μ_r g) (deceleration μ_r g / 1.4 under its weight).
             let v = self.eq_max_speed;
@@ -91,7 +92,7 @@ impl Scene {
                 ),
             ));
         }
-        if c.tangential {
+        if law.tangential != Tangential::None {
             out.push((
                 "matters? tangential force".into(),
                 format!(
@@ -103,35 +104,25 @@ impl Scene {
             ));
         }
         if c.normal_damping {
-            let r_eff = 0.5 * r;
-            let m_eff = 0.5 * m;
-            // Tangent stiffness of Hertz dF/dδ = 2 Y* sqrt(R* δ) at the bottom-bed overlap.
-            let k = 2.0 * mat.y_eff * (r_eff * overlap).sqrt();
-            let (zeta, what) = if present {
-                (
-                    0.5 * mat.gamma * (k / m_eff).sqrt(),
-                    "(γ/2)·sqrt(k/m*)".to_string(),
-                )
+            let (zeta, what) =
+                self.law
+                    .normal_info(&self.parts)
+                    .damping_ratio(0.5 * r, 0.5 * m, overlap);
+            // The measured effect is of the paper's viscoelastic dashpot.
+            let measured = if law.normal == Normal::HertzViscoelastic {
+                format!("; {}", measured::DAMPING)
             } else {
-                (
-                    -(5.0f64 / 6.0).sqrt() * mat.beta,
-                    format!("from e = {}", mat.restitution),
-                )
+                String::new()
             };
             out.push((
                 "damping ratio of a contact".into(),
                 format!(
-                    "ζ = {zeta:.3} {what} at the bottom-bed overlap {overlap:.2e} m ({}){}",
+                    "ζ = {zeta:.3} {what} at the bottom-bed overlap {overlap:.2e} m ({}){measured}",
                     if zeta >= 1.0 {
                         "overdamped: collisions do not rebound"
                     } else {
                         "underdamped: collisions rebound"
                     },
-                    if present {
-                        format!("; {}", measured::DAMPING)
-                    } else {
-                        String::new()
-                    }
                 ),
             ));
         }

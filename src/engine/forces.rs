@@ -1,7 +1,8 @@
 //! The force loop: pairs, walls, gravity and rolling friction for every owned particle.
 //!
-//! Generic over the contact law and the rolling switch, so each scene runs a loop
-//! compiled for exactly the components it uses. Per-particle sums run in a fixed order
+//! Generic over the contact law (composed of its parts, `physics::law`), so each scene
+//! runs a loop compiled for exactly the parts it uses; [`ForceKernel`] is that loop behind
+//! one virtual call per step. Per-particle sums run in a fixed order
 //! (pairs by ascending partner id, then walls x-, x+, y-, y+, z-, z+, then gravity, then
 //! rolling friction), which makes the result independent of storage order and rank count.
 //!
@@ -14,9 +15,10 @@
 //! mode overshoots.
 //! Contacts below the limit are integrated exactly as printed.
 
-use super::store::{Store, N_WALLS};
 use super::NeighborList;
-use crate::physics::{ContactForce, ContactGeom, ContactLaw, Dashpot, Vec3};
+use crate::physics::registry::{self, LawSpec, LawUser};
+use crate::physics::{ContactForce, ContactGeom, ContactLaw, Dashpot, History, PartContext, Vec3};
+use crate::state::{Store, N_WALLS};
 
 /// Settings of the force loop that are not part of the contact law.
 #[derive(Debug, Clone, Copy)]
@@ -25,7 +27,6 @@ pub struct ForceParams {
     pub gravity: Vec3,
     pub walls: bool,
     pub box_size: Vec3,
-    pub mu_r: f64,
     pub stabilise: bool,
     /// Lever arm R - δ/2 of the contact point (LIGGGHTS 3.8) instead of R.
     pub half_overlap_lever: bool,
@@ -76,7 +77,7 @@ fn wall_geom(store: &Store, k: usize, w: usize, box_size: &Vec3) -> (f64, Vec3) 
 
 /// Evaluate all forces and torques on the owned particles. With `breakdown`, the vdW and
 /// contact parts are recorded per particle and no history is changed.
-pub fn compute<L: ContactLaw, const ROLL: bool>(
+pub fn compute<L: ContactLaw>(
     law: &L,
     p: &ForceParams,
     store: &mut Store,
@@ -87,6 +88,7 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
     let n = store.len();
     let owned = store.n_owned;
     let frozen_history = breakdown.is_some();
+    let hw = L::History::WIDTH;
     for f in store.force.iter_mut().chain(store.torque.iter_mut()) {
         *f = Vec3::zeros();
     }
@@ -96,7 +98,7 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
     } = scratch;
     damp.clear();
     damp.resize(n, 0.0);
-    if ROLL {
+    if L::ROLLING {
         roll_load.clear();
         roll_load.resize(n, 0.0);
     }
@@ -114,8 +116,8 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
         let (ri, rj) = (store.radius[i], store.radius[j]);
         let reach = ri + rj + gap_cut;
         if r2 >= reach * reach {
-            if L::TANGENTIAL && !frozen_history {
-                nl.history[k] = Vec3::zeros();
+            if hw > 0 && !frozen_history {
+                nl.history[k * hw..(k + 1) * hw].fill(0.0);
             }
             continue;
         }
@@ -146,14 +148,12 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
             s: store.damp_rate[i].max(store.damp_rate[j]),
             dt_inv_m: p.dt * store.inv_mass[i].max(store.inv_mass[j]),
         };
-        let mut hist_copy;
-        let hist = if frozen_history {
-            hist_copy = nl.history[k];
-            &mut hist_copy
-        } else {
-            &mut nl.history[k]
-        };
-        let cf: ContactForce = law.pair(&g, hist, &dashpot);
+        let slot = &mut nl.history[k * hw..(k + 1) * hw];
+        let mut hist = L::History::load(slot);
+        let cf: ContactForce = law.pair(&g, &mut hist, &dashpot);
+        if !frozen_history {
+            hist.save(slot);
+        }
         let f = cf.total();
         store.force[i] += f;
         store.force[j] -= f;
@@ -162,7 +162,7 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
             store.torque[i] -= li * nxf;
             store.torque[j] -= lj * nxf;
         }
-        if ROLL {
+        if L::ROLLING {
             roll_load[i] += ri * cf.normal_mag;
             roll_load[j] += rj * cf.normal_mag;
         }
@@ -188,8 +188,8 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
             for w in 0..N_WALLS {
                 let (gap, nrm) = wall_geom(store, k, w, &p.box_size);
                 if gap >= gap_cut.max(0.0) {
-                    if L::TANGENTIAL && !frozen_history {
-                        store.wall_history[k][w] = Vec3::zeros();
+                    if hw > 0 && !frozen_history {
+                        store.wall_history.row_mut(k)[w * hw..(w + 1) * hw].fill(0.0);
                     }
                     continue;
                 }
@@ -213,16 +213,17 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
                     s: store.damp_rate[k],
                     dt_inv_m: p.dt * store.inv_mass[k],
                 };
-                let mut h = store.wall_history[k][w];
+                let slot = &mut store.wall_history.row_mut(k)[w * hw..(w + 1) * hw];
+                let mut h = L::History::load(slot);
                 let cf = law.wall(&g, &mut h, &dashpot);
                 if !frozen_history {
-                    store.wall_history[k][w] = h;
+                    h.save(slot);
                 }
                 store.force[k] += cf.total();
                 if L::TANGENTIAL {
                     store.torque[k] -= lever * nrm.cross(&cf.tangential);
                 }
-                if ROLL {
+                if L::ROLLING {
                     roll_load[k] += r * cf.normal_mag;
                 }
                 damp[k] += cf.damping;
@@ -236,15 +237,9 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
             }
         }
         store.force[k] += store.mass[k] * p.gravity;
-        if ROLL && roll_load[k] > 0.0 {
-            // Eq 9 with the unit vector ω̂, capped so that it cannot reverse ω in one step.
-            let w = store.omega[k];
-            let wn = w.norm();
-            if wn > 0.0 {
-                let full = p.mu_r * roll_load[k];
-                let cap = wn * store.inv_inertia[k].recip() / p.dt;
-                store.torque[k] -= full.min(cap) * (w / wn);
-            }
+        if L::ROLLING && roll_load[k] > 0.0 {
+            let t = law.rolling_torque(roll_load[k], store.omega[k], store.inv_inertia[k], p.dt);
+            store.torque[k] -= t;
         }
         let s = p.dt * damp[k] * store.inv_mass[k];
         if !frozen_history {
@@ -253,4 +248,44 @@ pub fn compute<L: ContactLaw, const ROLL: bool>(
         stats.max_damp_number = stats.max_damp_number.max(s);
     }
     stats
+}
+
+/// The force loop of one contact law, behind one virtual call per evaluation.
+pub trait ForceKernel: Send + Sync {
+    /// [`compute`] with this kernel's law.
+    fn compute(
+        &self,
+        p: &ForceParams,
+        store: &mut Store,
+        nl: &mut NeighborList,
+        scratch: &mut Scratch,
+        breakdown: Option<&mut Breakdown>,
+    ) -> ForceStats;
+}
+
+struct Kernel<L>(L);
+
+impl<L: ContactLaw> ForceKernel for Kernel<L> {
+    fn compute(
+        &self,
+        p: &ForceParams,
+        store: &mut Store,
+        nl: &mut NeighborList,
+        scratch: &mut Scratch,
+        breakdown: Option<&mut Breakdown>,
+    ) -> ForceStats {
+        compute::<L>(&self.0, p, store, nl, scratch, breakdown)
+    }
+}
+
+impl LawUser for Kernel<()> {
+    type Output = Box<dyn ForceKernel>;
+    fn make<L: ContactLaw>(law: L) -> Box<dyn ForceKernel> {
+        Box::new(Kernel(law))
+    }
+}
+
+/// The force loop compiled for the parts of `spec`.
+pub fn kernel(spec: &LawSpec, c: &PartContext) -> Box<dyn ForceKernel> {
+    registry::build::<Kernel<()>>(spec, c)
 }

@@ -4,7 +4,7 @@
 //! half kick. Velocity-dependent forces therefore see v(t+dt/2), as in LIGGGHTS, and a
 //! force is applied over one full dt split across two half kicks.
 
-use super::store::Store;
+use crate::state::Store;
 
 /// First half kick and drift of the owned particles.
 pub fn first_half(s: &mut Store, dt: f64) {

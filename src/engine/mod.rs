@@ -1,91 +1,28 @@
 //! The engine: particle store, neighbor search, integrator and the step loop.
 //!
-//! The engine owns the loops and the state; it calls the contact laws of `physics` and
-//! asks `parallel` for every global decision (rebuild, stop, reductions), so the same
-//! code runs on one rank and on many.
+//! The engine owns the loops; the state they work on is `state`'s store. It calls the
+//! contact law of `physics` through a kernel compiled for the scene's parts, and asks
+//! `parallel` for every global decision (rebuild, stop, reductions), so the same code
+//! runs on one rank and on many. It hands checkpoints a [`SnapshotView`] and is restored
+//! from a [`Snapshot`]; it knows nothing of files.
 
 pub mod forces;
 pub mod init;
 pub mod integrate;
 pub mod neighbor;
 pub mod rng;
-pub mod store;
 
+pub use crate::state::{Equilibrium, Store};
 pub use neighbor::NeighborList;
-pub use store::Store;
 
-use crate::config::scene::{DampingIntegration, Model, Scene};
+use crate::config::scene::{DampingIntegration, Scene};
 use crate::error::{Error, Result};
 use crate::parallel::decomp::Slabs;
 use crate::parallel::exchange::{self, GhostPlan};
 use crate::parallel::Comm;
-use crate::physics::hertz_history::HertzHistory;
-use crate::physics::present::Present;
-use crate::physics::{ContactLaw, Vec3};
-use forces::{Breakdown, ForceParams, ForceStats};
-
-/// Something generic over the contact law: the scene picks the law, the visitor gets a
-/// loop compiled for it (a `match` on the model name, as in lumol's pair registry).
-pub trait LawVisitor {
-    type Output;
-    fn visit<L: ContactLaw, const ROLL: bool>(self, law: &L) -> Self::Output;
-}
-
-/// Call `v` with the contact law of `scene`, monomorphised for its switched-on components.
-pub fn with_law<V: LawVisitor>(scene: &Scene, v: V) -> V::Output {
-    let c = scene.components;
-    let m = &scene.material;
-    let (h_min, h_cut, dt, damp, clip) = (
-        scene.vdw_h_min,
-        scene.vdw_cutoff,
-        scene.dt,
-        c.normal_damping,
-        c.clip_normal,
-    );
-    match (scene.model, c.tangential, c.vdw, c.rolling) {
-        (Model::HertzHistory, true, _, _) => {
-            v.visit::<_, false>(&HertzHistory::<true>::new(m, damp, clip, dt))
-        }
-        (Model::HertzHistory, false, _, _) => {
-            v.visit::<_, false>(&HertzHistory::<false>::new(m, damp, clip, dt))
-        }
-        (Model::Present, true, true, true) => {
-            v.visit::<_, true>(&Present::<true, true>::new(m, damp, clip, h_min, h_cut, dt))
-        }
-        (Model::Present, true, true, false) => {
-            v.visit::<_, false>(&Present::<true, true>::new(m, damp, clip, h_min, h_cut, dt))
-        }
-        (Model::Present, true, false, true) => v.visit::<_, true>(&Present::<true, false>::new(
-            m, damp, clip, h_min, h_cut, dt,
-        )),
-        (Model::Present, true, false, false) => v.visit::<_, false>(&Present::<true, false>::new(
-            m, damp, clip, h_min, h_cut, dt,
-        )),
-        (Model::Present, false, true, true) => v.visit::<_, true>(&Present::<false, true>::new(
-            m, damp, clip, h_min, h_cut, dt,
-        )),
-        (Model::Present, false, true, false) => v.visit::<_, false>(&Present::<false, true>::new(
-            m, damp, clip, h_min, h_cut, dt,
-        )),
-        (Model::Present, false, false, true) => v.visit::<_, true>(&Present::<false, false>::new(
-            m, damp, clip, h_min, h_cut, dt,
-        )),
-        (Model::Present, false, false, false) => v.visit::<_, false>(
-            &Present::<false, false>::new(m, damp, clip, h_min, h_cut, dt),
-        ),
-    }
-}
-
-/// Static-equilibrium detector: at most `moving_fraction` of the particles faster than
-/// `max_speed`, for `hold_steps` consecutive steps, after `min_time`. A fraction rather
-/// than all particles, because a few surface spheres roll on for a long time under a
-/// rolling friction of 2e-3 while the bed is static. Decided from an exact integer count,
-/// so every rank count takes the same decision at the same step.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Equilibrium {
-    pub calm_steps: u64,
-    pub reached_at: Option<u64>,
-}
+use crate::physics::Vec3;
+use crate::state::{Header, PairHistory, Snapshot, SnapshotView};
+use forces::{Breakdown, ForceKernel, ForceParams, ForceStats};
 
 /// Load balance over the run (performance only: the result does not depend on it).
 #[derive(Debug, Clone, Copy, Default)]
@@ -132,10 +69,12 @@ pub struct Simulation {
     /// Steps between reductions of the reported totals (max speed, moving particles).
     pub report_every: u64,
     local: LocalTotals,
+    /// The force loop compiled for the scene's contact law.
+    kernel: Box<dyn ForceKernel>,
     ghosts: GhostPlan,
     scratch: forces::Scratch,
     /// Pair histories to merge at the next list build (from a checkpoint).
-    pending_history: Vec<((u64, u64), Vec3)>,
+    pending_history: PairHistory,
     /// Forces and torques of the current state are known (restored), do not recompute.
     restored: bool,
     /// Set from a signal handler; checked (collectively) once a step.
@@ -166,7 +105,7 @@ impl Simulation {
         };
         let axis = scene.slab_axis;
         let slabs = Slabs::uniform(axis, scene.box_size[axis], comm.size as usize);
-        let mut store = Store::default();
+        let mut store = Store::new(scene.history_width());
         for (i, (r, x)) in radii.iter().zip(&pos).enumerate() {
             if slabs.owner(x[axis]) == comm.rank as usize {
                 store.push_owned(i as u64, *r, scene.material.mass(*r), *x);
@@ -182,11 +121,11 @@ impl Simulation {
         Ok(sim)
     }
 
-    /// Continue from a checkpoint: this rank keeps the particles of its slab (the saved
-    /// boundaries on the same rank count, equal slabs otherwise; the first rebuild
-    /// rebalances) and the pair histories they take part in.
-    pub fn restore(scene: Scene, comm: &Comm, ck: crate::io::checkpoint::Loaded) -> Simulation {
-        let h = ck.header;
+    /// Continue from a snapshot (a checkpoint): this rank keeps the particles of its slab
+    /// (the saved boundaries on the same rank count, equal slabs otherwise; the first
+    /// rebuild rebalances) and the pair histories they take part in.
+    pub fn restore(scene: Scene, comm: &Comm, snap: Snapshot) -> Simulation {
+        let h = snap.header;
         let axis = h.slab_axis as usize;
         let p = comm.size as usize;
         let slabs = if h.slab_bounds.len() == p + 1 {
@@ -198,22 +137,18 @@ impl Simulation {
         } else {
             Slabs::uniform(axis, scene.box_size[axis], p)
         };
-        let all = ck.store;
-        let keep: Vec<bool> = all
+        let mut store = snap.store;
+        let keep: Vec<bool> = store
             .x
             .iter()
             .map(|x| slabs.owner(x[axis]) == comm.rank as usize)
             .collect();
-        let mut store = all;
         store.retain_owned(&keep);
         store.sort_owned_by_id();
         let owned = store.id.clone();
         let mine = |id: &u64| owned.binary_search(id).is_ok();
-        let pending = ck
-            .pairs
-            .into_iter()
-            .filter(|(k, _)| mine(&k.0) || mine(&k.1))
-            .collect();
+        let mut pending = snap.pairs;
+        pending.retain(|k, _| mine(&k.0) || mine(&k.1));
         let mut sim = Simulation::from_store(scene, store);
         sim.slabs = slabs;
         sim.step = h.step;
@@ -229,25 +164,61 @@ impl Simulation {
         sim
     }
 
+    /// This rank's share of the state, for a checkpoint: the header, the owned particles
+    /// and the non-zero pair histories whose lower id this rank owns (each pair is then
+    /// written exactly once over all ranks).
+    pub fn snapshot(&self) -> SnapshotView<'_> {
+        let st = &self.store;
+        // Owned ids are sorted at every rebuild and do not change until the next.
+        let owned = &st.id[..st.n_owned];
+        let mut pairs = self.nlist.histories();
+        pairs.retain(|k, h| h.iter().any(|&x| x != 0.0) && owned.binary_search(&k.0).is_ok());
+        SnapshotView {
+            header: Header {
+                config: self.scene.config_text.clone(),
+                model: self.scene.model_name.clone(),
+                step: self.step,
+                time: self.time,
+                dt: self.scene.dt,
+                slab_axis: self.slabs.axis as u64,
+                slab_bounds: self.slabs.bounds.clone(),
+                equilibrium: self.equilibrium,
+                counters: [
+                    self.totals.rebuilds,
+                    self.balance.migrations,
+                    self.balance.rebalances,
+                ],
+                max_damp_number: self.totals.max_damp_number,
+            },
+            store: st,
+            pairs,
+        }
+    }
+
     /// A simulation of the particles in `store` (owned by this rank, for one rank or for a
     /// test), with equal slabs until the first rebuild balances them.
-    pub fn from_store(scene: Scene, store: Store) -> Simulation {
+    pub fn from_store(scene: Scene, mut store: Store) -> Simulation {
         let axis = scene.slab_axis;
         let slabs = Slabs::uniform(axis, scene.box_size[axis], 1);
+        let width = scene.history_width();
+        if store.wall_history_width() != width {
+            store.reset_wall_history(width);
+        }
         Simulation {
+            kernel: forces::kernel(&scene.law, &scene.parts),
+            nlist: NeighborList::new(width),
             slabs,
             balance: Balance::default(),
             report_every: 1,
             local: LocalTotals::default(),
             ghosts: GhostPlan::default(),
             scratch: forces::Scratch::default(),
-            pending_history: Vec::new(),
+            pending_history: PairHistory::new(width),
             restored: false,
             stop_flag: None,
             interrupted: false,
             scene,
             store,
-            nlist: NeighborList::default(),
             step: 0,
             time: 0.0,
             equilibrium: Equilibrium::default(),
@@ -267,14 +238,13 @@ impl Simulation {
             },
             walls: s.components.walls,
             box_size: s.box_size,
-            mu_r: s.material.mu_r,
             stabilise: s.damping == DampingIntegration::Stabilised,
             half_overlap_lever: s.half_overlap_lever,
         }
     }
 
     fn reach(&self) -> f64 {
-        self.scene.vdw_cutoff + self.scene.skin
+        self.scene.gap_cutoff() + self.scene.skin
     }
 
     /// Neighbor list rebuild, with what belongs to it: the checks for finite positions and
@@ -305,32 +275,32 @@ impl Simulation {
             self.slabs = Slabs::uniform(self.slabs.axis, self.slabs.length, p);
         }
         let mut carried = std::mem::take(&mut self.pending_history);
-        let (arrived, moved) = exchange::migrate(
+        let (mut arrived, moved) = exchange::migrate(
             comm,
             &self.slabs,
             &mut self.store,
             &self.nlist.keys,
             &self.nlist.history,
+            self.nlist.width,
         );
-        carried.extend(arrived);
+        carried.append(&mut arrived);
         self.balance.migrations += comm.sum_u64(moved);
         let mut imbalance = Slabs::imbalance(&Slabs::counts(comm, &self.store));
         if imbalance > self.scene.rebalance_tolerance {
             self.slabs = self.slabs.balanced(comm, &self.store);
             // Histories that arrived a moment ago may have to move on with their particle.
-            let mut known: Vec<((u64, u64), Vec3)> = self
-                .nlist
-                .keys
-                .iter()
-                .cloned()
-                .zip(self.nlist.history.iter().cloned())
-                .collect();
-            known.extend(carried.iter().cloned());
-            known.sort_by_key(|e| e.0);
-            known.dedup_by_key(|e| e.0);
-            let (k, h): (Vec<_>, Vec<_>) = known.into_iter().unzip();
-            let (more, moved) = exchange::migrate(comm, &self.slabs, &mut self.store, &k, &h);
-            carried.extend(more);
+            let mut known = self.nlist.histories();
+            known.append(&mut carried.clone());
+            known.sort_dedup();
+            let (mut more, moved) = exchange::migrate(
+                comm,
+                &self.slabs,
+                &mut self.store,
+                &known.keys,
+                &known.values,
+                known.width,
+            );
+            carried.append(&mut more);
             self.balance.migrations += comm.sum_u64(moved);
             self.balance.rebalances += 1;
             imbalance = Slabs::imbalance(&Slabs::counts(comm, &self.store));
@@ -358,46 +328,13 @@ impl Simulation {
     /// Advance `n` steps (or until equilibrium, if the scene stops there); `on_step` is
     /// called after each step with the simulation (for progress output).
     pub fn run(&mut self, comm: &Comm, n: u64, mut on_step: impl FnMut(&Simulation)) -> Result<()> {
-        struct Loop<'a, F: FnMut(&Simulation)> {
-            sim: &'a mut Simulation,
-            comm: &'a Comm,
-            n: u64,
-            on_step: &'a mut F,
-        }
-        impl<F: FnMut(&Simulation)> LawVisitor for Loop<'_, F> {
-            type Output = Result<()>;
-            fn visit<L: ContactLaw, const ROLL: bool>(self, law: &L) -> Result<()> {
-                self.sim
-                    .run_with::<L, ROLL>(law, self.comm, self.n, self.on_step)
-            }
-        }
-        let scene = self.scene.clone();
-        with_law(
-            &scene,
-            Loop {
-                sim: self,
-                comm,
-                n,
-                on_step: &mut on_step,
-            },
-        )
-    }
-
-    fn run_with<L: ContactLaw, const ROLL: bool>(
-        &mut self,
-        law: &L,
-        comm: &Comm,
-        n: u64,
-        on_step: &mut impl FnMut(&Simulation),
-    ) -> Result<()> {
         let p = self.force_params();
         let dt = self.scene.dt;
         let skin = self.scene.skin;
         if self.nlist.builds == 0 {
             self.rebuild(comm)?;
             if !self.restored {
-                self.totals.last = forces::compute::<L, ROLL>(
-                    law,
+                self.totals.last = self.kernel.compute(
                     &p,
                     &mut self.store,
                     &mut self.nlist,
@@ -426,8 +363,7 @@ impl Simulation {
             } else {
                 exchange::update_ghosts(comm, &self.ghosts, &mut self.store);
             }
-            let fs = forces::compute::<L, ROLL>(
-                law,
+            let fs = self.kernel.compute(
                 &p,
                 &mut self.store,
                 &mut self.nlist,
@@ -519,26 +455,17 @@ impl Simulation {
     /// carry the same state as their owners.
     pub fn force_breakdown(&mut self, comm: &Comm) -> Breakdown {
         exchange::update_ghosts(comm, &self.ghosts, &mut self.store);
-        struct B<'a>(&'a mut Simulation);
-        impl LawVisitor for B<'_> {
-            type Output = Breakdown;
-            fn visit<L: ContactLaw, const ROLL: bool>(self, law: &L) -> Breakdown {
-                let p = self.0.force_params();
-                let mut b = Breakdown::default();
-                // Work on a copy: forces and torques of the state stay as integrated.
-                let mut store = self.0.store.clone();
-                forces::compute::<L, ROLL>(
-                    law,
-                    &p,
-                    &mut store,
-                    &mut self.0.nlist,
-                    &mut forces::Scratch::default(),
-                    Some(&mut b),
-                );
-                b
-            }
-        }
-        let scene = self.scene.clone();
-        with_law(&scene, B(self))
+        let p = self.force_params();
+        let mut b = Breakdown::default();
+        // Work on a copy: forces and torques of the state stay as integrated.
+        let mut store = self.store.clone();
+        self.kernel.compute(
+            &p,
+            &mut store,
+            &mut self.nlist,
+            &mut forces::Scratch::default(),
+            Some(&mut b),
+        );
+        b
     }
 }

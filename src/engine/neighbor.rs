@@ -3,13 +3,14 @@
 //! Pairs are stored in canonical orientation (lower global id first) and sorted by
 //! (id_lo, id_hi). Scattering pair forces in that order adds the contributions on every
 //! particle in ascending partner id, whatever the local storage order or the rank count.
-//! The tangential history of a pair lives beside it, keyed by the id pair, and is carried
-//! over by a merge of the sorted keys when the list is rebuilt (LAMMPS `fix neigh/history`).
+//! The contact history of a pair (as many f64 as the contact law keeps, `width`) lives
+//! beside it, keyed by the id pair, and is carried over by a merge of the sorted keys when
+//! the list is rebuilt (LAMMPS `fix neigh/history`).
 //! Correct for polydisperse sizes: a pair is listed when its surface gap is below
 //! `gap_cutoff + skin`, using both radii.
 
-use super::store::Store;
 use crate::physics::Vec3;
+use crate::state::{PairHistory, Store};
 
 #[derive(Debug, Clone, Default)]
 pub struct NeighborList {
@@ -17,8 +18,10 @@ pub struct NeighborList {
     pub pairs: Vec<(u32, u32)>,
     /// Global ids of each pair, the key of its history.
     pub keys: Vec<(u64, u64)>,
-    /// Tangential displacement ξ of each pair (zero while not touching).
-    pub history: Vec<Vec3>,
+    /// History of each pair, `width` values per pair (zero while not touching).
+    pub history: Vec<f64>,
+    /// History values per pair (the contact law's history width).
+    pub width: usize,
     /// Positions of the owned particles at the last build.
     x_at_build: Vec<Vec3>,
     pub builds: u64,
@@ -50,7 +53,7 @@ impl NeighborList {
         box_lo: Vec3,
         box_hi: Vec3,
         reach: f64,
-        carried: &mut Vec<((u64, u64), Vec3)>,
+        carried: &mut PairHistory,
     ) {
         let n = store.len();
         let r_max = store.radius.iter().cloned().fold(0.0, f64::max);
@@ -136,21 +139,14 @@ impl NeighborList {
             .map(|&(i, j)| (store.id[i as usize], store.id[j as usize]))
             .collect();
         let history = if carried.is_empty() {
-            carry_history(&self.keys, &self.history, &keys)
+            carry_history(&self.keys, &self.history, self.width, &keys)
         } else {
             // Copies of one pair's history on two ranks are bitwise equal (both ranks
             // evaluate the pair from the same data), so a duplicate may be dropped.
-            let mut all: Vec<((u64, u64), Vec3)> = self
-                .keys
-                .iter()
-                .cloned()
-                .zip(self.history.iter().cloned())
-                .collect();
+            let mut all = self.histories();
             all.append(carried);
-            all.sort_by_key(|e| e.0);
-            all.dedup_by_key(|e| e.0);
-            let (k, h): (Vec<_>, Vec<_>) = all.into_iter().unzip();
-            carry_history(&k, &h, &keys)
+            all.sort_dedup();
+            carry_history(&all.keys, &all.values, self.width, &keys)
         };
         self.pairs = pairs;
         self.keys = keys;
@@ -160,21 +156,47 @@ impl NeighborList {
     }
 }
 
+impl NeighborList {
+    /// An empty list whose pairs keep `width` history values each.
+    pub fn new(width: usize) -> NeighborList {
+        NeighborList {
+            width,
+            ..NeighborList::default()
+        }
+    }
+
+    /// The history of pair k.
+    pub fn history_of(&self, k: usize) -> &[f64] {
+        &self.history[k * self.width..(k + 1) * self.width]
+    }
+
+    /// Every pair's key and history.
+    pub fn histories(&self) -> PairHistory {
+        PairHistory {
+            width: self.width,
+            keys: self.keys.clone(),
+            values: self.history.clone(),
+        }
+    }
+}
+
 /// Histories for `new_keys` (sorted), taken from (old_keys, old_hist) where the key
-/// matches and zero otherwise. Both key lists are sorted, so this is one merge pass.
+/// matches and zero otherwise; `width` values per key. Both key lists are sorted, so this
+/// is one merge pass.
 pub fn carry_history(
     old_keys: &[(u64, u64)],
-    old_hist: &[Vec3],
+    old_hist: &[f64],
+    width: usize,
     new_keys: &[(u64, u64)],
-) -> Vec<Vec3> {
-    let mut out = vec![Vec3::zeros(); new_keys.len()];
+) -> Vec<f64> {
+    let mut out = vec![0.0; new_keys.len() * width];
     let mut a = 0;
     for (b, key) in new_keys.iter().enumerate() {
         while a < old_keys.len() && old_keys[a] < *key {
             a += 1;
         }
         if a < old_keys.len() && old_keys[a] == *key {
-            out[b] = old_hist[a];
+            out[b * width..(b + 1) * width].copy_from_slice(&old_hist[a * width..(a + 1) * width]);
         }
     }
     out

@@ -8,7 +8,7 @@
 //! changes only the speed, never the result (docs/parallel.md).
 
 use super::Comm;
-use crate::engine::Store;
+use crate::state::Store;
 
 /// Bins of the balance histogram along the slab axis.
 const BALANCE_BINS: usize = 4096;

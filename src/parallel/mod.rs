@@ -228,9 +228,6 @@ fn displacements(counts: &[i32]) -> Vec<i32> {
         .collect()
 }
 
-/// Per-particle rows of one rank: id, then 16 f64 (radius, x, v, ω, vdW, contact).
-const ROW: usize = 16;
-
 impl Comm {
     /// Gather rows of `width` f64 keyed by global id from every rank onto rank 0, sorted
     /// by id (None on the other ranks).
@@ -280,40 +277,45 @@ impl Comm {
         Some((ids, rows))
     }
 
-    /// Gather the owned particles of every rank onto rank 0 (None elsewhere), sorted by id.
+    /// Gather the owned particles of every rank onto rank 0 (None elsewhere), sorted by id:
+    /// the store's final-bed columns (`state::COLUMNS`) and the force split.
     pub fn gather_bed(
         &self,
-        store: &crate::engine::Store,
+        store: &crate::state::Store,
         vdw: &[crate::physics::Vec3],
         contact: &[crate::physics::Vec3],
     ) -> Option<GlobalBed> {
-        use crate::physics::Vec3;
+        use crate::state::Column;
+        use crate::state::{ColumnInfo, Kind, Store};
+        // The id is the key of gather_rows; the other final columns are the row.
+        let pick = |c: &ColumnInfo| c.final_bed && c.kind != Kind::Id;
         let n = store.n_owned;
-        let mut rows = Vec::with_capacity(n * ROW);
-        for k in 0..n {
-            rows.push(store.radius[k]);
-            for v in [
-                &store.x[k],
-                &store.v[k],
-                &store.omega[k],
-                &vdw[k],
-                &contact[k],
-            ] {
-                rows.extend_from_slice(v.as_slice());
-            }
+        let width = store.row_width(pick) + 6;
+        let mut rows = Vec::with_capacity(n * width);
+        for k in 0..n as u32 {
+            store.pack(&[k], pick, &mut rows);
+            rows.extend_from_slice(vdw[k as usize].as_slice());
+            rows.extend_from_slice(contact[k as usize].as_slice());
         }
-        let (ids, rows) = self.gather_rows(&store.id[..n], &rows, ROW)?;
-        let mut bed = GlobalBed::default();
-        let v3 = |r: &[f64], o: usize| Vec3::new(r[o], r[o + 1], r[o + 2]);
-        for (id, r) in ids.into_iter().zip(rows.chunks_exact(ROW)) {
-            bed.id.push(id);
-            bed.radius.push(r[0]);
-            bed.x.push(v3(r, 1));
-            bed.v.push(v3(r, 4));
-            bed.omega.push(v3(r, 7));
-            bed.vdw.push(v3(r, 10));
-            bed.contact.push(v3(r, 13));
+        let (ids, rows) = self.gather_rows(&store.id[..n], &rows, width)?;
+        let mut all = Store::new(0);
+        all.grow(ids.len());
+        all.id = ids;
+        let mut bed = GlobalBed {
+            vdw: vec![Default::default(); all.len()],
+            contact: vec![Default::default(); all.len()],
+            ..GlobalBed::default()
+        };
+        for (k, r) in rows.chunks_exact(width).enumerate() {
+            all.unpack(k, 1, pick, &r[..width - 6]);
+            bed.vdw.unpack(k, &r[width - 6..width - 3]);
+            bed.contact.unpack(k, &r[width - 3..]);
         }
+        bed.id = all.id;
+        bed.radius = all.radius;
+        bed.x = all.x;
+        bed.v = all.v;
+        bed.omega = all.omega;
         Some(bed)
     }
 }

@@ -1,15 +1,25 @@
-//! Contact laws as pure functions (HOOMD's evaluator pattern).
+//! Contact laws assembled from sub-models (LAMMPS' granular sub-models, HOOMD's pure
+//! evaluators).
 //!
-//! A law takes the geometry and kinematics of one contact ([`ContactGeom`]) and the
-//! contact's own history, and returns the forces on particle `i` ([`ContactForce`]) and
-//! the updated history. Laws know nothing of particle stores, neighbor lists or MPI;
-//! the engine owns the loops. Torques are formed by the engine from the tangential force
-//! (Eq 10), rolling friction from `normal_mag` (Eq 9), so each law stays small.
+//! A law is four parts chosen separately: a normal part ([`normal`]), a tangential part
+//! ([`tangential`]), a cohesion part ([`cohesion`]) and a rolling part ([`rolling`]).
+//! [`law::Law`] composes them into one pure function of a contact's geometry and
+//! history; [`registry`] is the one table of part names and presets and turns a scene's
+//! choice into a law compiled for exactly those parts. Parts that are off are zero-sized
+//! types whose code compiles away. Laws know nothing of particle stores, neighbor lists
+//! or MPI; the engine owns the loops. Torques are formed by the engine from the
+//! tangential force (Eq 10), rolling friction from `normal_mag` (Eq 9).
 
-pub mod hertz_history;
+pub mod cohesion;
+pub mod law;
 pub mod material;
-pub mod present;
+pub mod normal;
+pub mod registry;
+pub mod rolling;
+pub mod tangential;
 pub mod vdw;
+
+use material::Material;
 
 pub type Vec3 = nalgebra::Vector3<f64>;
 
@@ -40,7 +50,7 @@ pub struct ContactForce {
     pub normal: Vec3,
     /// Tangential contact force (acts at the contact point: torque -R_i n × F_t).
     pub tangential: Vec3,
-    /// Van der Waals force.
+    /// Cohesion (van der Waals) force.
     pub vdw: Vec3,
     /// |F_n| of the contact, the load of rolling friction (0 when not touching).
     pub normal_mag: f64,
@@ -104,19 +114,89 @@ impl Dashpot {
 /// contact stops instead of rattling).
 pub const DASHPOT_LIMIT: f64 = 0.5;
 
-/// A contact law. `dashpot` says how to scale the dashpot coefficients (see [`Dashpot`]);
-/// `dt` integrates the tangential history.
-pub trait ContactLaw: Sync {
-    /// Whether the law keeps tangential history (compiled out when false).
+/// The history a contact keeps between steps, stored by the engine as `WIDTH` f64 per
+/// contact (neighbor list, wall contacts, migration rows and checkpoints follow it).
+pub trait History: Copy + Default + PartialEq + Send + Sync + 'static {
+    const WIDTH: usize;
+    fn load(s: &[f64]) -> Self;
+    fn save(self, s: &mut [f64]);
+}
+
+/// No history.
+impl History for () {
+    const WIDTH: usize = 0;
+    #[inline(always)]
+    fn load(_: &[f64]) -> Self {}
+    #[inline(always)]
+    fn save(self, _: &mut [f64]) {}
+}
+
+/// One vector (a tangential displacement).
+impl History for Vec3 {
+    const WIDTH: usize = 3;
+    #[inline(always)]
+    fn load(s: &[f64]) -> Self {
+        Vec3::new(s[0], s[1], s[2])
+    }
+    #[inline(always)]
+    fn save(self, s: &mut [f64]) {
+        s[..3].copy_from_slice(self.as_slice());
+    }
+}
+
+/// What the parts of a law are built from: the scene's material and the settings that
+/// belong to the contact law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PartContext {
+    pub material: Material,
+    pub dt: f64,
+    /// The normal dashpot (and the tangential one of the history spring) is on.
+    pub damping: bool,
+    /// Clip the normal contact force at zero (`contact.clip_normal_force`).
+    pub clip: bool,
+    /// Smallest surface gap of the Hamaker force (m).
+    pub vdw_h_min: f64,
+    /// Surface gap beyond which cohesion is zero (m).
+    pub vdw_cutoff: f64,
+    /// Stiffness of the linear normal spring (N/m).
+    pub linear_stiffness: f64,
+}
+
+impl PartContext {
+    /// A context of unit coefficients, for figures that do not depend on them (the
+    /// width of a part's history).
+    pub fn unit() -> PartContext {
+        PartContext {
+            material: Material::new(1.0, 1.0, 0.25, 0.5, 0.5, 0.0, 0.0, 0.0),
+            dt: 1.0,
+            damping: false,
+            clip: false,
+            vdw_h_min: 0.0,
+            vdw_cutoff: 1.0,
+            linear_stiffness: 1.0,
+        }
+    }
+}
+
+/// A complete contact law, as the force loop uses it.
+pub trait ContactLaw: Send + Sync + 'static {
+    /// The history of one contact.
+    type History: History;
+    /// Whether the law has a tangential force (its torque is compiled out when false).
     const TANGENTIAL: bool;
-    /// Whether the law has van der Waals forces beyond contact (compiled out when false).
-    const VDW: bool;
+    /// Whether the law has rolling friction (its loads are compiled out when false).
+    const ROLLING: bool;
     /// Surface gap beyond which the law gives zero force (0 = contact only).
     fn gap_cutoff(&self) -> f64;
     /// Particle–particle contact.
-    fn pair(&self, g: &ContactGeom, history: &mut Vec3, dashpot: &Dashpot) -> ContactForce;
+    fn pair(&self, g: &ContactGeom, history: &mut Self::History, dashpot: &Dashpot)
+        -> ContactForce;
     /// Particle–flat wall contact (R* = R_i, m* = m_i).
-    fn wall(&self, g: &ContactGeom, history: &mut Vec3, dashpot: &Dashpot) -> ContactForce;
+    fn wall(&self, g: &ContactGeom, history: &mut Self::History, dashpot: &Dashpot)
+        -> ContactForce;
+    /// Rolling-friction torque to subtract from a particle with total contact load
+    /// `load` (Σ R_i |F_n|), spin `omega` and inverse moment of inertia `inv_inertia`.
+    fn rolling_torque(&self, load: f64, omega: Vec3, inv_inertia: f64, dt: f64) -> Vec3;
 }
 
 /// Unit vector of `v`, or zero for a zero-length (or non-normalisable) vector.

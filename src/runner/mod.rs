@@ -65,7 +65,7 @@ fn check_ranks(comm: &Comm, scene: &Scene, source: &str) -> Result<()> {
 /// three pair histories per particle (a settled bed's contacts).
 fn checkpoint_need(scene: &Scene) -> u64 {
     let n = scene.count as u64;
-    checkpoint::estimated_bytes(n, 3 * n, scene.config_text.len())
+    checkpoint::estimated_bytes(n, 3 * n, scene.history_width(), scene.config_text.len())
 }
 
 pub fn run(
@@ -125,7 +125,7 @@ pub fn restart(
     }
     let loaded = config::from_text(&ck.header.config, checkpoint, sets)?;
     let scene = Scene::new(&loaded)?;
-    comm.agree(ck.validate(&scene, path))?;
+    comm.agree(checkpoint::validate(&ck, &scene, path))?;
     check_ranks(comm, &scene, checkpoint)?;
     let own_dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
@@ -189,7 +189,7 @@ fn settle(
             "{}: {} particles, model {}, dt {:.3e} s, steps {} to {}, output {}",
             path,
             n_total,
-            scene.model.name(),
+            &scene.model_name,
             scene.dt,
             sim.step,
             max_steps,

@@ -121,11 +121,16 @@ impl Tracer {
                 rows.extend_from_slice(v.as_slice());
             }
             let partner = self.ids.get(pos + 1).copied();
-            let hist = partner
-                .and_then(|p| sim.nlist.keys.binary_search(&(st.id[k], p)).ok())
-                .map(|i| sim.nlist.history[i])
-                .unwrap_or_default();
-            rows.extend_from_slice(hist.as_slice());
+            // The first three history values (the tangential displacement), zeros if none.
+            let mut hist = [0.0; 3];
+            if let Some(i) =
+                partner.and_then(|p| sim.nlist.keys.binary_search(&(st.id[k], p)).ok())
+            {
+                for (h, v) in hist.iter_mut().zip(sim.nlist.history_of(i)) {
+                    *h = *v;
+                }
+            }
+            rows.extend_from_slice(&hist);
         }
         if let Some((ids, rows)) = comm.gather_rows(&ids, &rows, TRACE_ROW) {
             if let Some(out) = self.out.as_mut() {

@@ -80,7 +80,7 @@ fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
     let report = stats::RunStats {
         granpack_version: env!("CARGO_PKG_VERSION").into(),
         config: info.config.into(),
-        model: scene.model.name().into(),
+        model: scene.model_name.clone(),
         particles: stats::SizeReport {
             distribution: scene.config.particles.distribution.clone(),
             count: diam.len(),

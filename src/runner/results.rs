@@ -44,7 +44,7 @@ impl Checkpoints {
 
     /// Write a checkpoint of `sim` (collective), then prune this run's older ones.
     pub(super) fn save(&mut self, comm: &Comm, sim: &Simulation) -> Result<PathBuf> {
-        let path = checkpoint::write(comm, sim, &self.dir, self.timeout_s)?;
+        let path = checkpoint::write(comm, &sim.snapshot(), &self.dir, self.timeout_s)?;
         if !self.own.contains(&path) {
             self.own.push(path.clone());
         }

@@ -4,17 +4,19 @@
 //! [`read`] checks what the file can say about itself: that every dataset is there with
 //! its shape, that all values are finite, radii and masses positive, ids unique and in
 //! range, pair histories between distinct existing ids, step, time and equilibrium state
-//! consistent. [`Loaded::validate`] then checks the file against the scene its stored
-//! config describes: model, dt, particle count, radii within its size distribution, masses
-//! from the density, positions inside the box, the slab axis and bounds.
+//! consistent. [`validate`] then checks the file against the scene its stored config
+//! describes: model, dt, the contact law's history width, particle count, radii within
+//! its size distribution, masses from the density, positions inside the box, the slab
+//! axis and bounds. The particle datasets read are the checkpointed columns of the
+//! store's column table.
 
-use super::{Header, Loaded, FORMAT_VERSION, SCALAR_SETS, VEC_SETS};
+use super::{particle_set, FORMAT_VERSION};
 use crate::config::scene::Distribution;
 use crate::config::Scene;
-use crate::engine::store::N_WALLS;
-use crate::engine::{Equilibrium, Store};
 use crate::error::{Error, Result};
-use crate::physics::Vec3;
+use crate::state::{
+    ColumnInfo, Equilibrium, Header, Kind, PairHistory, Snapshot, Store, COLUMNS, N_WALLS,
+};
 use hdf5::types::VarLenUnicode;
 use std::path::Path;
 
@@ -118,9 +120,13 @@ impl Reader<'_> {
     }
 }
 
+/// Columns whose values must be > 0, and >= 0.
+const POSITIVE: [&str; 2] = ["radius", "mass"];
+const NON_NEGATIVE: [&str; 1] = ["damp_rate"];
+
 /// Read a checkpoint and check everything it says about itself (every rank reads the
 /// whole file). Bad files are input errors naming the dataset.
-pub fn read(path: &Path) -> Result<Loaded> {
+pub fn read(path: &Path) -> Result<Snapshot> {
     if !path.exists() {
         return Err(bad(path, "no such checkpoint file"));
     }
@@ -141,6 +147,36 @@ pub fn read(path: &Path) -> Result<Loaded> {
         ));
     }
     let header = read_header(&r)?;
+    let store = read_particles(&r)?;
+    let pairs = read_pairs(&r, store.len(), store.wall_history_width())?;
+    Ok(Snapshot {
+        header,
+        store,
+        pairs,
+    })
+}
+
+/// History values per wall contact, from the shape of `particles/wall_history` (absent:
+/// a law without history).
+fn history_width(r: &Reader, n: usize) -> Result<usize> {
+    let Ok(d) = r.file.dataset(&particle_set("wall_history")) else {
+        return Ok(0);
+    };
+    match d.shape()[..] {
+        [rows, cols] if rows == n && cols % N_WALLS == 0 => Ok(cols / N_WALLS),
+        _ => Err(bad(
+            r.path,
+            format!(
+                "particles/wall_history: shape {:?}, expected [{n}, {N_WALLS} × the contact law's history width]",
+                d.shape()
+            ),
+        )),
+    }
+}
+
+/// Every checkpointed column, checked, into a store of owned particles.
+fn read_particles(r: &Reader) -> Result<Store> {
+    let path = r.path;
     let n = r.rows("particles/id")?;
     if n == 0 {
         return Err(bad(
@@ -148,6 +184,31 @@ pub fn read(path: &Path) -> Result<Loaded> {
             "particles/id: no particles, a checkpoint holds at least one",
         ));
     }
+    let id = read_ids(r, n)?;
+    let mut store = Store::new(history_width(r, n)?);
+    store.grow(n);
+    store.n_owned = n;
+    for c in COLUMNS
+        .iter()
+        .filter(|c| c.checkpoint && c.kind == Kind::Real)
+    {
+        let w = (c.get)(&store).width();
+        if w == 0 {
+            continue;
+        }
+        let shape: Vec<usize> = if w == 1 { vec![n] } else { vec![n, w] };
+        let v = r.finite(&particle_set(c.name), &shape)?;
+        check_range(path, c, &v, &id)?;
+        (c.get_mut)(&mut store).unpack(0, &v);
+    }
+    store.id = id;
+    store.derive_from(0);
+    Ok(store)
+}
+
+/// `particles/id`: unique, and 0..n.
+fn read_ids(r: &Reader, n: usize) -> Result<Vec<u64>> {
+    let path = r.path;
     let id = r.data::<u64>("particles/id", &[n])?;
     let mut sorted = id.clone();
     sorted.sort_unstable();
@@ -167,76 +228,64 @@ pub fn read(path: &Path) -> Result<Loaded> {
             ),
         ));
     }
-    let scalars: Vec<Vec<f64>> = SCALAR_SETS
-        .iter()
-        .map(|s| r.finite(&format!("particles/{s}"), &[n]))
-        .collect::<Result<_>>()?;
-    let (radius, mass, damp) = (&scalars[0], &scalars[1], &scalars[2]);
-    for (name, v, strict) in [
-        ("radius", radius, true),
-        ("mass", mass, true),
-        ("damp_rate", damp, false),
-    ] {
-        if let Some(k) = v
-            .iter()
-            .position(|&x| if strict { x <= 0.0 } else { x < 0.0 })
-        {
-            return Err(bad(
-                path,
-                format!(
-                    "particles/{name}: row {k} (id {}) holds {:e}, must be {}",
-                    id[k],
-                    v[k],
-                    if strict { "> 0" } else { ">= 0" }
-                ),
-            ));
-        }
+    Ok(id)
+}
+
+/// Radius and mass > 0, damping numbers >= 0.
+fn check_range(path: &Path, c: &ColumnInfo, v: &[f64], id: &[u64]) -> Result<()> {
+    let strict = POSITIVE.contains(&c.name);
+    if !strict && !NON_NEGATIVE.contains(&c.name) {
+        return Ok(());
     }
-    let vecs: Vec<Vec<f64>> = VEC_SETS
+    if let Some(k) = v
         .iter()
-        .map(|s| r.finite(&format!("particles/{s}"), &[n, 3]))
-        .collect::<Result<_>>()?;
-    let walls = r.finite("particles/wall_history", &[n, 3 * N_WALLS])?;
+        .position(|&x| if strict { x <= 0.0 } else { x < 0.0 })
+    {
+        return Err(bad(
+            path,
+            format!(
+                "particles/{}: row {k} (id {}) holds {:e}, must be {}",
+                c.name,
+                id[k],
+                v[k],
+                if strict { "> 0" } else { ">= 0" }
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// `contacts/`: pairs of two distinct existing ids, the lower first, each once.
+fn read_pairs(r: &Reader, n: usize, width: usize) -> Result<PairHistory> {
+    let path = r.path;
     let m = r.rows("contacts/pair_ids")?;
     let pid = r.data::<u64>("contacts/pair_ids", &[m, 2])?;
-    let ph = r.finite("contacts/pair_history", &[m, 3])?;
-
-    let v3 = |v: &[f64], k: usize| Vec3::new(v[3 * k], v[3 * k + 1], v[3 * k + 2]);
-    let mut pairs: Vec<((u64, u64), Vec3)> = (0..m)
-        .map(|k| ((pid[2 * k], pid[2 * k + 1]), v3(&ph, k)))
-        .collect();
-    for (k, ((a, b), _)) in pairs.iter().enumerate() {
-        if a >= b || *b >= n as u64 {
+    let ph = if width > 0 {
+        r.finite("contacts/pair_history", &[m, width])?
+    } else {
+        Vec::new()
+    };
+    let mut pairs = PairHistory::new(width);
+    for k in 0..m {
+        let (a, b) = (pid[2 * k], pid[2 * k + 1]);
+        if a >= b || b >= n as u64 {
             return Err(bad(
                 path,
                 format!("contacts/pair_ids: row {k} holds ({a}, {b}); a pair is two existing ids, the lower first (ids 0 to {})", n - 1),
             ));
         }
+        pairs.push((a, b), &ph[k * width..(k + 1) * width]);
     }
-    pairs.sort_unstable_by_key(|p| p.0);
-    if let Some(w) = pairs.windows(2).find(|w| w[0].0 == w[1].0) {
+    let mut keys = pairs.keys.clone();
+    keys.sort_unstable();
+    if let Some(w) = keys.windows(2).find(|w| w[0] == w[1]) {
         return Err(bad(
             path,
-            format!("contacts/pair_ids: the pair {:?} appears twice", w[0].0),
+            format!("contacts/pair_ids: the pair {:?} appears twice", w[0]),
         ));
     }
-    let mut store = Store::default();
-    for k in 0..n {
-        store.push_owned(id[k], radius[k], mass[k], v3(&vecs[0], k));
-        store.v[k] = v3(&vecs[1], k);
-        store.omega[k] = v3(&vecs[2], k);
-        store.force[k] = v3(&vecs[3], k);
-        store.torque[k] = v3(&vecs[4], k);
-        store.damp_rate[k] = damp[k];
-        for w in 0..N_WALLS {
-            store.wall_history[k][w] = v3(&walls[3 * N_WALLS * k..], w);
-        }
-    }
-    Ok(Loaded {
-        header,
-        store,
-        pairs,
-    })
+    pairs.sort_dedup();
+    Ok(pairs)
 }
 
 fn read_header(r: &Reader) -> Result<Header> {
@@ -309,88 +358,97 @@ fn read_header(r: &Reader) -> Result<Header> {
     Ok(h)
 }
 
-impl Loaded {
-    /// Check the file against `scene`, the scene of its own stored config: the physics the
-    /// config describes must be the physics of the stored state.
-    pub fn validate(&self, scene: &Scene, path: &Path) -> Result<()> {
-        let h = &self.header;
-        if scene.model.name() != h.model || scene.dt != h.dt {
-            return Err(bad(
+/// Check the file's `snap` against `scene`, the scene of its own stored config: the
+/// physics the config describes must be the physics of the stored state.
+pub fn validate(snap: &Snapshot, scene: &Scene, path: &Path) -> Result<()> {
+    let h = &snap.header;
+    if scene.model_name != h.model || scene.dt != h.dt {
+        return Err(bad(
                 path,
                 format!(
                     "inconsistent checkpoint: it was written by model {} with dt {:e}, its config says model {} with dt {:e}",
                     h.model,
                     h.dt,
-                    scene.model.name(),
+                    scene.model_name,
                     scene.dt
                 ),
             ));
-        }
-        let st = &self.store;
-        let n = st.id.len();
-        if n != scene.count {
-            return Err(bad(
+    }
+    let st = &snap.store;
+    let width = scene.history_width();
+    if st.wall_history_width() != width || snap.pairs.width != width {
+        return Err(bad(
                 path,
                 format!(
-                    "particles/id: {n} particles, its config says particles.count = {}",
-                    scene.count
+                    "particles/wall_history: {} values per wall contact, its config's contact law ({}) keeps {width}",
+                    st.wall_history_width(),
+                    scene.law.parts_name()
                 ),
             ));
-        }
-        let b = scene.box_size;
-        for k in 0..n {
-            let (r, x) = (st.radius[k], st.x[k]);
-            // As the engine's lost-particle check: a centre may touch a wall's far side.
-            if !(0..3).all(|a| x[a] > -r && x[a] < b[a] + r) {
-                return Err(bad(
+    }
+    let n = st.id.len();
+    if n != scene.count {
+        return Err(bad(
+            path,
+            format!(
+                "particles/id: {n} particles, its config says particles.count = {}",
+                scene.count
+            ),
+        ));
+    }
+    let b = scene.box_size;
+    for k in 0..n {
+        let (r, x) = (st.radius[k], st.x[k]);
+        // As the engine's lost-particle check: a centre may touch a wall's far side.
+        if !(0..3).all(|a| x[a] > -r && x[a] < b[a] + r) {
+            return Err(bad(
                     path,
                     format!(
                         "particles/position: row {k} (id {}) at ({:.4e}, {:.4e}, {:.4e}) m is outside the box ({:.4e}, {:.4e}, {:.4e}) m",
                         st.id[k], x.x, x.y, x.z, b.x, b.y, b.z
                     ),
                 ));
+        }
+        // The ghost layer is as wide as the largest particle needs: a larger radius
+        // would miss contacts across slab boundaries.
+        let (lo, hi) = match scene.distribution {
+            Distribution::Explicit => {
+                let d = scene.explicit[st.id[k] as usize][0];
+                (d / 2.0, d / 2.0)
             }
-            // The ghost layer is as wide as the largest particle needs: a larger radius
-            // would miss contacts across slab boundaries.
-            let (lo, hi) = match scene.distribution {
-                Distribution::Explicit => {
-                    let d = scene.explicit[st.id[k] as usize][0];
-                    (d / 2.0, d / 2.0)
-                }
-                _ => (scene.min_diameter / 2.0, scene.max_diameter / 2.0),
-            };
-            if r < lo * (1.0 - DERIVED_RTOL) || r > hi * (1.0 + DERIVED_RTOL) {
-                return Err(bad(
+            _ => (scene.min_diameter / 2.0, scene.max_diameter / 2.0),
+        };
+        if r < lo * (1.0 - DERIVED_RTOL) || r > hi * (1.0 + DERIVED_RTOL) {
+            return Err(bad(
                     path,
                     format!(
                         "particles/radius: row {k} (id {}) is {r:e} m, its config's particles give {lo:e} to {hi:e} m",
                         st.id[k]
                     ),
                 ));
-            }
-            let m = scene.material.mass(r);
-            if (st.mass[k] - m).abs() > DERIVED_RTOL * m {
-                return Err(bad(
+        }
+        let m = scene.material.mass(r);
+        if (st.mass[k] - m).abs() > DERIVED_RTOL * m {
+            return Err(bad(
                     path,
                     format!(
                         "particles/mass: row {k} (id {}) is {:e} kg, its radius {r:e} m and particles.density = {} give {m:e} kg",
                         st.id[k], st.mass[k], scene.density
                     ),
                 ));
-            }
         }
-        let axis = h.slab_axis as usize;
-        let len = b[axis];
-        let (first, last) = (h.slab_bounds[0], *h.slab_bounds.last().unwrap_or(&0.0));
-        if first != 0.0 || (last - len).abs() > DERIVED_RTOL * len {
-            return Err(bad(
+    }
+    let axis = h.slab_axis as usize;
+    let len = b[axis];
+    let (first, last) = (h.slab_bounds[0], *h.slab_bounds.last().unwrap_or(&0.0));
+    if first != 0.0 || (last - len).abs() > DERIVED_RTOL * len {
+        return Err(bad(
                 path,
                 format!(
                     "state/slab_bounds: run from {first:e} to {last:e} m, the box along {} runs from 0 to {len:e} m",
                     ["x", "y", "z"][axis]
                 ),
             ));
-        }
-        Ok(())
     }
+    Ok(())
 }

@@ -11,13 +11,11 @@
 //! stays. A watchdog ends the process if a write hangs anyway (a file system that stops
 //! answering): `run.checkpoint_timeout`.
 
-use super::{fault, header_of, name, owned_pair_histories, FORMAT_VERSION, LATEST, VEC_SETS};
-use crate::engine::store::N_WALLS;
-use crate::engine::Simulation;
+use super::{fault, name, particle_set, FORMAT_VERSION, LATEST};
 use crate::error::{Error, Result};
 use crate::io::{space, temp_path};
 use crate::parallel::Comm;
-use crate::physics::Vec3;
+use crate::state::{ColumnInfo, Kind, SnapshotView, Store, COLUMNS};
 use hdf5::types::VarLenUnicode;
 use mpi::traits::AsRaw;
 use std::path::{Path, PathBuf};
@@ -26,17 +24,33 @@ use std::time::{Duration, Instant};
 /// Extra seconds the watchdogs of ranks other than 0 wait.
 const WATCHDOG_GRACE_S: f64 = 3.0;
 
-/// Bytes per particle: id, radius, mass, damp_rate, five vectors, the wall histories.
-const PARTICLE_BYTES: u64 = 8 * (4 + 3 * 5 + 3 * N_WALLS as u64);
-/// Bytes per pair history: two ids and a vector.
-const PAIR_BYTES: u64 = 8 * (2 + 3);
 /// HDF5's own structures (measured: about 10 kB for this layout), with room to spare.
 const METADATA_BYTES: u64 = 16 << 10;
 
-/// Size of a checkpoint of `particles` particles and `pairs` pair histories, whose config
-/// text is `config_len` bytes long.
-pub fn estimated_bytes(particles: u64, pairs: u64, config_len: usize) -> u64 {
-    particles * PARTICLE_BYTES + pairs * PAIR_BYTES + 2 * config_len as u64 + METADATA_BYTES
+/// Checkpointed columns that hold values (a law without history has no wall history).
+fn written(store: &Store) -> impl Iterator<Item = &'static ColumnInfo> + '_ {
+    COLUMNS
+        .iter()
+        .filter(move |c| c.checkpoint && (c.get)(store).width() > 0)
+}
+
+/// Size of a checkpoint of `particles` particles and `pairs` pair histories of a law
+/// with `history_width` values per contact, whose config text is `config_len` bytes long.
+pub fn estimated_bytes(
+    particles: u64,
+    pairs: u64,
+    history_width: usize,
+    config_len: usize,
+) -> u64 {
+    particles * 8 * row_width(&Store::new(history_width)) as u64
+        + pairs * 8 * (2 + history_width) as u64
+        + 2 * config_len as u64
+        + METADATA_BYTES
+}
+
+/// f64 values per particle row of a checkpoint of `store`.
+fn row_width(store: &Store) -> usize {
+    store.row_width(|c| c.checkpoint)
 }
 
 /// What this rank writes, and where its rows start.
@@ -45,58 +59,49 @@ struct Layout {
     n: usize,
     offset: usize,
     total: usize,
-    pairs: Vec<((u64, u64), Vec3)>,
     poffset: usize,
     ptotal: usize,
+    bytes: u64,
 }
 
 impl Layout {
-    fn of(comm: &Comm, sim: &Simulation) -> Layout {
-        let n = sim.store.n_owned;
+    fn of(comm: &Comm, snap: &SnapshotView) -> Layout {
+        let n = snap.store.n_owned;
         // Rows of this rank start after those of the lower ranks.
         let counts = comm.all_gather_u64(n as u64);
-        let pairs = owned_pair_histories(sim);
-        let pcounts = comm.all_gather_u64(pairs.len() as u64);
+        let pcounts = comm.all_gather_u64(snap.pairs.len() as u64);
         let r = comm.rank as usize;
+        let total = counts.iter().sum::<u64>() as usize;
+        let ptotal = pcounts.iter().sum::<u64>() as usize;
         Layout {
             ranks: comm.size as u64,
             n,
             offset: counts[..r].iter().sum::<u64>() as usize,
-            total: counts.iter().sum::<u64>() as usize,
+            total,
             poffset: pcounts[..r].iter().sum::<u64>() as usize,
-            ptotal: pcounts.iter().sum::<u64>() as usize,
-            pairs,
+            ptotal,
+            bytes: estimated_bytes(
+                total as u64,
+                ptotal as u64,
+                snap.pairs.width,
+                snap.header.config.len(),
+            ),
         }
     }
 }
 
-/// Write a checkpoint of `sim` into `dir` (collective) and point `DIR/latest.h5` at it.
+/// Write a checkpoint of `snap` into `dir` (collective) and point `DIR/latest.h5` at it.
 /// On failure no rank has left early, the temporary file is gone and the previous
 /// checkpoint is untouched; every rank returns the same error.
-pub fn write(comm: &Comm, sim: &Simulation, dir: &Path, timeout_s: f64) -> Result<PathBuf> {
+pub fn write(comm: &Comm, snap: &SnapshotView, dir: &Path, timeout_s: f64) -> Result<PathBuf> {
     let started = Instant::now();
-    let path = name(dir, sim.step);
+    let path = name(dir, snap.header.step);
     let tmp = temp_path(&path);
-    let layout = Layout::of(comm, sim);
+    let layout = Layout::of(comm, snap);
     let kept = "earlier checkpoints are kept";
-    let room = if comm.is_root() && fault("no-space-check").is_none() {
-        let bytes = estimated_bytes(
-            layout.total as u64,
-            layout.ptotal as u64,
-            sim.scene.config_text.len(),
-        );
-        space::ensure_room(dir, bytes, |m| {
-            Error::run(format!(
-                "{}: no room for the checkpoint: {m}; {kept}",
-                path.display()
-            ))
-        })
-    } else {
-        Ok(())
-    };
-    comm.agree(room)?;
+    comm.agree(check_room(comm, dir, &path, layout.bytes, kept))?;
     let watchdog = Watchdog::arm(timeout_s, &tmp, &path, comm.is_root());
-    let result = write_file(comm, sim, &layout, &tmp, &path).and_then(|()| {
+    let result = write_file(comm, snap, &layout, &tmp, &path).and_then(|()| {
         comm.agree(if comm.is_root() {
             publish(&tmp, &path, layout.total)
         } else {
@@ -122,6 +127,20 @@ pub fn write(comm: &Comm, sim: &Simulation, dir: &Path, timeout_s: f64) -> Resul
     Ok(path)
 }
 
+/// Rank 0: enough free space on `dir`'s file system for `bytes` (skipped by the
+/// fault-injection test of a full disk met later).
+fn check_room(comm: &Comm, dir: &Path, path: &Path, bytes: u64, kept: &str) -> Result<()> {
+    if !comm.is_root() || fault("no-space-check").is_some() {
+        return Ok(());
+    }
+    space::ensure_room(dir, bytes, |m| {
+        Error::run(format!(
+            "{}: no room for the checkpoint: {m}; {kept}",
+            path.display()
+        ))
+    })
+}
+
 /// Rank 0, once every rank has closed the file: rename it into place, write its sidecar,
 /// move `latest.h5` onto it.
 fn publish(tmp: &Path, path: &Path, particles: usize) -> Result<()> {
@@ -144,7 +163,7 @@ fn publish(tmp: &Path, path: &Path, particles: usize) -> Result<()> {
 }
 
 /// Create, fill, flush and close the file at `tmp` with every rank in step.
-fn write_file(comm: &Comm, sim: &Simulation, l: &Layout, tmp: &Path, path: &Path) -> Result<()> {
+fn write_file(comm: &Comm, snap: &SnapshotView, l: &Layout, tmp: &Path, path: &Path) -> Result<()> {
     let e = |err: hdf5::Error| Error::run(format!("{}: HDF5 error: {err}", path.display()));
     let created = match comm.raw_world() {
         Some(world) => hdf5::FileBuilder::new()
@@ -159,11 +178,7 @@ fn write_file(comm: &Comm, sim: &Simulation, l: &Layout, tmp: &Path, path: &Path
     // HDF5's collective flush desynchronises the ranks there (one fails and moves on, the
     // others wait), which no agreement outside HDF5 can mend.
     let reserved = if comm.is_root() {
-        reserve(
-            tmp,
-            estimated_bytes(l.total as u64, l.ptotal as u64, sim.scene.config_text.len()),
-        )
-        .map_err(|m| {
+        reserve(tmp, l.bytes).map_err(|m| {
             Error::run(format!(
                 "{}: no room for the checkpoint: {m}",
                 path.display()
@@ -174,32 +189,36 @@ fn write_file(comm: &Comm, sim: &Simulation, l: &Layout, tmp: &Path, path: &Path
     };
     let mut outcome = comm.agree(reserved);
     if outcome.is_ok() {
-        outcome = comm.agree(create_datasets(&file, sim, l).map_err(e));
+        outcome = comm.agree(create_datasets(&file, snap, l).map_err(e));
     }
     if outcome.is_ok() {
-        outcome = comm.agree(write_rows(comm, &file, sim, l).map_err(e));
+        outcome = comm.agree(write_rows(comm, &file, snap, l).map_err(e));
     }
     if outcome.is_ok() {
         outcome = comm.agree(file.flush().map_err(e));
     }
     if outcome.is_err() {
-        // Free the disk first: HDF5 writes its structures again when it closes the file.
-        if comm.is_root() {
-            let _ = std::fs::OpenOptions::new()
-                .write(true)
-                .open(tmp)
-                .and_then(|f| f.set_len(0));
-        }
-        comm.barrier();
-        let closed = comm.agree(file.close().map_err(e));
-        if closed.is_err() {
-            // HDF5 cannot close a file after some failed flushes, and would then crash at
-            // MPI_Finalize trying again: the process must end without finalising.
-            space::mark_hdf5_unusable();
-        }
+        abandon(comm, file, tmp, e);
         return outcome;
     }
     comm.agree(file.close().map_err(e))
+}
+
+/// Close a file whose writing failed, on every rank together.
+fn abandon(comm: &Comm, file: hdf5::File, tmp: &Path, e: impl Fn(hdf5::Error) -> Error) {
+    // Free the disk first: HDF5 writes its structures again when it closes the file.
+    if comm.is_root() {
+        let _ = std::fs::OpenOptions::new()
+            .write(true)
+            .open(tmp)
+            .and_then(|f| f.set_len(0));
+    }
+    comm.barrier();
+    if comm.agree(file.close().map_err(e)).is_err() {
+        // HDF5 cannot close a file after some failed flushes, and would then crash at
+        // MPI_Finalize trying again: the process must end without finalising.
+        space::mark_hdf5_unusable();
+    }
 }
 
 /// [`space::reserve`], skipped in the fault-injection test of a full disk met inside HDF5.
@@ -216,8 +235,40 @@ fn text(s: &str) -> VarLenUnicode {
 }
 
 /// Attributes and empty datasets (collective: the same calls on every rank).
-fn create_datasets(file: &hdf5::File, sim: &Simulation, l: &Layout) -> hdf5::Result<()> {
-    let h = header_of(sim);
+fn create_datasets(file: &hdf5::File, snap: &SnapshotView, l: &Layout) -> hdf5::Result<()> {
+    write_attributes(file, snap, l)?;
+    let h = &snap.header;
+    let state = file.create_group("state")?;
+    state.new_dataset::<u64>().shape(3).create("equilibrium")?;
+    state.new_dataset::<u64>().shape(3).create("counters")?;
+    state
+        .new_dataset::<f64>()
+        .shape(h.slab_bounds.len())
+        .create("slab_bounds")?;
+    let g = file.create_group("particles")?;
+    for c in written(snap.store) {
+        let w = (c.get)(snap.store).width();
+        let name = c.name;
+        match (c.kind, w) {
+            (Kind::Id, _) => g.new_dataset::<u64>().shape(l.total).create(name)?,
+            (Kind::Real, 1) => g.new_dataset::<f64>().shape(l.total).create(name)?,
+            (Kind::Real, w) => g.new_dataset::<f64>().shape((l.total, w)).create(name)?,
+        };
+    }
+    let c = file.create_group("contacts")?;
+    c.new_dataset::<u64>()
+        .shape((l.ptotal, 2))
+        .create("pair_ids")?;
+    if snap.pairs.width > 0 {
+        c.new_dataset::<f64>()
+            .shape((l.ptotal, snap.pairs.width))
+            .create("pair_history")?;
+    }
+    Ok(())
+}
+
+fn write_attributes(file: &hdf5::File, snap: &SnapshotView, l: &Layout) -> hdf5::Result<()> {
+    let h = &snap.header;
     for (name, v) in [
         ("config", h.config.as_str()),
         ("model", h.model.as_str()),
@@ -242,36 +293,11 @@ fn create_datasets(file: &hdf5::File, sim: &Simulation, l: &Layout) -> hdf5::Res
     ] {
         file.new_attr::<f64>().create(name)?.write_scalar(&v)?;
     }
-    let state = file.create_group("state")?;
-    state.new_dataset::<u64>().shape(3).create("equilibrium")?;
-    state.new_dataset::<u64>().shape(3).create("counters")?;
-    state
-        .new_dataset::<f64>()
-        .shape(h.slab_bounds.len())
-        .create("slab_bounds")?;
-    let g = file.create_group("particles")?;
-    g.new_dataset::<u64>().shape(l.total).create("id")?;
-    for name in super::SCALAR_SETS {
-        g.new_dataset::<f64>().shape(l.total).create(name)?;
-    }
-    for name in VEC_SETS {
-        g.new_dataset::<f64>().shape((l.total, 3)).create(name)?;
-    }
-    g.new_dataset::<f64>()
-        .shape((l.total, 3 * N_WALLS))
-        .create("wall_history")?;
-    let c = file.create_group("contacts")?;
-    c.new_dataset::<u64>()
-        .shape((l.ptotal, 2))
-        .create("pair_ids")?;
-    c.new_dataset::<f64>()
-        .shape((l.ptotal, 3))
-        .create("pair_history")?;
     Ok(())
 }
 
 /// This rank's rows, independent writes. Rank 0 also writes the small state datasets.
-fn write_rows(comm: &Comm, file: &hdf5::File, sim: &Simulation, l: &Layout) -> hdf5::Result<()> {
+fn write_rows(comm: &Comm, file: &hdf5::File, snap: &SnapshotView, l: &Layout) -> hdf5::Result<()> {
     if fault("write-error-on-rank").and_then(|r| r.parse().ok()) == Some(comm.rank) {
         return Err(hdf5::Error::from(format!(
             "{}: injected write error on rank {}",
@@ -279,49 +305,12 @@ fn write_rows(comm: &Comm, file: &hdf5::File, sim: &Simulation, l: &Layout) -> h
             comm.rank
         )));
     }
-    let h = header_of(sim);
     if comm.is_root() {
-        let eq = [
-            h.equilibrium.calm_steps,
-            h.equilibrium.reached_at.is_some() as u64,
-            h.equilibrium.reached_at.unwrap_or(0),
-        ];
-        file.dataset("state/equilibrium")?.write_raw(&eq)?;
-        file.dataset("state/counters")?.write_raw(&h.counters)?;
-        file.dataset("state/slab_bounds")?
-            .write_raw(&h.slab_bounds)?;
+        write_state(file, snap)?;
     }
-    let st = &sim.store;
-    let (o, n) = (l.offset, l.n);
-    if n > 0 {
-        file.dataset("particles/id")?
-            .write_slice(&st.id[..n], o..o + n)?;
-        for (name, v) in super::SCALAR_SETS
-            .iter()
-            .zip([&st.radius, &st.mass, &st.damp_rate])
-        {
-            file.dataset(&format!("particles/{name}"))?
-                .write_slice(&v[..n], o..o + n)?;
-        }
-        for (name, data) in VEC_SETS
-            .iter()
-            .zip([&st.x, &st.v, &st.omega, &st.force, &st.torque])
-        {
-            let flat: Vec<f64> = data[..n].iter().flat_map(|v| [v.x, v.y, v.z]).collect();
-            let view = ndarray::ArrayView2::from_shape((n, 3), &flat).expect("n x 3");
-            file.dataset(&format!("particles/{name}"))?
-                .write_slice(view, (o..o + n, ..))?;
-        }
-        let flat: Vec<f64> = st.wall_history[..n]
-            .iter()
-            .flat_map(|w| w.iter().flat_map(|v| [v.x, v.y, v.z]))
-            .collect();
-        let view = ndarray::ArrayView2::from_shape((n, 3 * N_WALLS), &flat).expect("n x 18");
-        file.dataset("particles/wall_history")?
-            .write_slice(view, (o..o + n, ..))?;
-    }
+    write_particles(file, snap.store, l)?;
     if let Some(at) = fault("abort-during-checkpoint") {
-        if at.is_empty() || at.parse() == Ok(sim.step) {
+        if at.is_empty() || at.parse() == Ok(snap.header.step) {
             log::error!(
                 "{}: aborting during the checkpoint write (fault injection)",
                 super::FAULT_ENV
@@ -329,14 +318,61 @@ fn write_rows(comm: &Comm, file: &hdf5::File, sim: &Simulation, l: &Layout) -> h
             std::process::abort();
         }
     }
-    let (po, pn) = (l.poffset, l.pairs.len());
-    if pn > 0 {
-        let ids: Vec<u64> = l.pairs.iter().flat_map(|(k, _)| [k.0, k.1]).collect();
-        let hs: Vec<f64> = l.pairs.iter().flat_map(|(_, v)| [v.x, v.y, v.z]).collect();
-        let ids = ndarray::ArrayView2::from_shape((pn, 2), &ids).expect("m x 2");
-        let hs = ndarray::ArrayView2::from_shape((pn, 3), &hs).expect("m x 3");
-        file.dataset("contacts/pair_ids")?
-            .write_slice(ids, (po..po + pn, ..))?;
+    write_pairs(file, snap, l)
+}
+
+fn write_state(file: &hdf5::File, snap: &SnapshotView) -> hdf5::Result<()> {
+    let h = &snap.header;
+    let eq = [
+        h.equilibrium.calm_steps,
+        h.equilibrium.reached_at.is_some() as u64,
+        h.equilibrium.reached_at.unwrap_or(0),
+    ];
+    file.dataset("state/equilibrium")?.write_raw(&eq)?;
+    file.dataset("state/counters")?.write_raw(&h.counters)?;
+    file.dataset("state/slab_bounds")?.write_raw(&h.slab_bounds)
+}
+
+/// The owned rows of every checkpointed column at this rank's offset.
+fn write_particles(file: &hdf5::File, st: &Store, l: &Layout) -> hdf5::Result<()> {
+    let (o, n) = (l.offset, l.n);
+    if n == 0 {
+        return Ok(());
+    }
+    let mut values = Vec::new();
+    for c in written(st) {
+        let col = (c.get)(st);
+        let w = col.width();
+        values.clear();
+        col.pack_range(0, n, &mut values);
+        let d = file.dataset(&particle_set(c.name))?;
+        match (c.kind, w) {
+            (Kind::Id, _) => {
+                let ids: Vec<u64> = values.iter().map(|v| v.to_bits()).collect();
+                d.write_slice(&ids, o..o + n)?
+            }
+            (Kind::Real, 1) => d.write_slice(&values, o..o + n)?,
+            (Kind::Real, w) => {
+                let view = ndarray::ArrayView2::from_shape((n, w), &values).expect("n x w");
+                d.write_slice(view, (o..o + n, ..))?
+            }
+        }
+    }
+    Ok(())
+}
+
+fn write_pairs(file: &hdf5::File, snap: &SnapshotView, l: &Layout) -> hdf5::Result<()> {
+    let p = &snap.pairs;
+    let (po, pn) = (l.poffset, p.len());
+    if pn == 0 {
+        return Ok(());
+    }
+    let ids: Vec<u64> = p.keys.iter().flat_map(|k| [k.0, k.1]).collect();
+    let ids = ndarray::ArrayView2::from_shape((pn, 2), &ids).expect("m x 2");
+    file.dataset("contacts/pair_ids")?
+        .write_slice(ids, (po..po + pn, ..))?;
+    if p.width > 0 {
+        let hs = ndarray::ArrayView2::from_shape((pn, p.width), &p.values).expect("m x w");
         file.dataset("contacts/pair_history")?
             .write_slice(hs, (po..po + pn, ..))?;
     }

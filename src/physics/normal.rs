@@ -1,0 +1,270 @@
+//! Normal parts: the elastic force and dashpot along the contact normal.
+//!
+//! - [`HertzViscoelastic`], the paper's Eqs 2–3: F_n = K_n δ - 1.5 γ K_n v_n,
+//!   K_n = 4/3 Y* sqrt(R* δ).
+//! - [`HertzRestitution`], LIGGGHTS' `model hertz` (Eq 13): F_n = k_n δ - γ_n v_n,
+//!   k_n = 4/3 Y* sqrt(R* δ), γ_n = -2 sqrt(5/6) β sqrt(S_n m*), S_n = 2 Y* sqrt(R* δ),
+//!   β = ln e / sqrt(ln² e + π²).
+//! - [`LinearSpringDashpot`], LAMMPS' `hooke` with `damping coeff_restitution`:
+//!   F_n = k_n δ - c v_n, c = 2 ζ sqrt(k_n m*), ζ = -ln e / sqrt(π² + ln² e), so that a
+//!   free collision lasts π/ω_d (ω_d = sqrt(k_n/m*) sqrt(1 - ζ²)) and rebounds with e.
+//!
+//! A part returns the elastic force and the nominal dashpot coefficient; the law scales
+//! the dashpot for stability and clips (`law::Law`), so every part is integrated alike.
+
+use super::{ContactGeom, PartContext};
+use std::f64::consts::PI;
+
+/// Elastic force magnitude and nominal dashpot coefficient of one overlapping contact.
+#[derive(Debug, Clone, Copy)]
+pub struct NormalForce {
+    /// k δ (N), along n.
+    pub elastic: f64,
+    /// c (kg/s): the dashpot force is -c v_n.
+    pub c: f64,
+}
+
+/// Figures of a normal part for `granpack check` and the time-step check.
+pub trait NormalInfo {
+    /// Overlap at which the elastic force carries `load` (N).
+    fn overlap_under(&self, load: f64, r_eff: f64) -> f64;
+    /// Nominal dashpot coefficient at `overlap` (0 with the dashpot off).
+    fn damping_at(&self, r_eff: f64, m_eff: f64, overlap: f64) -> f64;
+    /// Damping ratio ζ of a contact at `overlap`, and what it follows from.
+    fn damping_ratio(&self, r_eff: f64, m_eff: f64, overlap: f64) -> (f64, String);
+    /// `granpack check` rows on the time step, for the smallest particle (radius, mass).
+    fn time_step_rows(&self, dt: f64, r_min: f64, m_min: f64) -> Vec<(String, String)>;
+    /// Why `dt` is too long for this law (None if it is not).
+    fn time_step_error(&self, dt: f64, r_min: f64, m_min: f64) -> Option<String>;
+}
+
+/// A normal part as the force loop uses it.
+pub trait NormalPart: NormalInfo + Copy + Send + Sync + 'static {
+    fn new(c: &PartContext) -> Self;
+    /// Force of a contact with overlap `delta` > 0.
+    fn force(&self, g: &ContactGeom, delta: f64) -> NormalForce;
+}
+
+/// Overlap of a Hertz contact under `load`: load = 4/3 Y* sqrt(R*) δ^{3/2}.
+fn hertz_overlap(load: f64, y_eff: f64, r_eff: f64) -> f64 {
+    (load / (4.0 / 3.0 * y_eff * r_eff.sqrt())).powf(2.0 / 3.0)
+}
+
+/// The Rayleigh-time rows and check shared by the Hertz parts.
+fn rayleigh_rows(c: &PartContext, dt: f64, r_min: f64) -> Vec<(String, String)> {
+    let t_r = c.material.rayleigh_time(r_min);
+    vec![
+        (
+            "Rayleigh time (smallest particle)".into(),
+            format!("{t_r:.4e} s"),
+        ),
+        ("dt / T_R".into(), format!("{:.4}", dt / t_r)),
+    ]
+}
+
+fn rayleigh_error(c: &PartContext, dt: f64, r_min: f64) -> Option<String> {
+    let t_r = c.material.rayleigh_time(r_min);
+    (dt > t_r).then(|| {
+        format!(
+            "{dt:e} s is above the Rayleigh limit {t_r:.3e} s of the smallest particle (d = {:.3e} m); use dt <= {:.2e} s (0.2 T_R)",
+            2.0 * r_min,
+            0.2 * t_r
+        )
+    })
+}
+
+/// ζ = -ln e / sqrt(π² + ln² e): the damping ratio of a linear oscillator that rebounds
+/// with restitution e.
+pub fn restitution_damping_ratio(e: f64) -> f64 {
+    let l = e.ln();
+    -l / (PI * PI + l * l).sqrt()
+}
+
+/// The paper's Hertz contact with viscoelastic damping γ (`material.damping_time`).
+#[derive(Debug, Clone, Copy)]
+pub struct HertzViscoelastic {
+    ctx: PartContext,
+    y_eff: f64,
+    /// 1.5 γ, zero when the dashpot is off.
+    gamma15: f64,
+}
+
+impl NormalPart for HertzViscoelastic {
+    fn new(c: &PartContext) -> Self {
+        HertzViscoelastic {
+            ctx: *c,
+            y_eff: c.material.y_eff,
+            gamma15: if c.damping {
+                1.5 * c.material.gamma
+            } else {
+                0.0
+            },
+        }
+    }
+
+    #[inline(always)]
+    fn force(&self, g: &ContactGeom, delta: f64) -> NormalForce {
+        let kn = 4.0 / 3.0 * self.y_eff * (g.r_eff * delta).sqrt();
+        NormalForce {
+            elastic: kn * delta,
+            c: self.gamma15 * kn,
+        }
+    }
+}
+
+impl NormalInfo for HertzViscoelastic {
+    fn overlap_under(&self, load: f64, r_eff: f64) -> f64 {
+        hertz_overlap(load, self.y_eff, r_eff)
+    }
+    fn damping_at(&self, r_eff: f64, _m_eff: f64, overlap: f64) -> f64 {
+        self.gamma15 * 4.0 / 3.0 * self.y_eff * (r_eff * overlap).sqrt()
+    }
+    fn damping_ratio(&self, r_eff: f64, m_eff: f64, overlap: f64) -> (f64, String) {
+        // Tangent stiffness of Hertz dF/dδ = 2 Y* sqrt(R* δ).
+        let k = 2.0 * self.y_eff * (r_eff * overlap).sqrt();
+        (
+            self.gamma15 / 3.0 * (k / m_eff).sqrt(),
+            "(γ/2)·sqrt(k/m*)".into(),
+        )
+    }
+    fn time_step_rows(&self, dt: f64, r_min: f64, _m_min: f64) -> Vec<(String, String)> {
+        rayleigh_rows(&self.ctx, dt, r_min)
+    }
+    fn time_step_error(&self, dt: f64, r_min: f64, _m_min: f64) -> Option<String> {
+        rayleigh_error(&self.ctx, dt, r_min)
+    }
+}
+
+/// LIGGGHTS' Hertz contact with a restitution-based dashpot.
+#[derive(Debug, Clone, Copy)]
+pub struct HertzRestitution {
+    ctx: PartContext,
+    y_eff: f64,
+    /// -2 sqrt(5/6) β (≥ 0), zero when the dashpot is off.
+    damp_factor: f64,
+}
+
+impl NormalPart for HertzRestitution {
+    fn new(c: &PartContext) -> Self {
+        HertzRestitution {
+            ctx: *c,
+            y_eff: c.material.y_eff,
+            damp_factor: if c.damping {
+                -2.0 * (5.0f64 / 6.0).sqrt() * c.material.beta
+            } else {
+                0.0
+            },
+        }
+    }
+
+    #[inline(always)]
+    fn force(&self, g: &ContactGeom, delta: f64) -> NormalForce {
+        let root = (g.r_eff * delta).sqrt();
+        let kn = 4.0 / 3.0 * self.y_eff * root;
+        let s_n = 2.0 * self.y_eff * root;
+        NormalForce {
+            elastic: kn * delta,
+            c: self.damp_factor * (s_n * g.m_eff).sqrt(),
+        }
+    }
+}
+
+impl NormalInfo for HertzRestitution {
+    fn overlap_under(&self, load: f64, r_eff: f64) -> f64 {
+        hertz_overlap(load, self.y_eff, r_eff)
+    }
+    fn damping_at(&self, r_eff: f64, m_eff: f64, overlap: f64) -> f64 {
+        let s_n = 2.0 * self.y_eff * (r_eff * overlap).sqrt();
+        self.damp_factor * (s_n * m_eff).sqrt()
+    }
+    fn damping_ratio(&self, _r_eff: f64, _m_eff: f64, _overlap: f64) -> (f64, String) {
+        (
+            self.damp_factor / 2.0,
+            format!("from e = {}", self.ctx.material.restitution),
+        )
+    }
+    fn time_step_rows(&self, dt: f64, r_min: f64, _m_min: f64) -> Vec<(String, String)> {
+        rayleigh_rows(&self.ctx, dt, r_min)
+    }
+    fn time_step_error(&self, dt: f64, r_min: f64, _m_min: f64) -> Option<String> {
+        rayleigh_error(&self.ctx, dt, r_min)
+    }
+}
+
+/// Linear spring–dashpot (LAMMPS `hooke`), stiffness `contact.linear_stiffness`,
+/// dashpot from `material.restitution`.
+#[derive(Debug, Clone, Copy)]
+pub struct LinearSpringDashpot {
+    ctx: PartContext,
+    k: f64,
+    /// 2 ζ, zero when the dashpot is off.
+    two_zeta: f64,
+}
+
+/// Steps a linear contact must last at least (the run is refused below).
+pub const LINEAR_MIN_STEPS: f64 = 10.0;
+
+impl LinearSpringDashpot {
+    /// Duration π/ω_d of a free contact of effective mass `m_eff`.
+    pub fn contact_time(&self, m_eff: f64) -> f64 {
+        let zeta = self.two_zeta / 2.0;
+        PI / ((self.k / m_eff).sqrt() * (1.0 - zeta * zeta).sqrt())
+    }
+}
+
+impl NormalPart for LinearSpringDashpot {
+    fn new(c: &PartContext) -> Self {
+        LinearSpringDashpot {
+            ctx: *c,
+            k: c.linear_stiffness,
+            two_zeta: if c.damping {
+                2.0 * restitution_damping_ratio(c.material.restitution)
+            } else {
+                0.0
+            },
+        }
+    }
+
+    #[inline(always)]
+    fn force(&self, g: &ContactGeom, delta: f64) -> NormalForce {
+        NormalForce {
+            elastic: self.k * delta,
+            c: self.two_zeta * (self.k * g.m_eff).sqrt(),
+        }
+    }
+}
+
+impl NormalInfo for LinearSpringDashpot {
+    fn overlap_under(&self, load: f64, _r_eff: f64) -> f64 {
+        load / self.k
+    }
+    fn damping_at(&self, _r_eff: f64, m_eff: f64, _overlap: f64) -> f64 {
+        self.two_zeta * (self.k * m_eff).sqrt()
+    }
+    fn damping_ratio(&self, _r_eff: f64, _m_eff: f64, _overlap: f64) -> (f64, String) {
+        (
+            self.two_zeta / 2.0,
+            format!("from e = {}", self.ctx.material.restitution),
+        )
+    }
+    fn time_step_rows(&self, dt: f64, _r_min: f64, m_min: f64) -> Vec<(String, String)> {
+        let t_c = self.contact_time(m_min / 2.0);
+        vec![
+            (
+                "contact time π/ω_d (lightest pair)".into(),
+                format!("{t_c:.4e} s"),
+            ),
+            ("dt / t_c".into(), format!("{:.4}", dt / t_c)),
+        ]
+    }
+    fn time_step_error(&self, dt: f64, r_min: f64, m_min: f64) -> Option<String> {
+        let t_c = self.contact_time(m_min / 2.0);
+        (dt > t_c / LINEAR_MIN_STEPS).then(|| {
+            format!(
+                "{dt:e} s resolves the contact time π/ω_d = {t_c:.3e} s of the lightest pair (d = {:.3e} m) in fewer than {LINEAR_MIN_STEPS} steps; use dt <= {:.2e} s (t_c/50)",
+                2.0 * r_min,
+                t_c / 50.0
+            )
+        })
+    }
+}
