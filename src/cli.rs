@@ -1,4 +1,4 @@
-//! The command line: `granpack run|check CONFIG [--out DIR] [--overwrite] [--set k=v ...]`.
+//! The command line: `granpack run|check|restart|collide|analyse ...` (see [`USAGE`]).
 //!
 //! Parsing only; the work is in [`crate::runner`]. Every mistake is one line and exit 2.
 
