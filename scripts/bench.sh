@@ -6,6 +6,9 @@
 #  2. granpack, present model (the paper's), 1 and 2 ranks.
 # Prints particle-steps/s of each and the ratios, measured in one run.
 # BENCH_STEPS (default 200000: pouring and settling of the whole bed).
+# BENCH_BASELINE=/path/to/granpack: also run that build right after each granpack case
+#   on 1 rank and print this build / baseline (two builds side by side in one run).
+# BENCH_SECTIONS (default "hh present checkpoints"): which sections to run.
 set -euo pipefail
 source "$(dirname "$0")/env.sh"
 "$ROOT/scripts/setup.sh"
@@ -20,9 +23,11 @@ stat() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))[sys.arg
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)"
 echo "steps: $STEPS, particles: $N"
 
-run_gp() { # ranks, name, extra --set args...
+SECTIONS="${BENCH_SECTIONS:-hh present checkpoints}"
+section() { [[ " $SECTIONS " == *" $1 "* ]]; }
+run_gp() { # ranks, name, extra --set args...  (GP_BIN: the binary, default this build)
   local ranks="$1" name="$2"; shift 2
-  RUST_LOG=warn mpirun -n "$ranks" target/release/granpack run configs/default.toml --out "$TMP/$name" \
+  RUST_LOG=warn mpirun -n "$ranks" "${GP_BIN:-target/release/granpack}" run configs/default.toml --out "$TMP/$name" \
     --set run.max_steps="$STEPS" --set run.stop_at_equilibrium=false "$@" >/dev/null
   stat "$TMP/$name/stats.json" particle_steps_per_second
 }
@@ -39,7 +44,18 @@ run_lig() { # ranks
   python3 -c "print($STEPS*$N/$t)"
 }
 
+# This build against BENCH_BASELINE on one case, the two runs back to back.
+baseline() { # label, value of this build, name, extra --set args...
+  local label="$1" mine="$2" name="$3"; shift 3
+  [ -n "${BENCH_BASELINE:-}" ] || return 0
+  local base
+  base=$(GP_BIN="$BENCH_BASELINE" run_gp 1 "base-$name" "$@")
+  printf 'baseline  %-20s : %.4g particle-steps/s; this build / baseline %s\n' "$label" "$base" "$(ratio "$mine" "$base")"
+}
+
+if section hh; then
 HH1=$(run_gp 1 hh1 --set contact.model=hertz_history)
+baseline "hertz_history 1 rank" "$HH1" hh1 --set contact.model=hertz_history
 HH2=$(run_gp 2 hh2 --set contact.model=hertz_history)
 printf 'granpack  hertz_history 1 rank  : %.4g particle-steps/s\n' "$HH1"
 printf 'granpack  hertz_history 2 ranks : %.4g particle-steps/s  (speed-up %s)\n' "$HH2" "$(ratio "$HH2" "$HH1")"
@@ -53,11 +69,17 @@ if command -v liggghts >/dev/null && [ -f "$LIG_IN" ]; then
 else
   echo "LIGGGHTS not installed: no ratio (GRANPACK_WITH_LIGGGHTS=1 scripts/setup.sh)"
 fi
+fi
 
+if section present; then
 P1=$(run_gp 1 p1)
+baseline "present 1 rank" "$P1" p1
 P2=$(run_gp 2 p2)
 printf 'granpack  present       1 rank  : %.4g particle-steps/s\n' "$P1"
 printf 'granpack  present       2 ranks : %.4g particle-steps/s  (speed-up %s)\n' "$P2" "$(ratio "$P2" "$P1")"
+fi
+
+section checkpoints || exit 0
 
 # Checkpoints: write and read times on 2 ranks, and the cost of a cadence.
 ck_times() { # name, particles -> "write_s read_s"
