@@ -1,13 +1,16 @@
-//! Output files and the results folder: final.h5 (HDF5), stats.json, checkpoints, and the
-//! rules that keep a user's earlier results: a folder holding granpack output is refused
-//! unless `--overwrite`, files are written under temporary names and renamed, and the
-//! pair final.h5 + stats.json is replaced together or not at all.
+//! Output files and the results folder: final.h5 (HDF5), stats.json, checkpoints, the
+//! side outputs series.csv and trace.txt, and the rules that keep a user's earlier
+//! results: a folder holding granpack output is refused unless `--overwrite`, files are
+//! written under temporary names and renamed, and the pair final.h5 + stats.json is
+//! replaced together or not at all.
 
 pub mod checkpoint;
 pub mod hdf5_out;
 pub mod particles;
+pub mod series;
 pub mod space;
 pub mod stats;
+pub mod trace;
 pub mod xdmf;
 
 use crate::error::{Error, Result};

@@ -1,26 +1,29 @@
 //! What the commands do: `check`, `run` and `restart` (load, validate, settle) here; the
 //! end of a run (measure, write, summary) in [`report`]; the results folder and the run's
-//! own checkpoints in [`results`]; `analyse` and `collide` in [`tools`]; the run's side
-//! outputs (series.csv, trace.txt) in [`outputs`].
+//! own checkpoints in [`results`]; `analyse` and `collide` in [`tools`]. The run's side
+//! outputs (series.csv, trace.txt) are written by [`crate::io::series`] and
+//! [`crate::io::trace`] from what the runner hands them.
 //!
 //! Collective on every rank: each rank reads the same scene, so input errors are seen
 //! by all of them alike; rank 0 alone logs, checks the output folder and writes files.
 
-mod outputs;
 mod report;
 mod results;
 mod tools;
 
-use outputs::{Series, Tracer};
 use results::Checkpoints;
 pub use tools::{analyse, collide};
 
 use crate::config::{self, Scene};
 use crate::engine::Simulation;
 use crate::error::{Error, Result};
+use crate::io::series::{self, Series};
+use crate::io::trace::{self, Tracer};
 use crate::io::{checkpoint, FolderUse};
 use crate::parallel::Comm;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 use std::time::Instant;
 
 pub fn load_scene(path: &str, sets: &[String]) -> Result<Scene> {
@@ -170,21 +173,192 @@ const CLOCK_CHECK_STEPS: u64 = 100;
 /// earlier run's checkpoints are removed.
 fn settle(
     comm: &Comm,
-    mut sim: Simulation,
+    sim: Simulation,
     path: &str,
     out_dir: &Path,
     replaces: bool,
     t0: Instant,
 ) -> Result<()> {
-    let scene = sim.scene.clone();
-    let n_total = comm.sum_u64(sim.store.n_owned as u64);
-    let max_steps = scene.max_steps;
-    let log_every = if scene.log_every > 0 {
-        scene.log_every
-    } else {
-        (max_steps / 50).max(1000)
-    };
+    let mut settling = Settling::start(comm, sim, path, out_dir, t0)?;
+    settling.step_to_end()?;
+    settling.finish(replaces)
+}
+
+/// A run being settled: the simulation, its checkpoints and outputs, and its clocks.
+struct Settling<'a> {
+    comm: &'a Comm,
+    sim: Simulation,
+    scene: Scene,
+    /// The config (or checkpoint) the run was started from, and its results folder.
+    path: &'a str,
+    out_dir: &'a Path,
+    log_every: u64,
+    checkpoints: Checkpoints,
+    progress: Progress,
+    tracer: Tracer,
+    series: Series,
+    /// When the command started; the first step and the wall clock of the stepping.
+    t0: Instant,
+    first_step: u64,
+    t_run: Instant,
+    last_checkpoint: Instant,
+}
+
+impl<'a> Settling<'a> {
+    /// Log the run, install the stop signals, open series.csv and trace.txt.
+    fn start(
+        comm: &'a Comm,
+        mut sim: Simulation,
+        path: &'a str,
+        out_dir: &'a Path,
+        t0: Instant,
+    ) -> Result<Settling<'a>> {
+        let scene = sim.scene.clone();
+        let n_total = comm.sum_u64(sim.store.n_owned as u64);
+        let log_every = log_every(&scene);
+        log_start(comm, &sim, n_total, path, out_dir);
+        sim.stop_flag = Some(stop_on_signals()?);
+        sim.report_every = log_every;
+        let run = &scene.config.run;
+        let checkpoints = Checkpoints::new(
+            out_dir,
+            run.checkpoint_keep as usize,
+            run.checkpoint_timeout,
+        );
+        let t_run = Instant::now();
+        let first_step = sim.step;
+        let progress = Progress::new(n_total, scene.max_steps, sim.step);
+        let last_checkpoint = Instant::now();
+        let (tracer, series) = open_side_outputs(comm, &scene, out_dir, sim.step == 0)?;
+        Ok(Settling {
+            comm,
+            sim,
+            scene,
+            path,
+            out_dir,
+            log_every,
+            checkpoints,
+            progress,
+            tracer,
+            series,
+            t0,
+            first_step,
+            t_run,
+            last_checkpoint,
+        })
+    }
+
+    /// Step until `run.max_steps` or equilibrium (if it stops the run), in chunks that end
+    /// at each wall-clock check and each checkpoint due by step count.
+    fn step_to_end(&mut self) -> Result<()> {
+        while let Some(target) = self.next_target() {
+            self.advance_to(target)?;
+            if self.sim.interrupted {
+                return Err(self.checkpoint_on_signal()?);
+            }
+            self.checkpoint_if_due()?;
+        }
+        Ok(())
+    }
+
+    /// The step the next chunk ends at; `None` once the run is over.
+    fn next_target(&self) -> Option<u64> {
+        let (step, max_steps) = (self.sim.step, self.scene.max_steps);
+        let stopped = self.sim.equilibrium.reached_at.is_some() && self.scene.stop_at_equilibrium;
+        if step >= max_steps || stopped {
+            return None;
+        }
+        let every = self.scene.config.run.checkpoint_every;
+        let mut target = (step + CLOCK_CHECK_STEPS).min(max_steps);
+        if let Some(k) = step.checked_div(every) {
+            target = target.min((k + 1) * every);
+        }
+        Some(target)
+    }
+
+    /// Run to `target`, tracing every step and reporting progress every `log_every`.
+    fn advance_to(&mut self, target: u64) -> Result<()> {
+        let (comm, log_every, max_steps) = (self.comm, self.log_every, self.scene.max_steps);
+        let (tracer, progress, series) = (&mut self.tracer, &mut self.progress, &mut self.series);
+        self.sim.run(comm, target - self.sim.step, |s| {
+            tracer.record(comm, s.step, &traced(s));
+            if s.step % log_every == 0 || s.step == max_steps {
+                progress.report(comm, s, series);
+            }
+        })
+    }
+
+    /// A stop signal: a checkpoint of the finished step, and the error the run ends with
+    /// (it says how to go on).
+    fn checkpoint_on_signal(&mut self) -> Result<Error> {
+        let ck = self.checkpoints.save(self.comm, &self.sim)?;
+        Ok(Error::Stopped(format!(
+            "signal received: finished step {}, wrote {}; continue with `granpack restart {}`",
+            self.sim.step,
+            ck.display(),
+            self.out_dir.join(checkpoint::LATEST).display()
+        )))
+    }
+
+    /// A checkpoint when `run.checkpoint_every` or `run.checkpoint_interval` says one is
+    /// due (the clock: the slowest rank's, so that all ranks decide alike).
+    fn checkpoint_if_due(&mut self) -> Result<()> {
+        let (comm, run) = (self.comm, &self.scene.config.run);
+        let step = self.sim.step;
+        let due_steps = run.checkpoint_every > 0 && step % run.checkpoint_every == 0;
+        let due_clock = run.checkpoint_interval > 0.0
+            && comm.max(self.last_checkpoint.elapsed().as_secs_f64()) >= run.checkpoint_interval;
+        if (due_steps || due_clock) && step < self.scene.max_steps {
+            self.checkpoints.save(comm, &self.sim)?;
+            self.last_checkpoint = Instant::now();
+        }
+        Ok(())
+    }
+
+    /// The end of the run: final checkpoint, last progress line, final.h5 and stats.json,
+    /// and one verdict on all of them.
+    fn finish(mut self, replaces: bool) -> Result<()> {
+        let comm = self.comm;
+        // A restart that ran no step (max_steps already reached) has no neighbor list,
+        // ghosts or merged pair histories yet; zero steps build them and change nothing else.
+        self.sim.run(comm, 0, |_| {})?;
+        // The results do not depend on the final checkpoint: if it cannot be written (a
+        // full disk), final.h5 and stats.json are still tried, and the run reports both.
+        let final_checkpoint = self.checkpoints.save(comm, &self.sim).map(|_| ());
+        // The last progress line and series.csv row are the state stats.json reports.
+        self.progress.report(comm, &self.sim, &mut self.series);
+        let series_written = comm.agree(self.series.finish());
+        self.log_equilibrium();
+        let info = report::RunInfo {
+            config: self.path,
+            out: self.out_dir,
+            t0: self.t0,
+            steps_run: self.sim.step - self.first_step,
+            run_wall: self.t_run.elapsed().as_secs_f64(),
+        };
+        let results = report::finish(comm, &mut self.sim, &info);
+        let verdict = verdict([final_checkpoint, series_written], results);
+        if verdict.is_ok() && replaces {
+            self.checkpoints.remove_foreign(comm);
+        }
+        verdict
+    }
+
+    /// Rank 0: whether, and at which step, the bed reached static equilibrium.
+    fn log_equilibrium(&self) {
+        if self.comm.is_root() {
+            match self.sim.equilibrium.reached_at {
+                Some(st) => log::info!("static equilibrium at step {st}"),
+                None => log::warn!("no static equilibrium within {} steps", self.sim.step),
+            }
+        }
+    }
+}
+
+/// The run's first line (rank 0): what is run, from which step to which, and where to.
+fn log_start(comm: &Comm, sim: &Simulation, n_total: u64, path: &str, out_dir: &Path) {
     if comm.is_root() {
+        let scene = &sim.scene;
         log::info!(
             "{}: {} particles, model {}, dt {:.3e} s, steps {} to {}, output {}",
             path,
@@ -192,106 +366,72 @@ fn settle(
             scene.model.name(),
             scene.dt,
             sim.step,
-            max_steps,
+            scene.max_steps,
             out_dir.display()
         );
     }
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+}
+
+/// Steps between progress lines: `run.log_every`, or by default 50 lines a run (at most
+/// one per 1000 steps).
+fn log_every(scene: &Scene) -> u64 {
+    if scene.log_every > 0 {
+        scene.log_every
+    } else {
+        (scene.max_steps / 50).max(1000)
+    }
+}
+
+/// SIGTERM and SIGUSR1 set the flag the step loop stops at.
+fn stop_on_signals() -> Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGUSR1] {
         signal_hook::flag::register(sig, stop.clone())
             .map_err(|e| Error::run(format!("cannot install the signal handler: {e}")))?;
     }
-    sim.stop_flag = Some(stop);
-    sim.report_every = log_every;
-    let run = &scene.config.run;
-    let mut checkpoints = Checkpoints::new(
-        out_dir,
-        run.checkpoint_keep as usize,
-        run.checkpoint_timeout,
-    );
-    let t_run = Instant::now();
-    let first_step = sim.step;
-    let fresh = sim.step == 0;
-    let mut progress = Progress::new(n_total, max_steps, sim.step);
-    let mut last_checkpoint = Instant::now();
+    Ok(stop)
+}
+
+/// trace.txt and series.csv, appended to by a restart (`fresh` false).
+fn open_side_outputs(
+    comm: &Comm,
+    scene: &Scene,
+    out_dir: &Path,
+    fresh: bool,
+) -> Result<(Tracer, Series)> {
     // Rank 0 alone opens these: every rank learns whether it could.
     let tracer = Tracer::new(comm, &scene.trace_ids, out_dir, fresh);
     let series = Series::open(comm, out_dir, fresh);
     let both = tracer.as_ref().map(|_| ()).and(series.as_ref().map(|_| ()));
     comm.agree(both.map_err(Clone::clone))?;
-    let (mut tracer, mut series) = (tracer?, series?);
-    loop {
-        let stopped = sim.equilibrium.reached_at.is_some() && scene.stop_at_equilibrium;
-        if sim.step >= max_steps || stopped {
-            break;
-        }
-        let mut target = (sim.step + CLOCK_CHECK_STEPS).min(max_steps);
-        if let Some(k) = sim.step.checked_div(run.checkpoint_every) {
-            target = target.min((k + 1) * run.checkpoint_every);
-        }
-        sim.run(comm, target - sim.step, |s| {
-            tracer.record(comm, s);
-            if s.step % log_every == 0 || s.step == max_steps {
-                progress.report(comm, s, &mut series);
-            }
-        })?;
-        if sim.interrupted {
-            let ck = checkpoints.save(comm, &sim)?;
-            return Err(Error::Stopped(format!(
-                "signal received: finished step {}, wrote {}; continue with `granpack restart {}`",
-                sim.step,
-                ck.display(),
-                out_dir.join(checkpoint::LATEST).display()
-            )));
-        }
-        let due_steps = run.checkpoint_every > 0 && sim.step % run.checkpoint_every == 0;
-        let due_clock = run.checkpoint_interval > 0.0
-            && comm.max(last_checkpoint.elapsed().as_secs_f64()) >= run.checkpoint_interval;
-        if (due_steps || due_clock) && sim.step < max_steps {
-            checkpoints.save(comm, &sim)?;
-            last_checkpoint = Instant::now();
-        }
+    Ok((tracer?, series?))
+}
+
+/// What the tracer reads of this rank's particles.
+fn traced(s: &Simulation) -> trace::Particles<'_> {
+    trace::Particles {
+        id: &s.store.id[..s.store.n_owned],
+        force: &s.store.force,
+        torque: &s.store.torque,
+        velocity: &s.store.v,
+        pair_keys: &s.nlist.keys,
+        pair_history: &s.nlist.history,
     }
-    // A restart that ran no step (max_steps already reached) has no neighbor list, ghosts
-    // or merged pair histories yet; zero steps build them and change nothing else.
-    sim.run(comm, 0, |_| {})?;
-    // The results do not depend on the final checkpoint: if it cannot be written (a full
-    // disk), final.h5 and stats.json are still tried, and the run reports both.
-    let final_checkpoint = checkpoints.save(comm, &sim);
-    // The last progress line and series.csv row are the state stats.json reports.
-    progress.report(comm, &sim, &mut series);
-    let series_written = comm.agree(series.finish());
-    if comm.is_root() {
-        match sim.equilibrium.reached_at {
-            Some(st) => log::info!("static equilibrium at step {st}"),
-            None => log::warn!("no static equilibrium within {} steps", sim.step),
-        }
-    }
-    let info = report::RunInfo {
-        config: path,
-        out: out_dir,
-        t0,
-        steps_run: sim.step - first_step,
-        run_wall: t_run.elapsed().as_secs_f64(),
-    };
-    let results = report::finish(comm, &mut sim, &info);
-    // What else was lost; the results were tried regardless.
-    let lost: Vec<String> = [final_checkpoint.map(|_| ()), series_written]
+}
+
+/// The run's verdict: the results' own error, or what else was lost (`side`: the final
+/// checkpoint, series.csv) beside results that were tried regardless.
+fn verdict(side: [Result<()>; 2], results: Result<()>) -> Result<()> {
+    let lost: Vec<String> = side
         .into_iter()
         .filter_map(|r| r.err().map(|e| e.to_string()))
         .collect();
     match (lost.is_empty(), results) {
-        (true, Ok(())) => {
-            if replaces {
-                checkpoints.remove_foreign(comm);
-            }
-            Ok(())
-        }
+        (true, results) => results,
         (false, Ok(())) => Err(Error::run(format!(
             "{}; final.h5 and stats.json were written",
             lost.join("; ")
         ))),
-        (true, Err(e)) => Err(e),
         (false, Err(e)) => Err(Error::run(format!(
             "{}; final.h5 and stats.json could not be written either: {e}",
             lost.join("; ")
@@ -326,7 +466,14 @@ impl Progress {
         self.reported = Some(s.step);
         let ke = comm.sum_f64(s.store.kinetic_energy());
         let contacts = comm.sum_u64(s.totals.last.contacts);
-        series.record(s, ke, contacts);
+        series.record(&series::Row {
+            step: s.step,
+            time: s.time,
+            kinetic_energy: ke,
+            max_speed: s.totals.max_speed,
+            moving: s.totals.moving,
+            contacts,
+        });
         if comm.is_root() {
             let dt_wall = self.last.1.elapsed().as_secs_f64().max(1e-9);
             let done = s.step.saturating_sub(self.last.0) as f64;

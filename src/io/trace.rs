@@ -1,0 +1,85 @@
+//! DIR/trace.txt (`run.trace_ids`): force, torque, velocity and the pair history with the
+//! next traced id of each traced particle, every step, as exact f64 bit patterns; rank 0
+//! writes what every rank's particles give.
+
+use crate::error::{Error, Result};
+use crate::parallel::Comm;
+use crate::physics::Vec3;
+use std::io::Write;
+use std::path::Path;
+
+/// This rank's particles as the tracer reads them: `id` holds the owned ones only; the
+/// other slices are indexed alike (they may be longer).
+pub struct Particles<'a> {
+    pub id: &'a [u64],
+    pub force: &'a [Vec3],
+    pub torque: &'a [Vec3],
+    pub velocity: &'a [Vec3],
+    /// The pairs of the neighbor list (sorted id pairs) and their tangential histories.
+    pub pair_keys: &'a [(u64, u64)],
+    pub pair_history: &'a [Vec3],
+}
+
+/// The trace.txt writer: open on rank 0 if any id is traced.
+pub struct Tracer {
+    ids: Vec<u64>,
+    out: Option<std::io::BufWriter<std::fs::File>>,
+}
+
+const TRACE_ROW: usize = 12;
+
+impl Tracer {
+    /// A restart (`fresh` false) appends to the trace of the run it continues.
+    pub fn new(comm: &Comm, ids: &[u64], dir: &Path, fresh: bool) -> Result<Tracer> {
+        let mut ids = ids.to_vec();
+        ids.sort_unstable();
+        ids.dedup();
+        let out = if comm.is_root() && !ids.is_empty() {
+            let path = dir.join("trace.txt");
+            let f = std::fs::OpenOptions::new()
+                .create(true)
+                .write(true)
+                .append(!fresh)
+                .truncate(fresh)
+                .open(&path)
+                .map_err(|e| Error::run(format!("{}: cannot write: {e}", path.display())))?;
+            Some(std::io::BufWriter::new(f))
+        } else {
+            None
+        };
+        Ok(Tracer { ids, out })
+    }
+
+    /// The traced particles' lines for `step` (collective unless no id is traced).
+    pub fn record(&mut self, comm: &Comm, step: u64, p: &Particles) {
+        if self.ids.is_empty() {
+            return;
+        }
+        let mut ids = Vec::new();
+        let mut rows = Vec::new();
+        for (k, &id) in p.id.iter().enumerate() {
+            let Ok(pos) = self.ids.binary_search(&id) else {
+                continue;
+            };
+            ids.push(id);
+            for v in [&p.force[k], &p.torque[k], &p.velocity[k]] {
+                rows.extend_from_slice(v.as_slice());
+            }
+            let partner = self.ids.get(pos + 1).copied();
+            let hist = partner
+                .and_then(|q| p.pair_keys.binary_search(&(id, q)).ok())
+                .map(|i| p.pair_history[i])
+                .unwrap_or_default();
+            rows.extend_from_slice(hist.as_slice());
+        }
+        if let Some((ids, rows)) = comm.gather_rows(&ids, &rows, TRACE_ROW) {
+            if let Some(out) = self.out.as_mut() {
+                for (id, r) in ids.iter().zip(rows.chunks_exact(TRACE_ROW)) {
+                    let hex: Vec<String> =
+                        r.iter().map(|x| format!("{:016x}", x.to_bits())).collect();
+                    let _ = writeln!(out, "{step} {id} {}", hex.join(" "));
+                }
+            }
+        }
+    }
+}
