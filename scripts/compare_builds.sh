@@ -4,7 +4,9 @@
 # for bit (scripts/py/same_bed.py; the `config` attribute is left out, it spells every key
 # of the config file). Exit 1 at the first difference.
 #   scripts/compare_builds.sh OLD_BINARY [NEW_BINARY] [--quick]
-# NEW_BINARY defaults to this build; --quick: 600 spheres, 20000 steps.
+# NEW_BINARY defaults to this build; --quick: 600 spheres, 20000 steps. OLD_CONFIG: the
+# scene file the old build reads (default configs/default.toml; an older build may not know
+# keys the file has gained: pass it the file of its own revision).
 set -euo pipefail
 source "$(dirname "$0")/env.sh"
 OLD="${1:?usage: scripts/compare_builds.sh OLD_BINARY [NEW_BINARY] [--quick]}"; shift
@@ -22,8 +24,9 @@ trap 'rm -rf "$TMP"' EXIT
 for model in present hertz_history; do
   for ranks in 1 2; do
     for which in old new; do
-      bin="$OLD"; [ "$which" = new ] && bin="$NEW"
-      RUST_LOG=warn mpirun -n "$ranks" "$bin" run "$ROOT/configs/default.toml" --out "$TMP/$model-$ranks-$which" \
+      bin="$OLD" cfg="${OLD_CONFIG:-$ROOT/configs/default.toml}"
+      [ "$which" = new ] && bin="$NEW" cfg="$ROOT/configs/default.toml"
+      RUST_LOG=warn mpirun -n "$ranks" "$bin" run "$cfg" --out "$TMP/$model-$ranks-$which" \
         --set contact.model="$model" "${QUICK[@]}" >/dev/null </dev/null
     done
     printf '%-13s %d rank(s): ' "$model" "$ranks"

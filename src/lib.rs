@@ -1,9 +1,10 @@
 //! granpack: discrete element method for the packing of microsized spheres.
 //!
-//! Layers (README.md, "Layout"): `config` reads and validates scenes, `physics` holds the
-//! contact laws as pure functions, `engine` owns the particles, neighbor lists and the
-//! step loop, `parallel` owns MPI, `analysis` measures the settled bed, `io` writes
-//! HDF5 and JSON, `cli` is the command line, `collide` is the two-body impact probe.
+//! Layers (docs/architecture.md): `physics` holds the contact laws, composed of parts,
+//! as pure functions; `config` reads and validates scenes; `state` owns the particle
+//! store, its column table and the snapshots files hold; `parallel` owns MPI; `io` writes
+//! and reads HDF5 and JSON; `engine` owns the neighbor lists and the step loop;
+//! `analysis` measures the settled bed; `runner`, `cli` and `collide` are the commands.
 
 pub mod analysis;
 pub mod cli;

@@ -5,7 +5,6 @@
 
 mod common;
 use common::*;
-use granpack::physics::Vec3;
 use std::f64::consts::PI;
 
 const R: f64 = 25e-6;

@@ -46,7 +46,13 @@ pub fn law(source: &str, c: &ContactCfg, m: &Material) -> Result<(LawSpec, Strin
             ),
         )
     })?;
-    let normal = named(source, Normal::KEY, &c.normal, Normal::parse, Normal::allowed())?;
+    let normal = named(
+        source,
+        Normal::KEY,
+        &c.normal,
+        Normal::parse,
+        Normal::allowed(),
+    )?;
     // `tangential = false` (read as "off") is a switch, not a part named by the scene.
     let switched_off = c.tangential == TANGENTIAL_OFF;
     let tangential = if switched_off {
@@ -67,7 +73,13 @@ pub fn law(source: &str, c: &ContactCfg, m: &Material) -> Result<(LawSpec, Strin
         Cohesion::parse,
         Cohesion::allowed(),
     )?;
-    let rolling = named(source, Rolling::KEY, &c.rolling, Rolling::parse, Rolling::allowed())?;
+    let rolling = named(
+        source,
+        Rolling::KEY,
+        &c.rolling,
+        Rolling::parse,
+        Rolling::allowed(),
+    )?;
     let any_named = normal.is_some()
         || (tangential.is_some() && !switched_off)
         || cohesion.is_some()
@@ -79,8 +91,16 @@ pub fn law(source: &str, c: &ContactCfg, m: &Material) -> Result<(LawSpec, Strin
         cohesion: cohesion.unwrap_or(p.cohesion),
         rolling: rolling.unwrap_or(p.rolling),
     };
-    switches(source, c, m, &mut spec, cohesion.is_some(), rolling.is_some())?;
-    if spec.normal == Normal::Linear && !(c.linear_stiffness.is_finite() && c.linear_stiffness > 0.0)
+    switches(
+        source,
+        c,
+        m,
+        &mut spec,
+        cohesion.is_some(),
+        rolling.is_some(),
+    )?;
+    if spec.normal == Normal::Linear
+        && !(c.linear_stiffness.is_finite() && c.linear_stiffness > 0.0)
     {
         return Err(bad(
             source,

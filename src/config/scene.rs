@@ -324,11 +324,11 @@ impl Scene {
                 ),
             ),
         ];
-        out.extend(
-            self.law
-                .normal_info(&self.parts)
-                .time_step_rows(self.dt, self.min_diameter / 2.0, m_min),
-        );
+        out.extend(self.law.normal_info(&self.parts).time_step_rows(
+            self.dt,
+            self.min_diameter / 2.0,
+            m_min,
+        ));
         if self.has_vdw() && weight > 0.0 {
             let f = vdw::sphere_sphere(self.parts.vdw_h_min, r_mean, r_mean, mat.hamaker);
             out.push((
@@ -421,9 +421,7 @@ fn particle_sizes(s: &str, p: &super::ParticlesCfg) -> Result<Sizes> {
             let k = (half / step + 1e-9).floor();
             (mean_d - k * step, mean_d + k * step)
         }
-        Distribution::Gaussian { sigma, trunc } => {
-            (mean_d - trunc * sigma, mean_d + trunc * sigma)
-        }
+        Distribution::Gaussian { sigma, trunc } => (mean_d - trunc * sigma, mean_d + trunc * sigma),
         Distribution::Explicit => explicit
             .iter()
             .fold((f64::INFINITY, 0.0f64), |(lo, hi), r| {
@@ -475,10 +473,18 @@ fn distribution(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distrib
         }
         "explicit" => {
             if p.explicit.is_empty() {
-                return Err(bad(s, "particles.explicit", "distribution = \"explicit\" needs rows [d, x, y, z, vx, vy, vz, wx, wy, wz]"));
+                return Err(bad(
+                    s,
+                    "particles.explicit",
+                    "distribution = \"explicit\" needs rows [d, x, y, z, vx, vy, vz, wx, wy, wz]",
+                ));
             }
             for (i, row) in p.explicit.iter().enumerate() {
-                if row.len() != 10 || row[0].is_nan() || row[0] <= 0.0 || !row.iter().all(|x| x.is_finite()) {
+                if row.len() != 10
+                    || row[0].is_nan()
+                    || row[0] <= 0.0
+                    || !row.iter().all(|x| x.is_finite())
+                {
                     return Err(bad(
                         s,
                         "particles.explicit",
@@ -488,15 +494,13 @@ fn distribution(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distrib
             }
             Distribution::Explicit
         }
-        other => {
-            return Err(bad(
-                s,
-                "particles.distribution",
-                format!(
-                    "unknown distribution `{other}` (allowed: monosized, uniform, gaussian, explicit)"
-                ),
-            ))
-        }
+        other => return Err(bad(
+            s,
+            "particles.distribution",
+            format!(
+                "unknown distribution `{other}` (allowed: monosized, uniform, gaussian, explicit)"
+            ),
+        )),
     })
 }
 

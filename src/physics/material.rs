@@ -66,15 +66,4 @@ impl Material {
     pub fn rayleigh_time(&self, radius: f64) -> f64 {
         PI * radius * (self.density / self.shear).sqrt() / (0.1631 * self.poisson + 0.8766)
     }
-
-    /// Present-model dashpot coefficient c = 1.5 γ K_n at overlap δ (Eqs 2-3).
-    pub fn present_damping(&self, r_eff: f64, overlap: f64) -> f64 {
-        1.5 * self.gamma * 4.0 / 3.0 * self.y_eff * (r_eff * overlap).sqrt()
-    }
-
-    /// Hertz-history normal dashpot γ_n = -2 sqrt(5/6) β sqrt(S_n m*) (Eq 13).
-    pub fn hertz_history_damping(&self, r_eff: f64, m_eff: f64, overlap: f64) -> f64 {
-        let s_n = 2.0 * self.y_eff * (r_eff * overlap).sqrt();
-        -2.0 * (5.0f64 / 6.0).sqrt() * self.beta * (s_n * m_eff).sqrt()
-    }
 }

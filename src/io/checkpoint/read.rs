@@ -396,6 +396,14 @@ pub fn validate(snap: &Snapshot, scene: &Scene, path: &Path) -> Result<()> {
             ),
         ));
     }
+    validate_particles(&snap.store, scene, path)?;
+    validate_slabs(h, scene, path)
+}
+
+/// Every particle inside the box, its radius within the config's sizes, its mass from
+/// the density.
+fn validate_particles(st: &Store, scene: &Scene, path: &Path) -> Result<()> {
+    let n = st.id.len();
     let b = scene.box_size;
     for k in 0..n {
         let (r, x) = (st.radius[k], st.x[k]);
@@ -438,6 +446,12 @@ pub fn validate(snap: &Snapshot, scene: &Scene, path: &Path) -> Result<()> {
                 ));
         }
     }
+    Ok(())
+}
+
+/// The slabs span the box along their axis.
+fn validate_slabs(h: &Header, scene: &Scene, path: &Path) -> Result<()> {
+    let b = scene.box_size;
     let axis = h.slab_axis as usize;
     let len = b[axis];
     let (first, last) = (h.slab_bounds[0], *h.slab_bounds.last().unwrap_or(&0.0));

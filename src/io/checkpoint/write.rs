@@ -36,12 +36,7 @@ fn written(store: &Store) -> impl Iterator<Item = &'static ColumnInfo> + '_ {
 
 /// Size of a checkpoint of `particles` particles and `pairs` pair histories of a law
 /// with `history_width` values per contact, whose config text is `config_len` bytes long.
-pub fn estimated_bytes(
-    particles: u64,
-    pairs: u64,
-    history_width: usize,
-    config_len: usize,
-) -> u64 {
+pub fn estimated_bytes(particles: u64, pairs: u64, history_width: usize, config_len: usize) -> u64 {
     particles * 8 * row_width(&Store::new(history_width)) as u64
         + pairs * 8 * (2 + history_width) as u64
         + 2 * config_len as u64
