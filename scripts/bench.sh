@@ -7,7 +7,9 @@
 # Prints particle-steps/s of each and the ratios, measured in one run.
 # BENCH_STEPS (default 200000: pouring and settling of the whole bed).
 # BENCH_BASELINE=/path/to/granpack: also run that build right after each granpack case
-#   on 1 rank and print this build / baseline (two builds side by side in one run).
+#   on 1 rank and print this build / baseline (two builds side by side in one run);
+#   BENCH_BASELINE_CONFIG: the scene file it reads (default configs/default.toml; an
+#   older build may not know keys the file has gained: pass it the file of its revision).
 # BENCH_SECTIONS (default "hh present checkpoints"): which sections to run.
 set -euo pipefail
 source "$(dirname "$0")/env.sh"
@@ -27,7 +29,7 @@ SECTIONS="${BENCH_SECTIONS:-hh present checkpoints}"
 section() { [[ " $SECTIONS " == *" $1 "* ]]; }
 run_gp() { # ranks, name, extra --set args...  (GP_BIN: the binary, default this build)
   local ranks="$1" name="$2"; shift 2
-  RUST_LOG=warn mpirun -n "$ranks" "${GP_BIN:-target/release/granpack}" run configs/default.toml --out "$TMP/$name" \
+  RUST_LOG=warn mpirun -n "$ranks" "${GP_BIN:-target/release/granpack}" run "${GP_CONFIG:-configs/default.toml}" --out "$TMP/$name" \
     --set run.max_steps="$STEPS" --set run.stop_at_equilibrium=false "$@" >/dev/null
   stat "$TMP/$name/stats.json" particle_steps_per_second
 }
@@ -49,7 +51,7 @@ baseline() { # label, value of this build, name, extra --set args...
   local label="$1" mine="$2" name="$3"; shift 3
   [ -n "${BENCH_BASELINE:-}" ] || return 0
   local base
-  base=$(GP_BIN="$BENCH_BASELINE" run_gp 1 "base-$name" "$@")
+  base=$(GP_BIN="$BENCH_BASELINE" GP_CONFIG="${BENCH_BASELINE_CONFIG:-configs/default.toml}" run_gp 1 "base-$name" "$@")
   printf 'baseline  %-20s : %.4g particle-steps/s; this build / baseline %s\n' "$label" "$base" "$(ratio "$mine" "$base")"
 }
 

@@ -415,3 +415,76 @@ fn restart_overrides_name_the_key_and_what_is_wrong() {
     assert!(Path::new(ck.as_ref()).exists());
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn a_law_without_history_restarts_from_a_file_with_zero_histories() {
+    // Frictionless scenes keep no contact history (no wall_history dataset); a file that
+    // holds all-zero histories of width 3 (as granpack wrote before histories took the
+    // law's width) is the same state and restarts. Non-zero histories would be refused.
+    let _serial = one_at_a_time();
+    let dir = run(
+        1,
+        "badck-width",
+        "configs/default.toml",
+        &[
+            "particles.count=200",
+            "run.max_steps=100",
+            "contact.tangential=false",
+        ],
+    );
+    let ck = dir.join("checkpoint_0000000100.h5");
+    {
+        let f = hdf5::File::open_rw(&ck).unwrap();
+        assert!(
+            f.dataset("particles/wall_history").is_err(),
+            "width 0: no dataset"
+        );
+        f.new_dataset::<f64>()
+            .shape([200, 18])
+            .create("particles/wall_history")
+            .unwrap()
+            .write_raw(&vec![0.0; 200 * 18])
+            .unwrap();
+        assert_eq!(f.dataset("contacts/pair_ids").unwrap().shape(), [0, 2]);
+        f.new_dataset::<f64>()
+            .shape([0, 3])
+            .create("contacts/pair_history")
+            .unwrap();
+        f.close().unwrap();
+    }
+    let out = Command::new(BIN)
+        .arg("restart")
+        .arg(&ck)
+        .args(["--set", "run.max_steps=120", "--out"])
+        .arg(dir.join("continued"))
+        .current_dir(ROOT)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    poke_first_wall_history(&ck);
+    let out = Command::new(BIN)
+        .arg("restart")
+        .arg(&ck)
+        .args(["--out"])
+        .arg(dir.join("refused"))
+        .current_dir(ROOT)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("particles/wall_history: 3 values per wall contact"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+fn poke_first_wall_history(path: &Path) {
+    let f = hdf5::File::open_rw(path).unwrap();
+    poke(&f, "particles/wall_history", 0, 1e-9);
+    f.close().unwrap();
+}

@@ -494,13 +494,15 @@ fn distribution(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distrib
             }
             Distribution::Explicit
         }
-        other => return Err(bad(
-            s,
-            "particles.distribution",
-            format!(
+        other => {
+            return Err(bad(
+                s,
+                "particles.distribution",
+                format!(
                 "unknown distribution `{other}` (allowed: monosized, uniform, gaussian, explicit)"
             ),
-        )),
+            ))
+        }
     })
 }
 

@@ -61,20 +61,6 @@ pub struct Breakdown {
     pub pair_normal: Vec<((u64, u64), f64)>,
 }
 
-#[inline(always)]
-fn wall_geom(store: &Store, k: usize, w: usize, box_size: &Vec3) -> (f64, Vec3) {
-    let axis = w / 2;
-    let r = store.radius[k];
-    let mut n = Vec3::zeros();
-    if w % 2 == 0 {
-        n[axis] = 1.0;
-        (store.x[k][axis] - r, n)
-    } else {
-        n[axis] = -1.0;
-        (box_size[axis] - store.x[k][axis] - r, n)
-    }
-}
-
 /// Evaluate all forces and torques on the owned particles. With `breakdown`, the vdW and
 /// contact parts are recorded per particle and no history is changed.
 pub fn compute<L: ContactLaw>(
@@ -183,17 +169,31 @@ pub fn compute<L: ContactLaw>(
         }
     }
 
+    // Taken out of the store for the loop (a move, no copy), so that a particle's six
+    // wall histories are one slice beside the store's other columns.
+    let mut wall_history = std::mem::take(&mut store.wall_history.data);
+    let wall_cut = gap_cut.max(0.0);
     for k in 0..owned {
         if p.walls {
+            let row = &mut wall_history[k * N_WALLS * hw..(k + 1) * N_WALLS * hw];
+            let (xk, r) = (store.x[k], store.radius[k]);
             for w in 0..N_WALLS {
-                let (gap, nrm) = wall_geom(store, k, w, &p.box_size);
-                if gap >= gap_cut.max(0.0) {
+                // Wall w: axis w / 2, the low wall (normal +axis) for even w.
+                let axis = w / 2;
+                let low = w % 2 == 0;
+                let gap = if low {
+                    xk[axis] - r
+                } else {
+                    p.box_size[axis] - xk[axis] - r
+                };
+                if gap >= wall_cut {
                     if hw > 0 && !frozen_history {
-                        store.wall_history.row_mut(k)[w * hw..(w + 1) * hw].fill(0.0);
+                        row[w * hw..(w + 1) * hw].fill(0.0);
                     }
                     continue;
                 }
-                let r = store.radius[k];
+                let mut nrm = Vec3::zeros();
+                nrm[axis] = if low { 1.0 } else { -1.0 };
                 let lever = if p.half_overlap_lever && gap < 0.0 {
                     r + 0.5 * gap
                 } else {
@@ -213,7 +213,7 @@ pub fn compute<L: ContactLaw>(
                     s: store.damp_rate[k],
                     dt_inv_m: p.dt * store.inv_mass[k],
                 };
-                let slot = &mut store.wall_history.row_mut(k)[w * hw..(w + 1) * hw];
+                let slot = &mut row[w * hw..(w + 1) * hw];
                 let mut h = L::History::load(slot);
                 let cf = law.wall(&g, &mut h, &dashpot);
                 if !frozen_history {
@@ -247,6 +247,7 @@ pub fn compute<L: ContactLaw>(
         }
         stats.max_damp_number = stats.max_damp_number.max(s);
     }
+    store.wall_history.data = wall_history;
     stats
 }
 

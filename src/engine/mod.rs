@@ -149,6 +149,10 @@ impl Simulation {
         let mine = |id: &u64| owned.binary_search(id).is_ok();
         let mut pending = snap.pairs;
         pending.retain(|k, _| mine(&k.0) || mine(&k.1));
+        if pending.width != scene.history_width() {
+            // Validated: then there are none (a law without history, an older file).
+            pending = PairHistory::new(scene.history_width());
+        }
         let mut sim = Simulation::from_store(scene, store);
         sim.slabs = slabs;
         sim.step = h.step;

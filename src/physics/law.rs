@@ -61,6 +61,7 @@ impl<N: NormalPart, T: TangentialPart, C: CohesionPart, R: RollingPart> Law<N, T
             let t = TangentialInput {
                 v_t: g.v_rel - v_n * g.n,
                 delta,
+                contact_radius: nf.contact_radius,
                 f_n: out.normal_mag,
                 dashpot_scale: scale,
             };

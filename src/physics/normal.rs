@@ -22,6 +22,9 @@ pub struct NormalForce {
     pub elastic: f64,
     /// c (kg/s): the dashpot force is -c v_n.
     pub c: f64,
+    /// sqrt(R* δ), the Hertz contact radius, for the tangential part (computed once; a
+    /// part that does not use it costs nothing, the compiler drops it).
+    pub contact_radius: f64,
 }
 
 /// Figures of a normal part for `granpack check` and the time-step check.
@@ -104,10 +107,12 @@ impl NormalPart for HertzViscoelastic {
 
     #[inline(always)]
     fn force(&self, g: &ContactGeom, delta: f64) -> NormalForce {
-        let kn = 4.0 / 3.0 * self.y_eff * (g.r_eff * delta).sqrt();
+        let root = (g.r_eff * delta).sqrt();
+        let kn = 4.0 / 3.0 * self.y_eff * root;
         NormalForce {
             elastic: kn * delta,
             c: self.gamma15 * kn,
+            contact_radius: root,
         }
     }
 }
@@ -165,6 +170,7 @@ impl NormalPart for HertzRestitution {
         NormalForce {
             elastic: kn * delta,
             c: self.damp_factor * (s_n * g.m_eff).sqrt(),
+            contact_radius: root,
         }
     }
 }
@@ -230,6 +236,7 @@ impl NormalPart for LinearSpringDashpot {
         NormalForce {
             elastic: self.k * delta,
             c: self.two_zeta * (self.k * g.m_eff).sqrt(),
+            contact_radius: (g.r_eff * delta).sqrt(),
         }
     }
 }

@@ -20,6 +20,8 @@ pub struct TangentialInput {
     pub v_t: Vec3,
     /// Overlap δ > 0.
     pub delta: f64,
+    /// sqrt(R* δ).
+    pub contact_radius: f64,
     /// |F_n|, the load of the Coulomb limit.
     pub f_n: f64,
     /// Scale of the normal dashpot (stabilisation), applied to a tangential dashpot too.
@@ -123,7 +125,7 @@ impl TangentialPart for HistorySpring {
     fn force(&self, g: &ContactGeom, xi: &mut Vec3, t: &TangentialInput) -> Vec3 {
         *xi += t.v_t * self.dt;
         *xi -= xi.dot(&g.n) * g.n;
-        let kt = 8.0 * self.g_eff * (g.r_eff * t.delta).sqrt();
+        let kt = 8.0 * self.g_eff * t.contact_radius;
         let spring = kt * xi.norm();
         let limit = self.mu_s * t.f_n;
         if spring > limit {

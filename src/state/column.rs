@@ -40,103 +40,55 @@ fn permute_by<T: Copy>(v: &mut Vec<T>, perm: &[usize]) {
     *v = perm.iter().map(|&k| old[k]).collect();
 }
 
-impl Column for Vec<f64> {
-    fn width(&self) -> usize {
-        1
-    }
-    fn rows(&self) -> usize {
-        self.len()
-    }
-    fn truncate(&mut self, n: usize) {
-        Vec::truncate(self, n)
-    }
-    fn retain(&mut self, keep: &[bool]) {
-        retain_by(self, keep)
-    }
-    fn permute(&mut self, perm: &[usize]) {
-        permute_by(self, perm)
-    }
-    fn pack(&self, rows: &[u32], out: &mut Vec<f64>) {
-        out.extend(rows.iter().map(|&k| self[k as usize]));
-    }
-    fn pack_range(&self, lo: usize, hi: usize, out: &mut Vec<f64>) {
-        out.extend_from_slice(&self[lo..hi]);
-    }
-    fn unpack(&mut self, at: usize, values: &[f64]) {
-        self[at..at + values.len()].copy_from_slice(values);
-    }
-    fn grow(&mut self, n: usize) {
-        self.resize(self.len() + n, 0.0);
-    }
+/// `Column` for a `Vec` of a type of `$w` f64 values: `$to` turns a `&T` into its values,
+/// `$from` a slice of `$w` values into a `T`.
+macro_rules! vec_column {
+    ($t:ty, $w:expr, $zero:expr, |$x:ident| $to:expr, |$s:ident| $from:expr) => {
+        impl Column for Vec<$t> {
+            fn width(&self) -> usize {
+                $w
+            }
+            fn rows(&self) -> usize {
+                self.len()
+            }
+            fn truncate(&mut self, n: usize) {
+                Vec::truncate(self, n)
+            }
+            fn retain(&mut self, keep: &[bool]) {
+                retain_by(self, keep)
+            }
+            fn permute(&mut self, perm: &[usize]) {
+                permute_by(self, perm)
+            }
+            fn pack(&self, rows: &[u32], out: &mut Vec<f64>) {
+                for &k in rows {
+                    let $x = &self[k as usize];
+                    out.extend_from_slice(&$to);
+                }
+            }
+            fn pack_range(&self, lo: usize, hi: usize, out: &mut Vec<f64>) {
+                for $x in &self[lo..hi] {
+                    out.extend_from_slice(&$to);
+                }
+            }
+            fn unpack(&mut self, at: usize, values: &[f64]) {
+                for (slot, $s) in self[at..].iter_mut().zip(values.chunks_exact($w)) {
+                    *slot = $from;
+                }
+            }
+            fn grow(&mut self, n: usize) {
+                self.resize(self.len() + n, $zero);
+            }
+        }
+    };
 }
 
-impl Column for Vec<u64> {
-    fn width(&self) -> usize {
-        1
-    }
-    fn rows(&self) -> usize {
-        self.len()
-    }
-    fn truncate(&mut self, n: usize) {
-        Vec::truncate(self, n)
-    }
-    fn retain(&mut self, keep: &[bool]) {
-        retain_by(self, keep)
-    }
-    fn permute(&mut self, perm: &[usize]) {
-        permute_by(self, perm)
-    }
-    fn pack(&self, rows: &[u32], out: &mut Vec<f64>) {
-        out.extend(rows.iter().map(|&k| f64::from_bits(self[k as usize])));
-    }
-    fn pack_range(&self, lo: usize, hi: usize, out: &mut Vec<f64>) {
-        out.extend(self[lo..hi].iter().map(|&b| f64::from_bits(b)));
-    }
-    fn unpack(&mut self, at: usize, values: &[f64]) {
-        for (slot, v) in self[at..at + values.len()].iter_mut().zip(values) {
-            *slot = v.to_bits();
-        }
-    }
-    fn grow(&mut self, n: usize) {
-        self.resize(self.len() + n, 0);
-    }
-}
-
-impl Column for Vec<Vec3> {
-    fn width(&self) -> usize {
-        3
-    }
-    fn rows(&self) -> usize {
-        self.len()
-    }
-    fn truncate(&mut self, n: usize) {
-        Vec::truncate(self, n)
-    }
-    fn retain(&mut self, keep: &[bool]) {
-        retain_by(self, keep)
-    }
-    fn permute(&mut self, perm: &[usize]) {
-        permute_by(self, perm)
-    }
-    fn pack(&self, rows: &[u32], out: &mut Vec<f64>) {
-        for &k in rows {
-            out.extend_from_slice(self[k as usize].as_slice());
-        }
-    }
-    fn pack_range(&self, lo: usize, hi: usize, out: &mut Vec<f64>) {
-        for v in &self[lo..hi] {
-            out.extend_from_slice(v.as_slice());
-        }
-    }
-    fn unpack(&mut self, at: usize, values: &[f64]) {
-        for (slot, c) in self[at..].iter_mut().zip(values.chunks_exact(3)) {
-            *slot = Vec3::new(c[0], c[1], c[2]);
-        }
-    }
-    fn grow(&mut self, n: usize) {
-        self.resize(self.len() + n, Vec3::zeros());
-    }
-}
+vec_column!(f64, 1, 0.0, |x| [*x], |s| s[0]);
+// Global ids travel as f64 bit patterns.
+vec_column!(u64, 1, 0, |x| [f64::from_bits(*x)], |s| s[0].to_bits());
+vec_column!(Vec3, 3, Vec3::zeros(), |x| [x.x, x.y, x.z], |s| Vec3::new(
+    s[0], s[1], s[2]
+));
 
 /// A column of `width` f64 per particle, stored flat: a history whose size the contact
 /// law decides (e.g. one tangential displacement per wall).

@@ -376,7 +376,10 @@ pub fn validate(snap: &Snapshot, scene: &Scene, path: &Path) -> Result<()> {
     }
     let st = &snap.store;
     let width = scene.history_width();
-    if st.wall_history_width() != width || snap.pairs.width != width {
+    // A law without history reads the all-zero histories of a file that kept them.
+    let unused =
+        width == 0 && snap.pairs.is_empty() && st.wall_history.data.iter().all(|&x| x == 0.0);
+    if !unused && (st.wall_history_width() != width || snap.pairs.width != width) {
         return Err(bad(
                 path,
                 format!(
