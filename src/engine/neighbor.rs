@@ -28,6 +28,23 @@ pub struct NeighborList {
 }
 
 impl NeighborList {
+    /// An empty list whose pairs keep `width` history values each.
+    pub fn new(width: usize) -> NeighborList {
+        NeighborList {
+            width,
+            ..NeighborList::default()
+        }
+    }
+
+    /// Every pair's key and history.
+    pub fn histories(&self) -> PairHistory {
+        PairHistory {
+            width: self.width,
+            keys: self.keys.clone(),
+            values: self.history.clone(),
+        }
+    }
+
     /// Whether any owned particle moved more than skin/2 since the last build (or holds a
     /// non-finite position: the rebuild's checks then report it).
     pub fn local_needs_rebuild(&self, store: &Store, skin: f64) -> bool {
@@ -153,30 +170,6 @@ impl NeighborList {
         self.history = history;
         self.x_at_build = store.x[..store.n_owned].to_vec();
         self.builds += 1;
-    }
-}
-
-impl NeighborList {
-    /// An empty list whose pairs keep `width` history values each.
-    pub fn new(width: usize) -> NeighborList {
-        NeighborList {
-            width,
-            ..NeighborList::default()
-        }
-    }
-
-    /// The history of pair k.
-    pub fn history_of(&self, k: usize) -> &[f64] {
-        &self.history[k * self.width..(k + 1) * self.width]
-    }
-
-    /// Every pair's key and history.
-    pub fn histories(&self) -> PairHistory {
-        PairHistory {
-            width: self.width,
-            keys: self.keys.clone(),
-            values: self.history.clone(),
-        }
     }
 }
 
