@@ -17,7 +17,9 @@
 
 use super::NeighborList;
 use crate::physics::registry::{self, LawSpec, LawUser};
-use crate::physics::{ContactForce, ContactGeom, ContactLaw, Dashpot, History, PartContext, Vec3};
+use crate::physics::{
+    ContactGeom, ContactLaw, Dashpot, Geom, History, PartContext, Real, Vec3, F4, LANES, V3,
+};
 use crate::state::{Store, N_WALLS};
 
 /// Settings of the force loop that are not part of the contact law.
@@ -49,6 +51,8 @@ pub struct ForceStats {
 pub struct Scratch {
     damp: Vec<f64>,
     roll: Vec<f64>,
+    /// Indices of the listed pairs within the law's reach this step.
+    active: Vec<u32>,
 }
 
 /// Per-particle split of the forces, for the analysis of the final bed.
@@ -81,6 +85,7 @@ pub fn compute<L: ContactLaw>(
     let Scratch {
         damp,
         roll: roll_load,
+        active,
     } = scratch;
     damp.clear();
     damp.resize(n, 0.0);
@@ -95,76 +100,114 @@ pub fn compute<L: ContactLaw>(
     let mut stats = ForceStats::default();
     let gap_cut = law.gap_cutoff();
 
+    // The pairs within the law's reach, in list order; the others are out of contact and
+    // their histories are reset (written only if not zero already: most are).
+    active.clear();
     for (k, &(i, j)) in nl.pairs.iter().enumerate() {
         let (i, j) = (i as usize, j as usize);
-        let d = store.x[i] - store.x[j];
-        let r2 = d.norm_squared();
-        let (ri, rj) = (store.radius[i], store.radius[j]);
-        let reach = ri + rj + gap_cut;
-        if r2 >= reach * reach {
-            if hw > 0 && !frozen_history {
-                nl.history[k * hw..(k + 1) * hw].fill(0.0);
+        let r2 = (store.x[i] - store.x[j]).norm_squared();
+        let reach = store.radius[i] + store.radius[j] + gap_cut;
+        if r2 < reach * reach {
+            active.push(k as u32);
+        } else if hw > 0 && !frozen_history {
+            let h = &mut nl.history[k * hw..(k + 1) * hw];
+            if h.iter().any(|&v| v != 0.0) {
+                h.fill(0.0);
             }
-            continue;
         }
-        let dist = r2.sqrt();
+    }
+
+    // The law on LANES pairs at a time; the results are then added pair by pair in list
+    // order, so every particle sums its contacts in the same order as one at a time.
+    for chunk in active.chunks(LANES) {
+        let m = chunk.len();
+        // A short last chunk repeats its last pair in the spare lanes (results dropped).
+        let ks: [usize; LANES] = std::array::from_fn(|l| chunk[l.min(m - 1)] as usize);
+        let is = ks.map(|k| nl.pairs[k].0 as usize);
+        let js = ks.map(|k| nl.pairs[k].1 as usize);
+        let (ri, rj) = (gather(&store.radius, is), gather(&store.radius, js));
+        let d = gather3(&store.x, is) - gather3(&store.x, js);
+        let dist = d.norm_squared().sqrt();
         // Coincident centres have no normal: pick +z so that the result is finite and
         // deterministic (the overlap is then total and the run's checks report it).
-        let nrm = if dist > 0.0 { d / dist } else { Vec3::z() };
+        let zero = F4::splat(0.0);
+        let up = V3::new(zero, zero, F4::splat(1.0));
+        let nrm = V3::select(dist.gt(zero), d.div(dist), up);
         let gap = dist - (ri + rj);
-        let (li, lj) = if p.half_overlap_lever && gap < 0.0 {
-            (ri + 0.5 * gap, rj + 0.5 * gap)
+        let (li, lj) = if p.half_overlap_lever {
+            let touching = gap.lt(zero);
+            let half = F4::splat(0.5) * gap;
+            (
+                F4::select(touching, ri + half, ri),
+                F4::select(touching, rj + half, rj),
+            )
         } else {
             (ri, rj)
         };
-        let v_rel =
-            (store.v[i] - store.v[j]) - (li * store.omega[i] + lj * store.omega[j]).cross(&nrm);
-        let (mi, mj) = (store.mass[i], store.mass[j]);
-        let g = ContactGeom {
+        let v = gather3(&store.v, is) - gather3(&store.v, js);
+        let spin = gather3(&store.omega, is).scale(li) + gather3(&store.omega, js).scale(lj);
+        let (mi, mj) = (gather(&store.mass, is), gather(&store.mass, js));
+        let g = Geom {
             n: nrm,
             gap,
             r_i: ri,
             r_j: rj,
             r_eff: ri * rj / (ri + rj),
             m_eff: mi * mj / (mi + mj),
-            v_rel,
+            v_rel: v - spin.cross(&nrm),
         };
         let dashpot = Dashpot {
             stabilise: p.stabilise,
-            s: store.damp_rate[i].max(store.damp_rate[j]),
-            dt_inv_m: p.dt * store.inv_mass[i].max(store.inv_mass[j]),
+            s: gather(&store.damp_rate, is).max(gather(&store.damp_rate, js)),
+            dt_inv_m: F4::splat(p.dt)
+                * gather(&store.inv_mass, is).max(gather(&store.inv_mass, js)),
         };
-        let slot = &mut nl.history[k * hw..(k + 1) * hw];
-        let mut hist = L::History::load(slot);
-        let cf: ContactForce = law.pair(&g, &mut hist, &dashpot);
-        if !frozen_history {
-            hist.save(slot);
+        let mut xi = V3::<F4>::zeros();
+        if hw > 0 {
+            for (l, &k) in ks.iter().enumerate() {
+                xi.set_lane(l, L::History::load(&nl.history[k * hw..(k + 1) * hw]).to_v3());
+            }
         }
-        let f = cf.total();
-        store.force[i] += f;
-        store.force[j] -= f;
-        if L::TANGENTIAL {
-            let nxf = nrm.cross(&cf.tangential);
-            store.torque[i] -= li * nxf;
-            store.torque[j] -= lj * nxf;
+        let cf = law.pair_lanes(&g, &mut xi, &dashpot);
+        if hw > 0 && !frozen_history {
+            for (l, &k) in ks[..m].iter().enumerate() {
+                L::History::from_v3(xi.lane(l)).save(&mut nl.history[k * hw..(k + 1) * hw]);
+            }
         }
-        if L::ROLLING {
-            roll_load[i] += ri * cf.normal_mag;
-            roll_load[j] += rj * cf.normal_mag;
-        }
-        damp[i] += cf.damping;
-        damp[j] += cf.damping;
-        if g.gap < 0.0 && i < owned {
-            stats.contacts += 1;
-        }
-        if let Some(b) = breakdown.as_deref_mut() {
-            b.vdw[i] += cf.vdw;
-            b.vdw[j] -= cf.vdw;
-            b.contact[i] += cf.contact();
-            b.contact[j] -= cf.contact();
-            if g.gap < 0.0 && i < owned {
-                b.pair_normal
-                    .push(((store.id[i], store.id[j]), cf.normal.norm()));
+        let total = cf.total();
+        let nxf = nrm.cross(&cf.tangential);
+        let (t_i, t_j) = (nxf.scale(li), nxf.scale(lj));
+        let (roll_i, roll_j) = (ri * cf.normal_mag, rj * cf.normal_mag);
+        for l in 0..m {
+            let (i, j) = (is[l], js[l]);
+            let f = Vec3::from(total.lane(l));
+            store.force[i] += f;
+            store.force[j] -= f;
+            if L::TANGENTIAL {
+                store.torque[i] -= Vec3::from(t_i.lane(l));
+                store.torque[j] -= Vec3::from(t_j.lane(l));
+            }
+            if L::ROLLING {
+                roll_load[i] += roll_i.0[l];
+                roll_load[j] += roll_j.0[l];
+            }
+            damp[i] += cf.damping.0[l];
+            damp[j] += cf.damping.0[l];
+            let touching = gap.0[l] < 0.0 && i < owned;
+            if touching {
+                stats.contacts += 1;
+            }
+            if let Some(b) = breakdown.as_deref_mut() {
+                let vdw = Vec3::from(cf.vdw.lane(l));
+                let contact = Vec3::from((cf.normal + cf.tangential).lane(l));
+                b.vdw[i] += vdw;
+                b.vdw[j] -= vdw;
+                b.contact[i] += contact;
+                b.contact[j] -= contact;
+                if touching {
+                    let normal = cf.normal.lane(l).norm();
+                    b.pair_normal.push(((store.id[i], store.id[j]), normal));
+                }
             }
         }
     }
@@ -187,8 +230,9 @@ pub fn compute<L: ContactLaw>(
                     p.box_size[axis] - xk[axis] - r
                 };
                 if gap >= wall_cut {
-                    if hw > 0 && !frozen_history {
-                        row[w * hw..(w + 1) * hw].fill(0.0);
+                    let h = &mut row[w * hw..(w + 1) * hw];
+                    if !frozen_history && h.iter().any(|&v| v != 0.0) {
+                        h.fill(0.0);
                     }
                     continue;
                 }
@@ -249,6 +293,22 @@ pub fn compute<L: ContactLaw>(
     }
     store.wall_history.data = wall_history;
     stats
+}
+
+/// `v` at four rows.
+#[inline(always)]
+fn gather(v: &[f64], rows: [usize; LANES]) -> F4 {
+    F4(rows.map(|r| v[r]))
+}
+
+/// Vectors `v` at four rows, as lanes.
+#[inline(always)]
+fn gather3(v: &[Vec3], rows: [usize; LANES]) -> V3<F4> {
+    let mut out = V3::<F4>::zeros();
+    for (l, &r) in rows.iter().enumerate() {
+        out.set_lane(l, v[r].into());
+    }
+    out
 }
 
 /// The force loop of one contact law, behind one virtual call per evaluation.

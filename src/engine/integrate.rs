@@ -9,10 +9,21 @@ use crate::state::Store;
 /// First half kick and drift of the owned particles.
 pub fn first_half(s: &mut Store, dt: f64) {
     let h = 0.5 * dt;
-    for k in 0..s.n_owned {
-        s.v[k] += (h * s.inv_mass[k]) * s.force[k];
-        s.x[k] += dt * s.v[k];
-        s.omega[k] += (h * s.inv_inertia[k]) * s.torque[k];
+    let n = s.n_owned;
+    let rows = s.v[..n]
+        .iter_mut()
+        .zip(&mut s.x[..n])
+        .zip(&mut s.omega[..n])
+        .zip(&s.force[..n])
+        .zip(&s.torque[..n])
+        .zip(s.inv_mass[..n].iter().zip(&s.inv_inertia[..n]));
+    // The new velocity is kept in a register for the drift: reading it back from the
+    // store (what the indexed form compiled to) stalls on store forwarding.
+    for (((((v, x), omega), f), t), (inv_m, inv_i)) in rows {
+        let v_new = *v + (h * inv_m) * f;
+        *v = v_new;
+        *x += dt * v_new;
+        *omega += (h * inv_i) * t;
     }
 }
 
@@ -23,10 +34,19 @@ pub fn second_half(s: &mut Store, dt: f64, v_slow: f64) -> (f64, u64) {
     let slow2 = v_slow * v_slow;
     let mut vmax2 = 0.0f64;
     let mut moving = 0u64;
-    for k in 0..s.n_owned {
-        s.v[k] += (h * s.inv_mass[k]) * s.force[k];
-        s.omega[k] += (h * s.inv_inertia[k]) * s.torque[k];
-        let v2 = s.v[k].norm_squared();
+    let n = s.n_owned;
+    let rows = s.v[..n]
+        .iter_mut()
+        .zip(&mut s.omega[..n])
+        .zip(&s.force[..n])
+        .zip(&s.torque[..n])
+        .zip(s.inv_mass[..n].iter().zip(&s.inv_inertia[..n]));
+    for ((((v, omega), f), t), (inv_m, inv_i)) in rows {
+        // The speed from the register, not re-read from the store (see first_half).
+        let v_new = *v + (h * inv_m) * f;
+        *v = v_new;
+        *omega += (h * inv_i) * t;
+        let v2 = v_new.norm_squared();
         vmax2 = vmax2.max(v2);
         moving += (v2 > slow2) as u64;
     }

@@ -5,17 +5,20 @@
 //!   overlapping) and zero beyond the outer cutoff h_cut.
 //! - [`NoCohesion`]: none; the neighbor reach then has no cohesion range.
 
-use super::{vdw, PartContext};
+use super::{vdw, PartContext, Real};
 
 /// A cohesion part as the force loop uses it.
 pub trait CohesionPart: Copy + Send + Sync + 'static {
+    /// False for the part that is off: the law then skips it.
+    const ACTIVE: bool;
     fn new(c: &PartContext) -> Self;
     /// Surface gap beyond which the force is zero (0 for none).
     fn cutoff(&self) -> f64;
-    /// Magnitude of the attraction between spheres at surface gap `gap` (0 beyond reach).
-    fn pair(&self, gap: f64, r_i: f64, r_j: f64) -> f64;
-    /// Magnitude of the attraction of a sphere to a flat wall.
-    fn wall(&self, gap: f64, r: f64) -> f64;
+    /// Magnitude of the attraction between spheres at surface gap `gap` (0 beyond reach),
+    /// per lane.
+    fn pair<F: Real>(&self, gap: F, r_i: F, r_j: F) -> F;
+    /// Magnitude of the attraction of a sphere to a flat wall, per lane.
+    fn wall<F: Real>(&self, gap: F, r: F) -> F;
 }
 
 /// Hamaker van der Waals attraction.
@@ -27,6 +30,8 @@ pub struct Hamaker {
 }
 
 impl CohesionPart for Hamaker {
+    const ACTIVE: bool = true;
+
     fn new(c: &PartContext) -> Self {
         Hamaker {
             hamaker: c.material.hamaker,
@@ -40,21 +45,16 @@ impl CohesionPart for Hamaker {
     }
 
     #[inline(always)]
-    fn pair(&self, gap: f64, r_i: f64, r_j: f64) -> f64 {
-        if gap < self.h_cut {
-            vdw::sphere_sphere(gap.max(self.h_min), r_i, r_j, self.hamaker)
-        } else {
-            0.0
-        }
+    fn pair<F: Real>(&self, gap: F, r_i: F, r_j: F) -> F {
+        let h = gap.max(F::splat(self.h_min));
+        let f = vdw::sphere_sphere(h, r_i, r_j, self.hamaker);
+        F::select(gap.lt(F::splat(self.h_cut)), f, F::splat(0.0))
     }
 
     #[inline(always)]
-    fn wall(&self, gap: f64, r: f64) -> f64 {
-        if gap < self.h_cut {
-            vdw::sphere_wall(gap.max(self.h_min), r, self.hamaker)
-        } else {
-            0.0
-        }
+    fn wall<F: Real>(&self, gap: F, r: F) -> F {
+        let f = vdw::sphere_wall(gap.max(F::splat(self.h_min)), r, self.hamaker);
+        F::select(gap.lt(F::splat(self.h_cut)), f, F::splat(0.0))
     }
 }
 
@@ -63,6 +63,7 @@ impl CohesionPart for Hamaker {
 pub struct NoCohesion;
 
 impl CohesionPart for NoCohesion {
+    const ACTIVE: bool = false;
     fn new(_: &PartContext) -> Self {
         NoCohesion
     }
@@ -70,11 +71,11 @@ impl CohesionPart for NoCohesion {
         0.0
     }
     #[inline(always)]
-    fn pair(&self, _: f64, _: f64, _: f64) -> f64 {
-        0.0
+    fn pair<F: Real>(&self, _: F, _: F, _: F) -> F {
+        F::splat(0.0)
     }
     #[inline(always)]
-    fn wall(&self, _: f64, _: f64) -> f64 {
-        0.0
+    fn wall<F: Real>(&self, _: F, _: F) -> F {
+        F::splat(0.0)
     }
 }

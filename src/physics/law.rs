@@ -10,7 +10,7 @@ use super::cohesion::CohesionPart;
 use super::normal::NormalPart;
 use super::rolling::RollingPart;
 use super::tangential::{TangentialInput, TangentialPart};
-use super::{ContactForce, ContactGeom, ContactLaw, Dashpot, PartContext, Vec3};
+use super::{ContactLaw, Dashpot, Forces, Geom, PartContext, Real, Vec3, V3};
 
 #[derive(Debug, Clone, Copy)]
 pub struct Law<N, T, C, R> {
@@ -33,17 +33,15 @@ impl<N: NormalPart, T: TangentialPart, C: CohesionPart, R: RollingPart> Law<N, T
         }
     }
 
-    /// Normal and tangential force of a contact (zero out of contact).
+    /// Normal and tangential force of a contact (zero out of contact), per lane.
     #[inline(always)]
-    fn contact(
-        &self,
-        g: &ContactGeom,
-        history: &mut T::History,
-        dashpot: &Dashpot,
-    ) -> ContactForce {
-        let mut out = ContactForce::default();
-        if g.gap >= 0.0 {
-            *history = Default::default();
+    fn contact<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, dashpot: &Dashpot<F>) -> Forces<F> {
+        let zero = F::splat(0.0);
+        // As `if gap >= 0 { out of contact }`: a NaN gap counts as touching.
+        let touching = !g.gap.ge(zero);
+        let mut out = Forces::zero();
+        if !F::any(touching) {
+            *xi = V3::zeros();
             return out;
         }
         let delta = -g.gap;
@@ -51,23 +49,37 @@ impl<N: NormalPart, T: TangentialPart, C: CohesionPart, R: RollingPart> Law<N, T
         let v_n = g.v_rel.dot(&g.n);
         let scale = dashpot.scale(nf.c);
         let mut f_n = nf.elastic - scale * nf.c * v_n;
-        if self.clip && f_n < 0.0 {
-            f_n = 0.0;
+        if self.clip {
+            f_n = F::select(f_n.lt(zero), zero, f_n);
         }
-        out.normal = f_n * g.n;
+        out.normal = g.n.scale(f_n);
         out.normal_mag = f_n.abs();
         out.damping = nf.c;
         if T::ACTIVE {
             let t = TangentialInput {
-                v_t: g.v_rel - v_n * g.n,
+                v_t: g.v_rel - g.n.scale(v_n),
                 delta,
                 contact_radius: nf.contact_radius,
                 f_n: out.normal_mag,
                 dashpot_scale: scale,
             };
-            out.tangential = self.tangential.force(g, history, &t);
+            out.tangential = self.tangential.force(g, xi, &t);
         }
+        // Lanes out of contact computed from a negative overlap: they give nothing and
+        // their history is reset.
+        let none = V3::zeros();
+        out.normal = V3::select(touching, out.normal, none);
+        out.tangential = V3::select(touching, out.tangential, none);
+        out.normal_mag = F::select(touching, out.normal_mag, zero);
+        out.damping = F::select(touching, out.damping, zero);
+        *xi = V3::select(touching, *xi, none);
         out
+    }
+
+    /// The attraction `f` (magnitude) along the normal, zero where there is none.
+    #[inline(always)]
+    fn cohesion_force<F: Real>(out: &mut Forces<F>, f: F, n: &V3<F>) {
+        out.vdw = V3::select(!f.eq(F::splat(0.0)), n.scale(-f), V3::zeros());
     }
 }
 
@@ -83,21 +95,19 @@ impl<N: NormalPart, T: TangentialPart, C: CohesionPart, R: RollingPart> ContactL
     }
 
     #[inline(always)]
-    fn pair(&self, g: &ContactGeom, history: &mut T::History, dashpot: &Dashpot) -> ContactForce {
-        let mut out = self.contact(g, history, dashpot);
-        let f = self.cohesion.pair(g.gap, g.r_i, g.r_j);
-        if f != 0.0 {
-            out.vdw = -f * g.n;
+    fn pair_lanes<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, dashpot: &Dashpot<F>) -> Forces<F> {
+        let mut out = self.contact(g, xi, dashpot);
+        if C::ACTIVE {
+            Self::cohesion_force(&mut out, self.cohesion.pair(g.gap, g.r_i, g.r_j), &g.n);
         }
         out
     }
 
     #[inline(always)]
-    fn wall(&self, g: &ContactGeom, history: &mut T::History, dashpot: &Dashpot) -> ContactForce {
-        let mut out = self.contact(g, history, dashpot);
-        let f = self.cohesion.wall(g.gap, g.r_i);
-        if f != 0.0 {
-            out.vdw = -f * g.n;
+    fn wall_lanes<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, dashpot: &Dashpot<F>) -> Forces<F> {
+        let mut out = self.contact(g, xi, dashpot);
+        if C::ACTIVE {
+            Self::cohesion_force(&mut out, self.cohesion.wall(g.gap, g.r_i), &g.n);
         }
         out
     }

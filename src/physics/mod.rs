@@ -11,6 +11,7 @@
 //! tangential force (Eq 10), rolling friction from `normal_mag` (Eq 9).
 
 pub mod cohesion;
+pub mod lanes;
 pub mod law;
 pub mod material;
 pub mod normal;
@@ -19,6 +20,7 @@ pub mod rolling;
 pub mod tangential;
 pub mod vdw;
 
+pub use lanes::{Real, F4, LANES, V3};
 use material::Material;
 
 pub type Vec3 = nalgebra::Vector3<f64>;
@@ -71,39 +73,107 @@ impl ContactForce {
     }
 }
 
-/// How the engine wants a contact's dashpot integrated (see `engine::forces`).
+/// [`ContactGeom`] as the parts compute with it: one contact, or one per lane.
+#[derive(Debug, Clone, Copy)]
+pub struct Geom<F> {
+    pub n: V3<F>,
+    pub gap: F,
+    pub r_i: F,
+    pub r_j: F,
+    pub r_eff: F,
+    pub m_eff: F,
+    pub v_rel: V3<F>,
+}
+
+impl From<&ContactGeom> for Geom<f64> {
+    #[inline(always)]
+    fn from(g: &ContactGeom) -> Self {
+        Geom {
+            n: g.n.into(),
+            gap: g.gap,
+            r_i: g.r_i,
+            r_j: g.r_j,
+            r_eff: g.r_eff,
+            m_eff: g.m_eff,
+            v_rel: g.v_rel.into(),
+        }
+    }
+}
+
+/// [`ContactForce`] as the parts compute it: one contact, or one per lane.
+#[derive(Debug, Clone, Copy)]
+pub struct Forces<F> {
+    pub normal: V3<F>,
+    pub tangential: V3<F>,
+    pub vdw: V3<F>,
+    pub normal_mag: F,
+    pub damping: F,
+}
+
+impl<F: Real> Forces<F> {
+    #[inline(always)]
+    pub fn zero() -> Self {
+        Forces {
+            normal: V3::zeros(),
+            tangential: V3::zeros(),
+            vdw: V3::zeros(),
+            normal_mag: F::splat(0.0),
+            damping: F::splat(0.0),
+        }
+    }
+    /// Total force on i, as [`ContactForce::total`] adds it.
+    #[inline(always)]
+    pub fn total(&self) -> V3<F> {
+        self.normal + self.tangential + self.vdw
+    }
+}
+
+impl From<Forces<f64>> for ContactForce {
+    #[inline(always)]
+    fn from(f: Forces<f64>) -> Self {
+        ContactForce {
+            normal: f.normal.into(),
+            tangential: f.tangential.into(),
+            vdw: f.vdw.into(),
+            normal_mag: f.normal_mag,
+            damping: f.damping,
+        }
+    }
+}
+
+/// How the engine wants a contact's dashpot integrated (see `engine::forces`); one
+/// contact, or one per lane.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Dashpot {
+pub struct Dashpot<F = f64> {
     /// Scale the dashpot so that the explicit update cannot overshoot.
     pub stabilise: bool,
     /// max(s_i, s_j): the two particles' stability numbers dt·Σc/m from the last step.
-    pub s: f64,
+    pub s: F,
     /// dt · max(1/m_i, 1/m_j), to include this contact's own current coefficient.
-    pub dt_inv_m: f64,
+    pub dt_inv_m: F,
 }
 
-impl Dashpot {
+impl Dashpot<f64> {
     /// The plain explicit dashpot.
     pub const EXPLICIT: Dashpot = Dashpot {
         stabilise: false,
         s: 0.0,
         dt_inv_m: 0.0,
     };
+}
 
+impl<F: Real> Dashpot<F> {
     /// Factor on a dashpot of nominal coefficient `c`: with s* = max(s, dt c/m), 1 while
     /// s* ≤ [`DASHPOT_LIMIT`] (the dashpot as printed, so stable contacts are untouched)
     /// and DASHPOT_LIMIT / s* above, which keeps dt·λ_max ≤ 2·DASHPOT_LIMIT = 1.
     #[inline(always)]
-    pub fn scale(&self, c: f64) -> f64 {
+    pub fn scale(&self, c: F) -> F {
         if self.stabilise {
             let s = self.s.max(c * self.dt_inv_m);
-            if s > DASHPOT_LIMIT {
-                DASHPOT_LIMIT / s
-            } else {
-                1.0
-            }
+            let limit = F::splat(DASHPOT_LIMIT);
+            F::select(s.gt(limit), limit / s, F::splat(1.0))
         } else {
-            1.0
+            F::splat(1.0)
         }
     }
 }
@@ -116,10 +186,13 @@ pub const DASHPOT_LIMIT: f64 = 0.5;
 
 /// The history a contact keeps between steps, stored by the engine as `WIDTH` f64 per
 /// contact (neighbor list, wall contacts, migration rows and checkpoints follow it).
+/// The parts compute with a history as one vector, zero for a law without one.
 pub trait History: Copy + Default + PartialEq + Send + Sync + 'static {
     const WIDTH: usize;
     fn load(s: &[f64]) -> Self;
     fn save(self, s: &mut [f64]);
+    fn to_v3(self) -> V3<f64>;
+    fn from_v3(v: V3<f64>) -> Self;
 }
 
 /// No history.
@@ -129,6 +202,12 @@ impl History for () {
     fn load(_: &[f64]) -> Self {}
     #[inline(always)]
     fn save(self, _: &mut [f64]) {}
+    #[inline(always)]
+    fn to_v3(self) -> V3<f64> {
+        V3::zeros()
+    }
+    #[inline(always)]
+    fn from_v3(_: V3<f64>) -> Self {}
 }
 
 /// One vector (a tangential displacement).
@@ -141,6 +220,14 @@ impl History for Vec3 {
     #[inline(always)]
     fn save(self, s: &mut [f64]) {
         s[..3].copy_from_slice(self.as_slice());
+    }
+    #[inline(always)]
+    fn to_v3(self) -> V3<f64> {
+        self.into()
+    }
+    #[inline(always)]
+    fn from_v3(v: V3<f64>) -> Self {
+        v.into()
     }
 }
 
@@ -188,12 +275,31 @@ pub trait ContactLaw: Send + Sync + 'static {
     const ROLLING: bool;
     /// Surface gap beyond which the law gives zero force (0 = contact only).
     fn gap_cutoff(&self) -> f64;
-    /// Particle–particle contact.
+    /// Particle–particle contacts, one per lane; `xi` is the history (zero for a law
+    /// without one).
+    fn pair_lanes<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, dashpot: &Dashpot<F>)
+        -> Forces<F>;
+    /// Particle–flat wall contacts (R* = R_i, m* = m_i), one per lane.
+    fn wall_lanes<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, dashpot: &Dashpot<F>)
+        -> Forces<F>;
+    /// One particle–particle contact.
+    #[inline(always)]
     fn pair(&self, g: &ContactGeom, history: &mut Self::History, dashpot: &Dashpot)
-        -> ContactForce;
-    /// Particle–flat wall contact (R* = R_i, m* = m_i).
+        -> ContactForce {
+        let mut xi = history.to_v3();
+        let f = self.pair_lanes(&Geom::from(g), &mut xi, dashpot);
+        *history = Self::History::from_v3(xi);
+        f.into()
+    }
+    /// One particle–flat wall contact.
+    #[inline(always)]
     fn wall(&self, g: &ContactGeom, history: &mut Self::History, dashpot: &Dashpot)
-        -> ContactForce;
+        -> ContactForce {
+        let mut xi = history.to_v3();
+        let f = self.wall_lanes(&Geom::from(g), &mut xi, dashpot);
+        *history = Self::History::from_v3(xi);
+        f.into()
+    }
     /// Rolling-friction torque to subtract from a particle with total contact load
     /// `load` (Σ R_i |F_n|), spin `omega` and inverse moment of inertia `inv_inertia`.
     fn rolling_torque(&self, load: f64, omega: Vec3, inv_inertia: f64, dt: f64) -> Vec3;

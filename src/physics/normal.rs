@@ -12,19 +12,20 @@
 //! A part returns the elastic force and the nominal dashpot coefficient; the law scales
 //! the dashpot for stability and clips (`law::Law`), so every part is integrated alike.
 
-use super::{ContactGeom, PartContext};
+use super::{Geom, PartContext, Real};
 use std::f64::consts::PI;
 
-/// Elastic force magnitude and nominal dashpot coefficient of one overlapping contact.
+/// Elastic force magnitude and nominal dashpot coefficient of one overlapping contact
+/// (or one per lane).
 #[derive(Debug, Clone, Copy)]
-pub struct NormalForce {
+pub struct NormalForce<F> {
     /// k δ (N), along n.
-    pub elastic: f64,
+    pub elastic: F,
     /// c (kg/s): the dashpot force is -c v_n.
-    pub c: f64,
+    pub c: F,
     /// sqrt(R* δ), the Hertz contact radius, for the tangential part (computed once; a
     /// part that does not use it costs nothing, the compiler drops it).
-    pub contact_radius: f64,
+    pub contact_radius: F,
 }
 
 /// Figures of a normal part for `granpack check` and the time-step check.
@@ -44,8 +45,8 @@ pub trait NormalInfo {
 /// A normal part as the force loop uses it.
 pub trait NormalPart: NormalInfo + Copy + Send + Sync + 'static {
     fn new(c: &PartContext) -> Self;
-    /// Force of a contact with overlap `delta` > 0.
-    fn force(&self, g: &ContactGeom, delta: f64) -> NormalForce;
+    /// Force of a contact with overlap `delta` > 0 (per lane).
+    fn force<F: Real>(&self, g: &Geom<F>, delta: F) -> NormalForce<F>;
 }
 
 /// Overlap of a Hertz contact under `load`: load = 4/3 Y* sqrt(R*) δ^{3/2}.
@@ -106,12 +107,12 @@ impl NormalPart for HertzViscoelastic {
     }
 
     #[inline(always)]
-    fn force(&self, g: &ContactGeom, delta: f64) -> NormalForce {
+    fn force<F: Real>(&self, g: &Geom<F>, delta: F) -> NormalForce<F> {
         let root = (g.r_eff * delta).sqrt();
-        let kn = 4.0 / 3.0 * self.y_eff * root;
+        let kn = F::splat(4.0 / 3.0 * self.y_eff) * root;
         NormalForce {
             elastic: kn * delta,
-            c: self.gamma15 * kn,
+            c: F::splat(self.gamma15) * kn,
             contact_radius: root,
         }
     }
@@ -163,13 +164,13 @@ impl NormalPart for HertzRestitution {
     }
 
     #[inline(always)]
-    fn force(&self, g: &ContactGeom, delta: f64) -> NormalForce {
+    fn force<F: Real>(&self, g: &Geom<F>, delta: F) -> NormalForce<F> {
         let root = (g.r_eff * delta).sqrt();
-        let kn = 4.0 / 3.0 * self.y_eff * root;
-        let s_n = 2.0 * self.y_eff * root;
+        let kn = F::splat(4.0 / 3.0 * self.y_eff) * root;
+        let s_n = F::splat(2.0 * self.y_eff) * root;
         NormalForce {
             elastic: kn * delta,
-            c: self.damp_factor * (s_n * g.m_eff).sqrt(),
+            c: F::splat(self.damp_factor) * (s_n * g.m_eff).sqrt(),
             contact_radius: root,
         }
     }
@@ -232,10 +233,11 @@ impl NormalPart for LinearSpringDashpot {
     }
 
     #[inline(always)]
-    fn force(&self, g: &ContactGeom, delta: f64) -> NormalForce {
+    fn force<F: Real>(&self, g: &Geom<F>, delta: F) -> NormalForce<F> {
+        let k = F::splat(self.k);
         NormalForce {
-            elastic: self.k * delta,
-            c: self.two_zeta * (self.k * g.m_eff).sqrt(),
+            elastic: k * delta,
+            c: F::splat(self.two_zeta) * (k * g.m_eff).sqrt(),
             contact_radius: (g.r_eff * delta).sqrt(),
         }
     }

@@ -11,21 +11,21 @@
 //!   F_t = -μ_s |F_n| ξ/|ξ| without dashpot and ξ = -F_t / k_t.
 //! - [`NoTangential`]: no force, no history.
 
-use super::{ContactGeom, History, PartContext, Vec3};
+use super::{Geom, History, PartContext, Real, Vec3, V3};
 
-/// What a tangential part needs from the normal part of the same contact.
+/// What a tangential part needs from the normal part of the same contact (per lane).
 #[derive(Debug, Clone, Copy)]
-pub struct TangentialInput {
+pub struct TangentialInput<F> {
     /// Tangential relative velocity of the contact point.
-    pub v_t: Vec3,
+    pub v_t: V3<F>,
     /// Overlap δ > 0.
-    pub delta: f64,
+    pub delta: F,
     /// sqrt(R* δ).
-    pub contact_radius: f64,
+    pub contact_radius: F,
     /// |F_n|, the load of the Coulomb limit.
-    pub f_n: f64,
+    pub f_n: F,
     /// Scale of the normal dashpot (stabilisation), applied to a tangential dashpot too.
-    pub dashpot_scale: f64,
+    pub dashpot_scale: F,
 }
 
 /// A tangential part as the force loop uses it.
@@ -34,8 +34,9 @@ pub trait TangentialPart: Copy + Send + Sync + 'static {
     /// False for the part that is off: the loop then skips the torque.
     const ACTIVE: bool;
     fn new(c: &PartContext) -> Self;
-    /// Force on i; updates the history.
-    fn force(&self, g: &ContactGeom, history: &mut Self::History, t: &TangentialInput) -> Vec3;
+    /// Force on i; updates the history `xi` (unused by a part without history). Per
+    /// lane: branches are selects between values computed alike.
+    fn force<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, t: &TangentialInput<F>) -> V3<F>;
 }
 
 /// Mindlin–Deresiewicz no-slip law with history.
@@ -59,38 +60,28 @@ impl TangentialPart for Mindlin {
     }
 
     #[inline(always)]
-    fn force(&self, g: &ContactGeom, xi: &mut Vec3, t: &TangentialInput) -> Vec3 {
+    fn force<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, t: &TangentialInput<F>) -> V3<F> {
+        let zero = F::splat(0.0);
+        let none = V3::zeros();
         // Rotate the stored displacement onto the current tangent plane, keeping its length.
         let len_old = xi.norm();
-        let mut x = if len_old > 0.0 {
-            let proj = *xi - xi.dot(&g.n) * g.n;
-            let len_p = proj.norm();
-            if len_p > 1e-12 * len_old {
-                proj * (len_old / len_p)
-            } else {
-                Vec3::zeros()
-            }
-        } else {
-            Vec3::zeros()
-        };
-        x += t.v_t * self.dt;
-        let xi_max = self.xi_max_per_overlap * t.delta;
+        let proj = *xi - g.n.scale(xi.dot(&g.n));
+        let len_p = proj.norm();
+        let rotate = len_old.gt(zero) & len_p.gt(F::splat(1e-12) * len_old);
+        let x = V3::select(rotate, proj.scale(len_old / len_p), none) + t.v_t.scale(F::splat(self.dt));
+        let xi_max = F::splat(self.xi_max_per_overlap) * t.delta;
         let len = x.norm();
-        let limit = self.mu_s * t.f_n;
-        if len == 0.0 || xi_max.is_nan() || xi_max <= 0.0 {
-            // No displacement, or a grazing contact with no elastic range: nothing to resist.
-            *xi = if xi_max > 0.0 { x } else { Vec3::zeros() };
-            return Vec3::zeros();
-        }
-        let dir = x / len;
-        if len >= xi_max {
-            *xi = dir * xi_max;
-            -limit * dir
-        } else {
-            *xi = x;
-            let s = 1.0 - len / xi_max;
-            -limit * (1.0 - s * s.sqrt()) * dir
-        }
+        let limit = F::splat(self.mu_s) * t.f_n;
+        // No displacement, or a grazing contact with no elastic range: nothing to resist.
+        let idle = len.eq(zero) | xi_max.is_nan() | xi_max.le(zero);
+        let dir = x.div(len);
+        let slides = len.ge(xi_max);
+        let s = F::splat(1.0) - len / xi_max;
+        let sticking = dir.scale(-limit * (F::splat(1.0) - s * s.sqrt()));
+        let force = V3::select(slides, dir.scale(-limit), sticking);
+        let held = V3::select(slides, dir.scale(xi_max), x);
+        *xi = V3::select(idle, V3::select(xi_max.gt(zero), x, none), held);
+        V3::select(idle, none, force)
     }
 }
 
@@ -122,23 +113,21 @@ impl TangentialPart for HistorySpring {
     }
 
     #[inline(always)]
-    fn force(&self, g: &ContactGeom, xi: &mut Vec3, t: &TangentialInput) -> Vec3 {
-        *xi += t.v_t * self.dt;
-        *xi -= xi.dot(&g.n) * g.n;
-        let kt = 8.0 * self.g_eff * t.contact_radius;
-        let spring = kt * xi.norm();
-        let limit = self.mu_s * t.f_n;
-        if spring > limit {
-            if spring > 0.0 {
-                let ft = -(limit / spring) * kt * *xi;
-                *xi = -ft / kt;
-                return ft;
-            }
-            Vec3::zeros()
-        } else {
-            let gamma_t = self.damp_factor * (kt * g.m_eff).sqrt();
-            -kt * *xi - t.dashpot_scale * gamma_t * t.v_t
-        }
+    fn force<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, t: &TangentialInput<F>) -> V3<F> {
+        let zero = F::splat(0.0);
+        let x = *xi + t.v_t.scale(F::splat(self.dt));
+        let x = x - g.n.scale(x.dot(&g.n));
+        let kt = F::splat(8.0 * self.g_eff) * t.contact_radius;
+        let spring = kt * x.norm();
+        let limit = F::splat(self.mu_s) * t.f_n;
+        // Coulomb: the spring is cut back to the limit (no dashpot while sliding).
+        let slides = spring.gt(limit);
+        let cut = slides & spring.gt(zero);
+        let f_slide = x.scale(-(limit / spring) * kt);
+        let gamma_t = F::splat(self.damp_factor) * (kt * g.m_eff).sqrt();
+        let f_stick = x.scale(-kt) - t.v_t.scale(t.dashpot_scale * gamma_t);
+        *xi = V3::select(cut, (-f_slide).div(kt), x);
+        V3::select(slides, V3::select(cut, f_slide, V3::zeros()), f_stick)
     }
 }
 
@@ -155,7 +144,7 @@ impl TangentialPart for NoTangential {
     }
 
     #[inline(always)]
-    fn force(&self, _: &ContactGeom, _: &mut (), _: &TangentialInput) -> Vec3 {
-        Vec3::zeros()
+    fn force<F: Real>(&self, _: &Geom<F>, _: &mut V3<F>, _: &TangentialInput<F>) -> V3<F> {
+        V3::zeros()
     }
 }
