@@ -11,6 +11,7 @@ pub mod init;
 pub mod integrate;
 pub mod neighbor;
 pub mod rng;
+pub mod timers;
 
 pub use crate::state::{Equilibrium, Store};
 pub use neighbor::NeighborList;
@@ -23,6 +24,7 @@ use crate::parallel::Comm;
 use crate::physics::Vec3;
 use crate::state::{Header, PairHistory, Snapshot, SnapshotView};
 use forces::{Breakdown, ForceKernel, ForceParams, ForceStats};
+use timers::{Lap, Timers};
 
 /// Load balance over the run (performance only: the result does not depend on it).
 #[derive(Debug, Clone, Copy, Default)]
@@ -68,6 +70,8 @@ pub struct Simulation {
     pub balance: Balance,
     /// Steps between reductions of the reported totals (max speed, moving particles).
     pub report_every: u64,
+    /// Where this rank's step-loop time went.
+    pub timers: Timers,
     local: LocalTotals,
     /// The force loop compiled for the scene's contact law.
     kernel: Box<dyn ForceKernel>,
@@ -214,6 +218,7 @@ impl Simulation {
             slabs,
             balance: Balance::default(),
             report_every: 1,
+            timers: Timers::default(),
             local: LocalTotals::default(),
             ghosts: GhostPlan::default(),
             scratch: forces::Scratch::default(),
@@ -344,6 +349,7 @@ impl Simulation {
                     &mut self.nlist,
                     &mut self.scratch,
                     None,
+                    &mut self.timers,
                 );
             }
         }
@@ -352,7 +358,9 @@ impl Simulation {
             if self.equilibrium.reached_at.is_some() && self.scene.stop_at_equilibrium {
                 break;
             }
+            let mut lap = Lap::start();
             integrate::first_half(&mut self.store, dt);
+            lap.lap(&mut self.timers.integrate);
             // One reduction carries both the rebuild decision and a pending signal.
             let signal = self
                 .stop_flag
@@ -363,9 +371,12 @@ impl Simulation {
             let flags = comm.or_bits(local);
             self.interrupted = flags & 2 != 0;
             if flags & 1 != 0 {
+                lap.lap(&mut self.timers.communication);
                 self.rebuild(comm)?;
+                lap.lap(&mut self.timers.neighbor);
             } else {
                 exchange::update_ghosts(comm, &self.ghosts, &mut self.store);
+                lap.lap(&mut self.timers.communication);
             }
             let fs = self.kernel.compute(
                 &p,
@@ -373,9 +384,12 @@ impl Simulation {
                 &mut self.nlist,
                 &mut self.scratch,
                 None,
+                &mut self.timers,
             );
+            let mut lap = Lap::start();
             let (vmax2, moving) =
                 integrate::second_half(&mut self.store, dt, self.scene.eq_max_speed);
+            lap.lap(&mut self.timers.integrate);
             self.step += 1;
             self.time = self.step as f64 * dt;
             // Only what a decision needs is reduced every step (communication is the cost
@@ -399,6 +413,7 @@ impl Simulation {
             if self.step % self.report_every.max(1) == 0 || done || k + 1 == n {
                 self.reduce_totals(comm)?;
             }
+            lap.lap(&mut self.timers.communication);
             on_step(self);
             if self.interrupted {
                 break;
@@ -469,6 +484,7 @@ impl Simulation {
             &mut self.nlist,
             &mut forces::Scratch::default(),
             Some(&mut b),
+            &mut Timers::default(),
         );
         b
     }

@@ -25,7 +25,13 @@ pub struct NeighborList {
     /// Positions of the owned particles at the last build.
     x_at_build: Vec<Vec3>,
     pub builds: u64,
+    /// Unique over the process for each build (and 0 before the first), so that what a
+    /// force loop derived from the pairs knows when to derive it again.
+    pub generation: u64,
 }
+
+/// The source of [`NeighborList::generation`].
+static GENERATIONS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
 
 impl NeighborList {
     /// An empty list whose pairs keep `width` history values each.
@@ -170,6 +176,7 @@ impl NeighborList {
         self.history = history;
         self.x_at_build = store.x[..store.n_owned].to_vec();
         self.builds += 1;
+        self.generation = GENERATIONS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     }
 }
 

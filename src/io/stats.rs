@@ -72,6 +72,9 @@ pub struct RunStats {
     pub normal_force_per_contact: crate::analysis::Histogram,
     pub load_balance: BalanceReport,
     pub damping: DampingReport,
+    /// Seconds of the step loop per phase, the largest over the ranks (performance
+    /// figures; docs/performance.md).
+    pub time_breakdown_s: crate::engine::timers::Timers,
 }
 
 /// Write `stats` to `path` (a temporary name, renamed with final.h5 by the caller).

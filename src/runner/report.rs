@@ -1,6 +1,7 @@
 //! The end of a run: measure the settled bed, build stats.json, write the pair final.h5 +
 //! stats.json (together or not at all), print the summary.
 
+use crate::engine::timers::Timers;
 use super::results;
 use crate::analysis::{self, AnalysisParams, BedInput};
 use crate::engine::init;
@@ -36,6 +37,7 @@ fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
     let breakdown = sim.force_breakdown(comm);
     let contacts = comm.sum_u64(sim.totals.last.contacts);
     let wall_contacts = comm.sum_u64(sim.totals.last.wall_contacts);
+    let timers = Timers::from_phases(sim.timers.phases().map(|(_, t)| comm.max(t)));
     // Per-contact normal forces, keyed by the id pair (ids < 2^32), gathered in key order.
     let keys: Vec<u64> = breakdown
         .pair_normal
@@ -128,6 +130,7 @@ fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
             integration: format!("{:?}", scene.damping).to_lowercase(),
             max_stability_number: sim.totals.max_damp_number,
         },
+        time_breakdown_s: timers,
     };
     let pairs: Vec<(u64, u64)> = pair_keys
         .iter()

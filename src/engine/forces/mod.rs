@@ -1,0 +1,157 @@
+//! The force loop: pairs, walls, gravity and rolling friction for every owned particle.
+//!
+//! Generic over the contact law (composed of its parts, `physics::law`), so each scene
+//! runs a loop compiled for exactly the parts it uses; [`ForceKernel`] is that loop behind
+//! one virtual call per step. Per-particle sums run in a fixed order
+//! (pairs by ascending partner id, then walls x-, x+, y-, y+, z-, z+, then gravity, then
+//! rolling friction), which makes the result independent of storage order and rank count.
+//!
+//! Dashpot stabilisation (docs/model.md): the explicit dashpot is stable while dt·λ < 2
+//! for every eigenvalue λ of M⁻¹C (C the matrix of dashpot coefficients). Gershgorin's
+//! theorem bounds dt·λ by 2·max_i s_i with s_i = dt Σ_k c_k / m_i. With `stabilise`, a
+//! contact between i and j whose s* = max(s_i, s_j, dt c/m_i, dt c/m_j) exceeds 0.5 has
+//! its dashpot scaled by 0.5 / s* (s from the previous step; the last two terms cover a
+//! contact that is new or grew within the step), so dt·λ ≤ 1 however dense the bed: no
+//! mode overshoots.
+//! Contacts below the limit are integrated exactly as printed.
+//!
+//! A step runs three passes, each its own function so that each compiles to a tight
+//! loop: [`pairs::in_reach`] picks the listed pairs within the law's reach,
+//! [`pairs::evaluate`] runs the law on them LANES at a time and adds the results pair by
+//! pair in list order, [`particles::evaluate`] adds walls, gravity and rolling friction
+//! per owned particle.
+
+mod pairs;
+mod particles;
+
+use super::timers::{Lap, Timers};
+use super::NeighborList;
+use crate::physics::registry::{self, LawSpec, LawUser};
+use crate::physics::{ContactLaw, PartContext, Vec3};
+use crate::state::Store;
+use pairs::PairConstants;
+
+/// Settings of the force loop that are not part of the contact law.
+#[derive(Debug, Clone, Copy)]
+pub struct ForceParams {
+    pub dt: f64,
+    pub gravity: Vec3,
+    pub walls: bool,
+    pub box_size: Vec3,
+    pub stabilise: bool,
+    /// Lever arm R - δ/2 of the contact point (LIGGGHTS 3.8) instead of R.
+    pub half_overlap_lever: bool,
+}
+
+/// Counts and extremes from one force evaluation (owned particles).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ForceStats {
+    /// Particle pairs touching (overlap > 0) with at least one owned particle whose id is
+    /// the lower one, so that a pair is counted once over all ranks.
+    pub contacts: u64,
+    pub wall_contacts: u64,
+    /// Largest explicit damping stability number dt·Σc/m.
+    pub max_damp_number: f64,
+}
+
+/// What the loop keeps between steps so that the hot path does not allocate: per-particle
+/// sums (dashpot coefficients, rolling loads), the pairs in reach, per-pair constants.
+#[derive(Debug, Clone, Default)]
+pub struct Scratch {
+    damp: Vec<f64>,
+    roll: Vec<f64>,
+    /// Indices of the listed pairs within the law's reach this step.
+    active: Vec<u32>,
+    /// What does not change between list builds, per listed pair.
+    pairs: PairConstants,
+}
+
+/// Per-particle split of the forces, for the analysis of the final bed.
+#[derive(Debug, Clone, Default)]
+pub struct Breakdown {
+    pub vdw: Vec<Vec3>,
+    pub contact: Vec<Vec3>,
+    /// Touching pairs whose lower id this rank owns (each pair once over all ranks):
+    /// (id_lo, id_hi) and the magnitude of the normal contact force (N).
+    pub pair_normal: Vec<((u64, u64), f64)>,
+}
+
+/// Evaluate all forces and torques on the owned particles. With `breakdown`, the vdW and
+/// contact parts are recorded per particle and no history is changed.
+pub fn compute<L: ContactLaw>(
+    law: &L,
+    p: &ForceParams,
+    store: &mut Store,
+    nl: &mut NeighborList,
+    scratch: &mut Scratch,
+    mut breakdown: Option<&mut Breakdown>,
+    timers: &mut Timers,
+) -> ForceStats {
+    let mut lap = Lap::start();
+    let n = store.len();
+    for f in store.force.iter_mut().chain(store.torque.iter_mut()) {
+        *f = Vec3::zeros();
+    }
+    scratch.damp.clear();
+    scratch.damp.resize(n, 0.0);
+    if L::ROLLING {
+        scratch.roll.clear();
+        scratch.roll.resize(n, 0.0);
+    }
+    if let Some(b) = breakdown.as_deref_mut() {
+        b.vdw = vec![Vec3::zeros(); n];
+        b.contact = vec![Vec3::zeros(); n];
+    }
+    let frozen_history = breakdown.is_some();
+    scratch.pairs.update(nl, store, law.gap_cutoff());
+    pairs::in_reach::<L::History>(nl, store, &scratch.pairs, &mut scratch.active, frozen_history);
+    lap.lap(&mut timers.pairs_reach);
+    let mut stats = ForceStats::default();
+    pairs::evaluate(law, p, store, nl, scratch, breakdown.as_deref_mut(), &mut stats);
+    lap.lap(&mut timers.pairs_law);
+    particles::evaluate(law, p, store, scratch, breakdown, &mut stats);
+    lap.lap(&mut timers.particles);
+    stats
+}
+
+/// The force loop of one contact law, behind one virtual call per evaluation.
+pub trait ForceKernel: Send + Sync {
+    /// [`compute`] with this kernel's law.
+    fn compute(
+        &self,
+        p: &ForceParams,
+        store: &mut Store,
+        nl: &mut NeighborList,
+        scratch: &mut Scratch,
+        breakdown: Option<&mut Breakdown>,
+        timers: &mut Timers,
+    ) -> ForceStats;
+}
+
+struct Kernel<L>(L);
+
+impl<L: ContactLaw> ForceKernel for Kernel<L> {
+    fn compute(
+        &self,
+        p: &ForceParams,
+        store: &mut Store,
+        nl: &mut NeighborList,
+        scratch: &mut Scratch,
+        breakdown: Option<&mut Breakdown>,
+        timers: &mut Timers,
+    ) -> ForceStats {
+        compute::<L>(&self.0, p, store, nl, scratch, breakdown, timers)
+    }
+}
+
+impl LawUser for Kernel<()> {
+    type Output = Box<dyn ForceKernel>;
+    fn make<L: ContactLaw>(law: L) -> Box<dyn ForceKernel> {
+        Box::new(Kernel(law))
+    }
+}
+
+/// The force loop compiled for the parts of `spec`.
+pub fn kernel(spec: &LawSpec, c: &PartContext) -> Box<dyn ForceKernel> {
+    registry::build::<Kernel<()>>(spec, c)
+}
