@@ -60,10 +60,16 @@ pub struct ForceStats {
 pub struct Scratch {
     damp: Vec<f64>,
     roll: Vec<f64>,
-    /// Indices of the listed pairs within the law's reach this step.
+    /// Indices of the listed pairs within the law's reach this step, and the step before.
     active: Vec<u32>,
+    was_active: Vec<u32>,
+    /// `NeighborList::generation` of the list `active` indexes.
+    active_generation: u64,
     /// What does not change between list builds, per listed pair.
     pairs: PairConstants,
+    /// The particles as the pair loop reads them, and what it adds to them.
+    hot: Vec<pairs::Hot>,
+    acc: Vec<pairs::Acc>,
 }
 
 /// Per-particle split of the forces, for the analysis of the final bed.
@@ -89,13 +95,8 @@ pub fn compute<L: ContactLaw>(
 ) -> ForceStats {
     let mut lap = Lap::start();
     let n = store.len();
-    for f in store.force.iter_mut().chain(store.torque.iter_mut()) {
-        *f = Vec3::zeros();
-    }
-    scratch.damp.clear();
     scratch.damp.resize(n, 0.0);
     if L::ROLLING {
-        scratch.roll.clear();
         scratch.roll.resize(n, 0.0);
     }
     if let Some(b) = breakdown.as_deref_mut() {
@@ -104,10 +105,13 @@ pub fn compute<L: ContactLaw>(
     }
     let frozen_history = breakdown.is_some();
     scratch.pairs.update(nl, store, law.gap_cutoff());
-    pairs::in_reach::<L::History>(nl, store, &scratch.pairs, &mut scratch.active, frozen_history);
+    pairs::in_reach::<L::History>(nl, store, scratch, frozen_history);
     lap.lap(&mut timers.pairs_reach);
     let mut stats = ForceStats::default();
+    pairs::load_rows(store, &mut scratch.hot, &mut scratch.acc);
     pairs::evaluate(law, p, store, nl, scratch, breakdown.as_deref_mut(), &mut stats);
+    let s = &mut *scratch;
+    pairs::store_sums(store, &s.acc, &mut s.damp, &mut s.roll, L::ROLLING);
     lap.lap(&mut timers.pairs_law);
     particles::evaluate(law, p, store, scratch, breakdown, &mut stats);
     lap.lap(&mut timers.particles);

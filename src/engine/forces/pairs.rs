@@ -40,52 +40,139 @@ impl PairConstants {
     }
 }
 
-/// The listed pairs within the law's reach, in list order, into `active`; the others are
-/// out of contact and their histories are reset (written only where not zero already:
-/// most are). Branch-free but for that reset: whether a pair is in reach is a coin toss
-/// in a dense bed.
+/// The listed pairs within the law's reach, in list order, into `scratch.active`. The
+/// others are out of contact: their histories are reset, which is needed only for pairs
+/// that were in reach the step before (a pair out of reach keeps a zero history), or for
+/// any pair after a list build. Branch-free: whether a pair is in reach is a coin toss in
+/// a dense bed.
 #[inline(never)]
 pub(super) fn in_reach<H: History>(
     nl: &mut NeighborList,
     store: &Store,
-    consts: &PairConstants,
-    active: &mut Vec<u32>,
+    scratch: &mut Scratch,
     frozen_history: bool,
 ) {
-    let hw = H::WIDTH;
     let x = &store.x[..];
+    let (active, was) = (&mut scratch.active, &mut scratch.was_active);
+    std::mem::swap(active, was);
     active.clear();
     active.resize(nl.pairs.len() + 1, 0);
     let mut n = 0;
-    let history = &mut nl.history[..nl.pairs.len() * hw];
-    for (k, (&(i, j), &reach2)) in nl.pairs.iter().zip(&consts.reach2).enumerate() {
+    for (k, (&(i, j), &reach2)) in nl.pairs.iter().zip(&scratch.pairs.reach2).enumerate() {
         let in_reach = (x[i as usize] - x[j as usize]).norm_squared() < reach2;
         active[n] = k as u32;
         n += in_reach as usize;
-        if hw > 0 && !frozen_history {
-            let h = &mut history[k * hw..(k + 1) * hw];
-            if !in_reach & h.iter().fold(false, |nz, &v| nz | (v != 0.0)) {
-                h.fill(0.0);
+    }
+    active.truncate(n);
+    let hw = H::WIDTH;
+    if hw == 0 || frozen_history {
+        return;
+    }
+    let same_list = scratch.active_generation == nl.generation;
+    scratch.active_generation = nl.generation;
+    let history = &mut nl.history;
+    let mut reset = |k: usize| {
+        let h = &mut history[k * hw..(k + 1) * hw];
+        if h.iter().any(|&v| v != 0.0) {
+            h.fill(0.0);
+        }
+    };
+    // The pairs of `candidates` (sorted) that are not in `active` (sorted): a merge.
+    let mut a = 0;
+    let mut not_active = |k: usize| {
+        while a < active.len() && (active[a] as usize) < k {
+            a += 1;
+        }
+        a == active.len() || active[a] as usize != k
+    };
+    if same_list {
+        for &k in was.iter() {
+            if not_active(k as usize) {
+                reset(k as usize);
+            }
+        }
+    } else {
+        for k in 0..nl.pairs.len() {
+            if not_active(k) {
+                reset(k);
             }
         }
     }
-    active.truncate(n);
 }
 
-/// `v` at four rows.
-#[inline(always)]
-fn gather(v: &[f64], rows: [usize; LANES]) -> F4 {
-    F4(rows.map(|r| v[r]))
+/// What the law reads of a particle, in one row (two cache lines): a pair's gathers
+/// touch two rows instead of six columns of the store. Copied from the store each step.
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(32))]
+pub(super) struct Hot {
+    x: [f64; 3],
+    radius: f64,
+    v: [f64; 3],
+    inv_mass: f64,
+    omega: [f64; 3],
+    damp_rate: f64,
 }
 
-/// Vectors `v` at four rows, as lanes.
-#[inline(always)]
-fn gather3(v: &[Vec3], rows: [usize; LANES]) -> V3<F4> {
-    let mut out = V3::<F4>::zeros();
-    for (l, &r) in rows.iter().enumerate() {
-        out.set_lane(l, v[r].into());
+/// What the pairs add to a particle, in one cache line: force, dashpot coefficient,
+/// torque, rolling load. Subtractions are kept as additions of the negated value (the
+/// same IEEE result), so that a pair's share is one vector addition per particle.
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(64))]
+pub(super) struct Acc([f64; 8]);
+
+impl Acc {
+    #[inline(always)]
+    fn add(&mut self, v: &[f64; 8]) {
+        for (a, b) in self.0.iter_mut().zip(v) {
+            *a += b;
+        }
     }
-    out
+}
+
+/// The store's rows as [`Hot`] rows, and zeroed accumulators, for every particle held.
+pub(super) fn load_rows(store: &Store, hot: &mut Vec<Hot>, acc: &mut Vec<Acc>) {
+    let n = store.len();
+    hot.clear();
+    hot.extend((0..n).map(|k| Hot {
+        x: store.x[k].into(),
+        radius: store.radius[k],
+        v: store.v[k].into(),
+        inv_mass: store.inv_mass[k],
+        omega: store.omega[k].into(),
+        damp_rate: store.damp_rate[k],
+    }));
+    acc.clear();
+    acc.resize(n, Acc::default());
+}
+
+/// The pairs' sums into the store (forces, torques) and the scratch (dashpot sums,
+/// rolling loads): each was zero before the pairs, so these are the same values.
+pub(super) fn store_sums(store: &mut Store, acc: &[Acc], damp: &mut [f64], roll: &mut [f64], rolling: bool) {
+    for (k, a) in acc.iter().enumerate() {
+        let a = &a.0;
+        store.force[k] = Vec3::new(a[0], a[1], a[2]);
+        damp[k] = a[3];
+        store.torque[k] = Vec3::new(a[4], a[5], a[6]);
+        if rolling {
+            roll[k] = a[7];
+        }
+    }
+}
+
+/// A field of four rows, as lanes.
+#[inline(always)]
+fn gather(rows: &[&Hot; LANES], f: impl Fn(&Hot) -> f64) -> F4 {
+    F4(rows.map(&f))
+}
+
+/// A vector field of four rows, as lanes.
+#[inline(always)]
+fn gather3(rows: &[&Hot; LANES], f: impl Fn(&Hot) -> &[f64; 3]) -> V3<F4> {
+    V3::new(
+        F4(rows.map(|h| f(h)[0])),
+        F4(rows.map(|h| f(h)[1])),
+        F4(rows.map(|h| f(h)[2])),
+    )
 }
 
 /// The law on the pairs in reach, LANES at a time; the results are then added pair by
@@ -105,10 +192,11 @@ pub(super) fn evaluate<L: ContactLaw>(
     let frozen_history = breakdown.is_some();
     let owned = store.n_owned;
     let Scratch {
-        damp,
-        roll: roll_load,
         active,
         pairs: consts,
+        hot,
+        acc,
+        ..
     } = scratch;
     let zero = F4::splat(0.0);
     let up = V3::new(zero, zero, F4::splat(1.0));
@@ -118,8 +206,9 @@ pub(super) fn evaluate<L: ContactLaw>(
         let ks: [usize; LANES] = std::array::from_fn(|l| chunk[l.min(m - 1)] as usize);
         let is = ks.map(|k| nl.pairs[k].0 as usize);
         let js = ks.map(|k| nl.pairs[k].1 as usize);
-        let (ri, rj) = (gather(&store.radius, is), gather(&store.radius, js));
-        let d = gather3(&store.x, is) - gather3(&store.x, js);
+        let (hi, hj) = (is.map(|i| &hot[i]), js.map(|j| &hot[j]));
+        let (ri, rj) = (gather(&hi, |h| h.radius), gather(&hj, |h| h.radius));
+        let d = gather3(&hi, |h| &h.x) - gather3(&hj, |h| &h.x);
         let dist = d.norm_squared().sqrt();
         // Coincident centres have no normal: pick +z so that the result is finite and
         // deterministic (the overlap is then total and the run's checks report it).
@@ -135,22 +224,22 @@ pub(super) fn evaluate<L: ContactLaw>(
         } else {
             (ri, rj)
         };
-        let v = gather3(&store.v, is) - gather3(&store.v, js);
-        let spin = gather3(&store.omega, is).scale(li) + gather3(&store.omega, js).scale(lj);
+        let v = gather3(&hi, |h| &h.v) - gather3(&hj, |h| &h.v);
+        let spin = gather3(&hi, |h| &h.omega).scale(li) + gather3(&hj, |h| &h.omega).scale(lj);
         let g = Geom {
             n: nrm,
             gap,
             r_i: ri,
             r_j: rj,
-            r_eff: gather(&consts.r_eff, ks),
-            m_eff: gather(&consts.m_eff, ks),
+            r_eff: F4(ks.map(|k| consts.r_eff[k])),
+            m_eff: F4(ks.map(|k| consts.m_eff[k])),
             v_rel: v - spin.cross(&nrm),
         };
         let dashpot = Dashpot {
             stabilise: p.stabilise,
-            s: gather(&store.damp_rate, is).max(gather(&store.damp_rate, js)),
+            s: gather(&hi, |h| h.damp_rate).max(gather(&hj, |h| h.damp_rate)),
             dt_inv_m: F4::splat(p.dt)
-                * gather(&store.inv_mass, is).max(gather(&store.inv_mass, js)),
+                * gather(&hi, |h| h.inv_mass).max(gather(&hj, |h| h.inv_mass)),
         };
         let mut xi = V3::<F4>::zeros();
         if hw > 0 {
@@ -170,19 +259,21 @@ pub(super) fn evaluate<L: ContactLaw>(
         let (roll_i, roll_j) = (ri * cf.normal_mag, rj * cf.normal_mag);
         for l in 0..m {
             let (i, j) = (is[l], js[l]);
-            let f = Vec3::from(total.lane(l));
-            store.force[i] += f;
-            store.force[j] -= f;
-            if L::TANGENTIAL {
-                store.torque[i] -= Vec3::from(t_i.lane(l));
-                store.torque[j] -= Vec3::from(t_j.lane(l));
-            }
-            if L::ROLLING {
-                roll_load[i] += roll_i.0[l];
-                roll_load[j] += roll_j.0[l];
-            }
-            damp[i] += cf.damping.0[l];
-            damp[j] += cf.damping.0[l];
+            let (f, t_i, t_j) = (total.lane(l), t_i.lane(l), t_j.lane(l));
+            let c = cf.damping.0[l];
+            // i: +f, +c, -t_i, +roll_i; j: -f, +c, -t_j, +roll_j.
+            let (ti, tj) = if L::TANGENTIAL {
+                ([-t_i.x, -t_i.y, -t_i.z], [-t_j.x, -t_j.y, -t_j.z])
+            } else {
+                ([0.0; 3], [0.0; 3])
+            };
+            let (rli, rlj) = if L::ROLLING {
+                (roll_i.0[l], roll_j.0[l])
+            } else {
+                (0.0, 0.0)
+            };
+            acc[i].add(&[f.x, f.y, f.z, c, ti[0], ti[1], ti[2], rli]);
+            acc[j].add(&[-f.x, -f.y, -f.z, c, tj[0], tj[1], tj[2], rlj]);
             let touching = gap.0[l] < 0.0 && i < owned;
             if touching {
                 stats.contacts += 1;
