@@ -70,6 +70,11 @@ pub struct Scratch {
     /// The particles as the pair loop reads them, and what it adds to them.
     hot: Vec<pairs::Hot>,
     acc: Vec<pairs::Acc>,
+    /// (particle, wall) contacts within the law's reach this step, and the step before.
+    walls: Vec<(u32, u32)>,
+    was_walls: Vec<(u32, u32)>,
+    /// `NeighborList::generation` (the particle order) `walls` refers to.
+    walls_generation: u64,
 }
 
 /// Per-particle split of the forces, for the analysis of the final bed.
@@ -113,7 +118,7 @@ pub fn compute<L: ContactLaw>(
     let s = &mut *scratch;
     pairs::store_sums(store, &s.acc, &mut s.damp, &mut s.roll, L::ROLLING);
     lap.lap(&mut timers.pairs_law);
-    particles::evaluate(law, p, store, scratch, breakdown, &mut stats);
+    particles::evaluate(law, p, store, scratch, breakdown, &mut stats, nl.generation);
     lap.lap(&mut timers.particles);
     stats
 }

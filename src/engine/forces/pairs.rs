@@ -105,12 +105,12 @@ pub(super) fn in_reach<H: History>(
 #[derive(Debug, Clone, Copy, Default)]
 #[repr(C, align(32))]
 pub(super) struct Hot {
-    x: [f64; 3],
-    radius: f64,
-    v: [f64; 3],
-    inv_mass: f64,
-    omega: [f64; 3],
-    damp_rate: f64,
+    /// x, y, z, radius.
+    x_r: [f64; 4],
+    /// v, 1/m.
+    v_im: [f64; 4],
+    /// ω, the stability number dt·Σc/m of the last step.
+    w_s: [f64; 4],
 }
 
 /// What the pairs add to a particle, in one cache line: force, dashpot coefficient,
@@ -133,13 +133,11 @@ impl Acc {
 pub(super) fn load_rows(store: &Store, hot: &mut Vec<Hot>, acc: &mut Vec<Acc>) {
     let n = store.len();
     hot.clear();
+    let row = |v: &Vec3, w: f64| [v[0], v[1], v[2], w];
     hot.extend((0..n).map(|k| Hot {
-        x: store.x[k].into(),
-        radius: store.radius[k],
-        v: store.v[k].into(),
-        inv_mass: store.inv_mass[k],
-        omega: store.omega[k].into(),
-        damp_rate: store.damp_rate[k],
+        x_r: row(&store.x[k], store.radius[k]),
+        v_im: row(&store.v[k], store.inv_mass[k]),
+        w_s: row(&store.omega[k], store.damp_rate[k]),
     }));
     acc.clear();
     acc.resize(n, Acc::default());
@@ -159,20 +157,12 @@ pub(super) fn store_sums(store: &mut Store, acc: &[Acc], damp: &mut [f64], roll:
     }
 }
 
-/// A field of four rows, as lanes.
+/// A group of four rows as lanes: a vector and a number (a 4×4 transpose).
 #[inline(always)]
-fn gather(rows: &[&Hot; LANES], f: impl Fn(&Hot) -> f64) -> F4 {
-    F4(rows.map(&f))
-}
-
-/// A vector field of four rows, as lanes.
-#[inline(always)]
-fn gather3(rows: &[&Hot; LANES], f: impl Fn(&Hot) -> &[f64; 3]) -> V3<F4> {
-    V3::new(
-        F4(rows.map(|h| f(h)[0])),
-        F4(rows.map(|h| f(h)[1])),
-        F4(rows.map(|h| f(h)[2])),
-    )
+fn gather(rows: &[&Hot; LANES], group: impl Fn(&Hot) -> &[f64; 4]) -> (V3<F4>, F4) {
+    let g = rows.map(group);
+    let [x, y, z, w]: [F4; 4] = std::array::from_fn(|c| F4(std::array::from_fn(|l| g[l][c])));
+    (V3::new(x, y, z), w)
 }
 
 /// The law on the pairs in reach, LANES at a time; the results are then added pair by
@@ -207,8 +197,10 @@ pub(super) fn evaluate<L: ContactLaw>(
         let is = ks.map(|k| nl.pairs[k].0 as usize);
         let js = ks.map(|k| nl.pairs[k].1 as usize);
         let (hi, hj) = (is.map(|i| &hot[i]), js.map(|j| &hot[j]));
-        let (ri, rj) = (gather(&hi, |h| h.radius), gather(&hj, |h| h.radius));
-        let d = gather3(&hi, |h| &h.x) - gather3(&hj, |h| &h.x);
+        let ((xi, ri), (xj, rj)) = (gather(&hi, |h| &h.x_r), gather(&hj, |h| &h.x_r));
+        let ((vi, inv_mi), (vj, inv_mj)) = (gather(&hi, |h| &h.v_im), gather(&hj, |h| &h.v_im));
+        let ((wi, si), (wj, sj)) = (gather(&hi, |h| &h.w_s), gather(&hj, |h| &h.w_s));
+        let d = xi - xj;
         let dist = d.norm_squared().sqrt();
         // Coincident centres have no normal: pick +z so that the result is finite and
         // deterministic (the overlap is then total and the run's checks report it).
@@ -224,8 +216,7 @@ pub(super) fn evaluate<L: ContactLaw>(
         } else {
             (ri, rj)
         };
-        let v = gather3(&hi, |h| &h.v) - gather3(&hj, |h| &h.v);
-        let spin = gather3(&hi, |h| &h.omega).scale(li) + gather3(&hj, |h| &h.omega).scale(lj);
+        let spin = wi.scale(li) + wj.scale(lj);
         let g = Geom {
             n: nrm,
             gap,
@@ -233,13 +224,12 @@ pub(super) fn evaluate<L: ContactLaw>(
             r_j: rj,
             r_eff: F4(ks.map(|k| consts.r_eff[k])),
             m_eff: F4(ks.map(|k| consts.m_eff[k])),
-            v_rel: v - spin.cross(&nrm),
+            v_rel: (vi - vj) - spin.cross(&nrm),
         };
         let dashpot = Dashpot {
             stabilise: p.stabilise,
-            s: gather(&hi, |h| h.damp_rate).max(gather(&hj, |h| h.damp_rate)),
-            dt_inv_m: F4::splat(p.dt)
-                * gather(&hi, |h| h.inv_mass).max(gather(&hj, |h| h.inv_mass)),
+            s: si.max(sj),
+            dt_inv_m: F4::splat(p.dt) * inv_mi.max(inv_mj),
         };
         let mut xi = V3::<F4>::zeros();
         if hw > 0 {
