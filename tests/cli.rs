@@ -240,6 +240,7 @@ fn a_short_run_writes_final_h5_and_stats_json() {
         "simulated_time_s",
         "wall_time_s",
         "particle_steps_per_second",
+        "time_breakdown_s",
         "equilibrium",
         "ranks",
         "normal_force_per_contact",

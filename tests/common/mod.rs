@@ -367,6 +367,7 @@ pub fn physics(mut s: serde_json::Value) -> serde_json::Value {
     for k in [
         "wall_time_s",
         "particle_steps_per_second",
+        "time_breakdown_s",
         "ranks",
         "load_balance",
         "neighbor_rebuilds",
