@@ -1,85 +1,168 @@
 #!/usr/bin/env bash
 # Benchmark (not a test): the default scene settling for a fixed number of steps.
-#  1. granpack and LIGGGHTS 3.8 (bench/liggghts/in.mono50_hertz_history,
-#     when `liggghts` is installed: GRANPACK_WITH_LIGGGHTS=1 scripts/setup.sh), Hertz-history
-#     model, on 1 rank and on 2 ranks (LIGGGHTS split along x: -var px 2);
-#  2. granpack, present model (the paper's), 1 and 2 ranks.
-# Prints particle-steps/s of each and the ratios, measured in one run.
-# BENCH_STEPS (default 200000: pouring and settling of the whole bed).
-# BENCH_BASELINE=/path/to/granpack: also run that build right after each granpack case
-#   on 1 rank and print this build / baseline (two builds side by side in one run);
-#   BENCH_BASELINE_CONFIG: the scene file it reads (default configs/default.toml; an
-#   older build may not know keys the file has gained: pass it the file of its revision).
-# BENCH_SECTIONS (default "hh present checkpoints"): which sections to run.
+#  hh:      granpack and LIGGGHTS 3.8 (bench/liggghts/in.mono50_hertz_history, when
+#           `liggghts` is installed: GRANPACK_WITH_LIGGGHTS=1 scripts/setup.sh), Hertz-history
+#           model, on 1 rank and on 2 ranks (LIGGGHTS split along x: -var px 2), in three
+#           phases: pouring (the first 30% of the steps), settling (the next 45%) and the
+#           dense bed (the last 25%). granpack runs each phase as a restart from the
+#           previous phase's checkpoint (bit-identical to one run), LIGGGHTS as three `run`
+#           commands of one deck. 200000 steps: 60000 + 90000 + 50000.
+#  present: granpack, present model (the paper's), 1 and 2 ranks, the whole run, against
+#           LIGGGHTS' Hertz-history rate of the same repetition.
+#  checkpoints: write and read times on 2 ranks, and the cost of a cadence.
+# Every rate is particle-steps/s over the step loop; every ratio is taken within one
+# repetition; with several repetitions the summary gives each ratio's median and spread.
+#   scripts/bench.sh [--quick]       (--quick: 3000 steps, one repetition, hh and present)
+# BENCH_STEPS (default 200000), BENCH_RUNS (repetitions, default 3),
+# BENCH_SECTIONS (default "hh present checkpoints").
+# BENCH_BASELINE=/path/to/granpack: also run that build right after each whole-run case on
+#   1 rank and print this build / baseline; BENCH_BASELINE_CONFIG: the scene file it reads
+#   (default configs/default.toml; an older build may not know keys the file has gained).
 set -euo pipefail
 source "$(dirname "$0")/env.sh"
+if [ "${1:-}" = --quick ]; then
+  BENCH_STEPS="${BENCH_STEPS:-3000}" BENCH_RUNS="${BENCH_RUNS:-1}"
+  BENCH_SECTIONS="${BENCH_SECTIONS:-hh present}"
+fi
 "$ROOT/scripts/setup.sh"
 cd "$ROOT"
 cargo build --release --quiet
 STEPS="${BENCH_STEPS:-200000}"
+RUNS="${BENCH_RUNS:-3}"
+POUR=$((STEPS * 3 / 10))
+DENSE=$((STEPS / 4))
+SETTLE=$((STEPS - POUR - DENSE))
 TMP="$(mktemp -d)"
 trap 'rm -rf "$TMP"' EXIT
 N=4500
+VALUES="$TMP/values" # one "repetition name value" per line
 stat() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))[sys.argv[2]])" "$1" "$2"; }
+record() { echo "$REP $1 $2" >>"$VALUES"; }
 
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)"
-echo "steps: $STEPS, particles: $N"
+echo "steps: $STEPS (pouring $POUR, settling $SETTLE, dense bed $DENSE), particles: $N, repetitions: $RUNS"
 
 SECTIONS="${BENCH_SECTIONS:-hh present checkpoints}"
 section() { [[ " $SECTIONS " == *" $1 "* ]]; }
-run_gp() { # ranks, name, extra --set args...  (GP_BIN: the binary, default this build)
-  local ranks="$1" name="$2"; shift 2
-  RUST_LOG=warn mpirun -n "$ranks" "${GP_BIN:-target/release/granpack}" run "${GP_CONFIG:-configs/default.toml}" --out "$TMP/$name" \
-    --set run.max_steps="$STEPS" --set run.stop_at_equilibrium=false "$@" >/dev/null
+LIG_IN="$ROOT/bench/liggghts/in.mono50_hertz_history"
+have_liggghts() { command -v liggghts >/dev/null && [ -f "$LIG_IN" ]; }
+
+# granpack: `run` (or `restart CHECKPOINT`) to step $1 on $2 ranks into $TMP/$3; prints
+# the rate. GP_BIN: the binary (default this build), GP_CONFIG: the scene file.
+gp() { # to_step ranks name [restart CHECKPOINT] extra --set args...
+  local to="$1" ranks="$2" name="$3"; shift 3
+  local cmd=(run "${GP_CONFIG:-configs/default.toml}")
+  if [ "${1:-}" = restart ]; then cmd=(restart "$2"); shift 2; fi
+  RUST_LOG=error mpirun -n "$ranks" "${GP_BIN:-target/release/granpack}" "${cmd[@]}" --out "$TMP/$name" \
+    --set run.max_steps="$to" --set run.stop_at_equilibrium=false "$@" >/dev/null </dev/null
   stat "$TMP/$name/stats.json" particle_steps_per_second
 }
-ratio() { python3 -c "print(f'{$1/$2:.3f}')"; }
 
-LIG_IN="$ROOT/bench/liggghts/in.mono50_hertz_history"
-run_lig() { # ranks
+# The three phases on $1 ranks, each restarting from the last checkpoint of the one before
+# (the --set args are the scene's: for the first run only).
+gp_phases() { # ranks label extra --set args...
+  local r="$1" label="$2"; shift 2
+  local p s d
+  p=$(gp "$POUR" "$r" "$label-pour" "$@")
+  s=$(gp $((POUR + SETTLE)) "$r" "$label-settle" restart "$TMP/$label-pour/latest.h5")
+  d=$(gp "$STEPS" "$r" "$label-dense" restart "$TMP/$label-settle/latest.h5")
+  record "$label.pour" "$p"
+  record "$label.settle" "$s"
+  record "$label.dense" "$d"
+  record "$label.whole" "$(python3 -c "print($STEPS/($POUR/$p+$SETTLE/$s+$DENSE/$d))")"
+}
+
+# LIGGGHTS: the deck's three runs (after the 1-step insertion run) are the three phases.
+lig_phases() { # ranks label
   local dir="$TMP/lig$1"
-  mkdir -p "$dir" && cp "$LIG_IN" "$dir/in.scene"
-  (cd "$dir" && mpirun -n "$1" liggghts -var px "$1" -var nsteps "$STEPS" -in in.scene -log log.lammps >/dev/null)
-  # The second "Loop time" is the settling run (the first is the 1-step insertion).
+  rm -rf "$dir" && mkdir -p "$dir" && cp "$LIG_IN" "$dir/in.scene"
+  (cd "$dir" && mpirun -n "$1" liggghts -var px "$1" -var pour "$POUR" -var settle "$SETTLE" \
+    -var dense "$DENSE" -in in.scene -log log.lammps >/dev/null </dev/null)
   local t
-  t=$(grep "^Loop time" "$dir/log.lammps" | tail -1 | awk '{print $4}')
-  python3 -c "print($STEPS*$N/$t)"
+  read -r -a t <<<"$(grep "^Loop time" "$dir/log.lammps" | tail -3 | awk '{print $4}' | xargs)"
+  record "$2.pour" "$(python3 -c "print($POUR*$N/${t[0]})")"
+  record "$2.settle" "$(python3 -c "print($SETTLE*$N/${t[1]})")"
+  record "$2.dense" "$(python3 -c "print($DENSE*$N/${t[2]})")"
+  record "$2.whole" "$(python3 -c "print($STEPS*$N/(${t[0]}+${t[1]}+${t[2]}))")"
 }
 
-# This build against BENCH_BASELINE on one case, the two runs back to back.
-baseline() { # label, value of this build, name, extra --set args...
-  local label="$1" mine="$2" name="$3"; shift 3
+# This build against BENCH_BASELINE on one whole run, the two back to back.
+baseline() { # label extra --set args...
+  local label="$1"; shift
   [ -n "${BENCH_BASELINE:-}" ] || return 0
-  local base
-  base=$(GP_BIN="$BENCH_BASELINE" GP_CONFIG="${BENCH_BASELINE_CONFIG:-configs/default.toml}" run_gp 1 "base-$name" "$@")
-  printf 'baseline  %-20s : %.4g particle-steps/s; this build / baseline %s\n' "$label" "$base" "$(ratio "$mine" "$base")"
+  record "$label.this" "$(gp "$STEPS" 1 "this-$label" "$@")"
+  record "$label.baseline" "$(GP_BIN="$BENCH_BASELINE" GP_CONFIG="${BENCH_BASELINE_CONFIG:-configs/default.toml}" \
+    gp "$STEPS" 1 "base-$label" "$@")"
 }
 
-if section hh; then
-HH1=$(run_gp 1 hh1 --set contact.model=hertz_history)
-baseline "hertz_history 1 rank" "$HH1" hh1 --set contact.model=hertz_history
-HH2=$(run_gp 2 hh2 --set contact.model=hertz_history)
-printf 'granpack  hertz_history 1 rank  : %.4g particle-steps/s\n' "$HH1"
-printf 'granpack  hertz_history 2 ranks : %.4g particle-steps/s  (speed-up %s)\n' "$HH2" "$(ratio "$HH2" "$HH1")"
-if command -v liggghts >/dev/null && [ -f "$LIG_IN" ]; then
-  L1=$(run_lig 1)
-  L2=$(run_lig 2)
-  printf 'LIGGGHTS  hertz_history 1 rank  : %.4g particle-steps/s\n' "$L1"
-  printf 'LIGGGHTS  hertz_history 2 ranks : %.4g particle-steps/s  (speed-up %s)\n' "$L2" "$(ratio "$L2" "$L1")"
-  echo "ratio granpack / LIGGGHTS, 1 rank  : $(ratio "$HH1" "$L1")"
-  echo "ratio granpack / LIGGGHTS, 2 ranks : $(ratio "$HH2" "$L2")"
-else
-  echo "LIGGGHTS not installed: no ratio (GRANPACK_WITH_LIGGGHTS=1 scripts/setup.sh)"
-fi
-fi
+for REP in $(seq "$RUNS"); do
+  echo "repetition $REP of $RUNS ..."
+  if section hh; then
+    gp_phases 1 hh1 --set contact.model=hertz_history
+    gp_phases 2 hh2 --set contact.model=hertz_history
+    if have_liggghts; then
+      lig_phases 1 lig1
+      lig_phases 2 lig2
+    fi
+    baseline hh --set contact.model=hertz_history
+  fi
+  if section present; then
+    record present1.whole "$(gp "$STEPS" 1 p1)"
+    record present2.whole "$(gp "$STEPS" 2 p2)"
+    baseline present
+  fi
+done
 
-if section present; then
-P1=$(run_gp 1 p1)
-baseline "present 1 rank" "$P1" p1
-P2=$(run_gp 2 p2)
-printf 'granpack  present       1 rank  : %.4g particle-steps/s\n' "$P1"
-printf 'granpack  present       2 ranks : %.4g particle-steps/s  (speed-up %s)\n' "$P2" "$(ratio "$P2" "$P1")"
-fi
+# Every rate and ratio: the value (one repetition) or median [min, max] (several).
+python3 - "$VALUES" "$RUNS" <<'PY'
+import collections, statistics, sys
+runs = collections.defaultdict(dict)
+for line in open(sys.argv[1]):
+    rep, name, value = line.split()
+    runs[rep][name] = float(value)
+reps = list(runs.values())
+def show(label, values, fmt):
+    values = [v for v in values if v is not None]
+    if not values:
+        return
+    if len(values) == 1:
+        print(f"{label:52s} {fmt(values[0])}")
+    else:
+        print(f"{label:52s} {fmt(statistics.median(values))}  [{fmt(min(values))}, {fmt(max(values))}]")
+rate = lambda v: f"{v:.4g}"
+ratio = lambda v: f"{v:.3f}"
+def per_rep(f):
+    out = []
+    for r in reps:
+        try:
+            out.append(f(r))
+        except KeyError:
+            out.append(None)
+    return out
+print(f"\nparticle-steps/s{' (median [min, max] of ' + str(len(reps)) + ' repetitions)' if len(reps) > 1 else ''}:")
+phases = ["pour", "settle", "dense", "whole"]
+names = {"pour": "pouring", "settle": "settling", "dense": "dense bed", "whole": "whole run"}
+for code, tag in [("granpack hertz_history", "hh"), ("LIGGGHTS hertz_history", "lig")]:
+    for ranks in (1, 2):
+        for ph in phases:
+            show(f"{code}, {ranks} rank{'s' if ranks > 1 else ''}, {names[ph]}", per_rep(lambda r: r[f"{tag}{ranks}.{ph}"]), rate)
+for ranks in (1, 2):
+    show(f"granpack present, {ranks} rank{'s' if ranks > 1 else ''}, whole run", per_rep(lambda r: r[f"present{ranks}.whole"]), rate)
+print("\nratios (each within one repetition):")
+for ranks in (1, 2):
+    for ph in phases:
+        show(f"granpack / LIGGGHTS hertz_history, {ranks} rank{'s' if ranks > 1 else ''}, {names[ph]}",
+             per_rep(lambda r: r[f"hh{ranks}.{ph}"] / r[f"lig{ranks}.{ph}"]), ratio)
+for ranks in (1, 2):
+    show(f"granpack present / LIGGGHTS hertz_history, {ranks} rank{'s' if ranks > 1 else ''}",
+         per_rep(lambda r: r[f"present{ranks}.whole"] / r[f"lig{ranks}.whole"]), ratio)
+show("granpack hertz_history speed-up, 2 ranks / 1", per_rep(lambda r: r["hh2.whole"] / r["hh1.whole"]), ratio)
+show("LIGGGHTS hertz_history speed-up, 2 ranks / 1", per_rep(lambda r: r["lig2.whole"] / r["lig1.whole"]), ratio)
+show("granpack present speed-up, 2 ranks / 1", per_rep(lambda r: r["present2.whole"] / r["present1.whole"]), ratio)
+show("granpack present / hertz_history, 1 rank", per_rep(lambda r: r["present1.whole"] / r["hh1.whole"]), ratio)
+for label in ("hh", "present"):
+    show(f"this build / baseline, {label}, 1 rank, whole run", per_rep(lambda r: r[f"{label}.this"] / r[f"{label}.baseline"]), ratio)
+PY
 
 section checkpoints || exit 0
 
@@ -95,13 +178,14 @@ ck_times() { # name, particles -> "write_s read_s"
   r=$(grep -o "read in [0-9.]*" "$dir-r.log" | tail -1 | awk '{print $3}')
   echo "$w $r $(du -h "$ck" | cut -f1)"
 }
+echo
 read -r W R S <<<"$(ck_times ck4500 4500 1.0e-3 1.2e-3)"
 echo "checkpoint, default scene (4500), 2 ranks : write ${W} s, read ${R} s, ${S}"
 # 1e6 spheres at the default scene's initial volume fraction: box scaled by (1e6/4500)^(1/3).
 read -r W R S <<<"$(ck_times ck1m 1000000 6.057e-3 7.268e-3)"
 echo "checkpoint, 1e6 particles, 2 ranks       : write ${W} s, read ${R} s, ${S}"
 # Cadence cost on a settling run: 60000 steps with and without a checkpoint every 6000.
-C0=$(run_gp 2 cad0 --set run.max_steps=60000 --set run.checkpoint_interval=0)
-C1=$(run_gp 2 cad1 --set run.max_steps=60000 --set run.checkpoint_interval=0 --set run.checkpoint_every=6000)
+C0=$(gp 60000 2 cad0 --set run.checkpoint_interval=0)
+C1=$(gp 60000 2 cad1 --set run.checkpoint_interval=0 --set run.checkpoint_every=6000)
 echo "settling run, 2 ranks, 10 checkpoints in 60000 steps: overhead $(python3 -c "print(f'{100*($C0/$C1-1):.2f}')") %"
 echo "default cadence (run.checkpoint_interval = 1800 s): one write per 1800 s of run, i.e. write time / 1800 s"
