@@ -20,7 +20,10 @@ pub trait Real:
     + Neg<Output = Self>
 {
     /// The result of a comparison, one truth value per lane.
-    type Mask: Copy + BitAnd<Output = Self::Mask> + BitOr<Output = Self::Mask> + Not<Output = Self::Mask>;
+    type Mask: Copy
+        + BitAnd<Output = Self::Mask>
+        + BitOr<Output = Self::Mask>
+        + Not<Output = Self::Mask>;
     fn splat(v: f64) -> Self;
     fn sqrt(self) -> Self;
     /// `f64::max` per lane (the other operand where one is NaN).

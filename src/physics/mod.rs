@@ -277,15 +277,17 @@ pub trait ContactLaw: Send + Sync + 'static {
     fn gap_cutoff(&self) -> f64;
     /// Particle–particle contacts, one per lane; `xi` is the history (zero for a law
     /// without one).
-    fn pair_lanes<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, dashpot: &Dashpot<F>)
-        -> Forces<F>;
+    fn pair_lanes<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, dashpot: &Dashpot<F>) -> Forces<F>;
     /// Particle–flat wall contacts (R* = R_i, m* = m_i), one per lane.
-    fn wall_lanes<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, dashpot: &Dashpot<F>)
-        -> Forces<F>;
+    fn wall_lanes<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, dashpot: &Dashpot<F>) -> Forces<F>;
     /// One particle–particle contact.
     #[inline(always)]
-    fn pair(&self, g: &ContactGeom, history: &mut Self::History, dashpot: &Dashpot)
-        -> ContactForce {
+    fn pair(
+        &self,
+        g: &ContactGeom,
+        history: &mut Self::History,
+        dashpot: &Dashpot,
+    ) -> ContactForce {
         let mut xi = history.to_v3();
         let f = self.pair_lanes(&Geom::from(g), &mut xi, dashpot);
         *history = Self::History::from_v3(xi);
@@ -293,8 +295,12 @@ pub trait ContactLaw: Send + Sync + 'static {
     }
     /// One particle–flat wall contact.
     #[inline(always)]
-    fn wall(&self, g: &ContactGeom, history: &mut Self::History, dashpot: &Dashpot)
-        -> ContactForce {
+    fn wall(
+        &self,
+        g: &ContactGeom,
+        history: &mut Self::History,
+        dashpot: &Dashpot,
+    ) -> ContactForce {
         let mut xi = history.to_v3();
         let f = self.wall_lanes(&Geom::from(g), &mut xi, dashpot);
         *history = Self::History::from_v3(xi);

@@ -68,7 +68,8 @@ impl TangentialPart for Mindlin {
         let proj = *xi - g.n.scale(xi.dot(&g.n));
         let len_p = proj.norm();
         let rotate = len_old.gt(zero) & len_p.gt(F::splat(1e-12) * len_old);
-        let x = V3::select(rotate, proj.scale(len_old / len_p), none) + t.v_t.scale(F::splat(self.dt));
+        let x =
+            V3::select(rotate, proj.scale(len_old / len_p), none) + t.v_t.scale(F::splat(self.dt));
         let xi_max = F::splat(self.xi_max_per_overlap) * t.delta;
         let len = x.norm();
         let limit = F::splat(self.mu_s) * t.f_n;

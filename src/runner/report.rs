@@ -1,10 +1,10 @@
 //! The end of a run: measure the settled bed, build stats.json, write the pair final.h5 +
 //! stats.json (together or not at all), print the summary.
 
-use crate::engine::timers::Timers;
 use super::results;
 use crate::analysis::{self, AnalysisParams, BedInput};
 use crate::engine::init;
+use crate::engine::timers::Timers;
 use crate::engine::Simulation;
 use crate::error::Result;
 use crate::io::{self, stats};

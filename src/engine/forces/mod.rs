@@ -114,7 +114,15 @@ pub fn compute<L: ContactLaw>(
     lap.lap(&mut timers.pairs_reach);
     let mut stats = ForceStats::default();
     pairs::load_rows(store, &mut scratch.hot, &mut scratch.acc);
-    pairs::evaluate(law, p, store, nl, scratch, breakdown.as_deref_mut(), &mut stats);
+    pairs::evaluate(
+        law,
+        p,
+        store,
+        nl,
+        scratch,
+        breakdown.as_deref_mut(),
+        &mut stats,
+    );
     let s = &mut *scratch;
     pairs::store_sums(store, &s.acc, &mut s.damp, &mut s.roll, L::ROLLING);
     lap.lap(&mut timers.pairs_law);

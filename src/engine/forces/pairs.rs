@@ -145,7 +145,13 @@ pub(super) fn load_rows(store: &Store, hot: &mut Vec<Hot>, acc: &mut Vec<Acc>) {
 
 /// The pairs' sums into the store (forces, torques) and the scratch (dashpot sums,
 /// rolling loads): each was zero before the pairs, so these are the same values.
-pub(super) fn store_sums(store: &mut Store, acc: &[Acc], damp: &mut [f64], roll: &mut [f64], rolling: bool) {
+pub(super) fn store_sums(
+    store: &mut Store,
+    acc: &[Acc],
+    damp: &mut [f64],
+    roll: &mut [f64],
+    rolling: bool,
+) {
     for (k, a) in acc.iter().enumerate() {
         let a = &a.0;
         store.force[k] = Vec3::new(a[0], a[1], a[2]);
@@ -234,7 +240,10 @@ pub(super) fn evaluate<L: ContactLaw>(
         let mut xi = V3::<F4>::zeros();
         if hw > 0 {
             for (l, &k) in ks.iter().enumerate() {
-                xi.set_lane(l, L::History::load(&nl.history[k * hw..(k + 1) * hw]).to_v3());
+                xi.set_lane(
+                    l,
+                    L::History::load(&nl.history[k * hw..(k + 1) * hw]).to_v3(),
+                );
             }
         }
         let cf = law.pair_lanes(&g, &mut xi, &dashpot);

@@ -147,8 +147,8 @@ fn walls<L: ContactLaw>(
             let (k, w) = chunk[l.min(m - 1)];
             (k as usize, w as usize)
         });
-        let lanes = |f: &dyn Fn(usize, usize) -> f64| F4(c.map(|(k, w)| f(k, w)));
-        let r = lanes(&|k, _| store.radius[k]);
+        let lanes = |column: &[f64]| F4(c.map(|(k, _)| column[k]));
+        let r = lanes(&store.radius);
         let gap = F4(c.map(|(k, w)| wall_gaps(&store.x[k], store.radius[k], &p.box_size)[w]));
         let mut nrm = V3::<F4>::zeros();
         for (l, &(_, w)) in c.iter().enumerate() {
@@ -173,13 +173,13 @@ fn walls<L: ContactLaw>(
             r_i: r,
             r_j: F4::splat(f64::INFINITY),
             r_eff: r,
-            m_eff: lanes(&|k, _| store.mass[k]),
+            m_eff: lanes(&store.mass),
             v_rel: v - omega.cross(&nrm).scale(lever),
         };
         let dashpot = Dashpot {
             stabilise: p.stabilise,
-            s: lanes(&|k, _| store.damp_rate[k]),
-            dt_inv_m: F4::splat(p.dt) * lanes(&|k, _| store.inv_mass[k]),
+            s: lanes(&store.damp_rate),
+            dt_inv_m: F4::splat(p.dt) * lanes(&store.inv_mass),
         };
         let slot = |k: usize, w: usize| (k * N_WALLS + w) * hw..(k * N_WALLS + w + 1) * hw;
         let history = &mut store.wall_history.data;
