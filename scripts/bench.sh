@@ -19,6 +19,8 @@
 #   1 rank and print this build / baseline; BENCH_BASELINE_CONFIG: the scene file it reads
 #   (default configs/default.toml; an older build may not know keys the file has gained).
 set -euo pipefail
+# A failed run inside $(...) must stop the benchmark, not report a stale rate.
+shopt -s inherit_errexit
 source "$(dirname "$0")/env.sh"
 if [ "${1:-}" = --quick ]; then
   BENCH_STEPS="${BENCH_STEPS:-3000}" BENCH_RUNS="${BENCH_RUNS:-1}"
@@ -27,6 +29,7 @@ fi
 "$ROOT/scripts/setup.sh"
 cd "$ROOT"
 cargo build --release --quiet
+REP=0
 STEPS="${BENCH_STEPS:-200000}"
 RUNS="${BENCH_RUNS:-3}"
 POUR=$((STEPS * 3 / 10))
@@ -53,9 +56,10 @@ gp() { # to_step ranks name [restart CHECKPOINT] extra --set args...
   local to="$1" ranks="$2" name="$3"; shift 3
   local cmd=(run "${GP_CONFIG:-configs/default.toml}")
   if [ "${1:-}" = restart ]; then cmd=(restart "$2"); shift 2; fi
-  RUST_LOG=error mpirun -n "$ranks" "${GP_BIN:-target/release/granpack}" "${cmd[@]}" --out "$TMP/$name" \
+  local out="$TMP/rep$REP/$name"
+  RUST_LOG=error mpirun -n "$ranks" "${GP_BIN:-target/release/granpack}" "${cmd[@]}" --out "$out" \
     --set run.max_steps="$to" --set run.stop_at_equilibrium=false "$@" >/dev/null </dev/null
-  stat "$TMP/$name/stats.json" particle_steps_per_second
+  stat "$out/stats.json" particle_steps_per_second
 }
 
 # The three phases on $1 ranks, each restarting from the last checkpoint of the one before
@@ -64,8 +68,8 @@ gp_phases() { # ranks label extra --set args...
   local r="$1" label="$2"; shift 2
   local p s d
   p=$(gp "$POUR" "$r" "$label-pour" "$@")
-  s=$(gp $((POUR + SETTLE)) "$r" "$label-settle" restart "$TMP/$label-pour/latest.h5")
-  d=$(gp "$STEPS" "$r" "$label-dense" restart "$TMP/$label-settle/latest.h5")
+  s=$(gp $((POUR + SETTLE)) "$r" "$label-settle" restart "$TMP/rep$REP/$label-pour/latest.h5")
+  d=$(gp "$STEPS" "$r" "$label-dense" restart "$TMP/rep$REP/$label-settle/latest.h5")
   record "$label.pour" "$p"
   record "$label.settle" "$s"
   record "$label.dense" "$d"

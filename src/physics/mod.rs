@@ -8,7 +8,10 @@
 //! choice into a law compiled for exactly those parts. Parts that are off are zero-sized
 //! types whose code compiles away. Laws know nothing of particle stores, neighbor lists
 //! or MPI; the engine owns the loops. Torques are formed by the engine from the
-//! tangential force (Eq 10), rolling friction from `normal_mag` (Eq 9).
+//! tangential force (Eq 10), rolling friction from `normal_mag` (Eq 9). The parts compute
+//! on [`Real`] numbers ([`lanes`]): one contact (`f64`, the [`ContactGeom`] /
+//! [`ContactForce`] form tests and tools use) or four at once (`F4`, the force loop), with
+//! the same bits either way.
 
 pub mod cohesion;
 pub mod lanes;
@@ -288,10 +291,7 @@ pub trait ContactLaw: Send + Sync + 'static {
         history: &mut Self::History,
         dashpot: &Dashpot,
     ) -> ContactForce {
-        let mut xi = history.to_v3();
-        let f = self.pair_lanes(&Geom::from(g), &mut xi, dashpot);
-        *history = Self::History::from_v3(xi);
-        f.into()
+        one_contact(history, |xi| self.pair_lanes(&Geom::from(g), xi, dashpot))
     }
     /// One particle–flat wall contact.
     #[inline(always)]
@@ -301,14 +301,24 @@ pub trait ContactLaw: Send + Sync + 'static {
         history: &mut Self::History,
         dashpot: &Dashpot,
     ) -> ContactForce {
-        let mut xi = history.to_v3();
-        let f = self.wall_lanes(&Geom::from(g), &mut xi, dashpot);
-        *history = Self::History::from_v3(xi);
-        f.into()
+        one_contact(history, |xi| self.wall_lanes(&Geom::from(g), xi, dashpot))
     }
     /// Rolling-friction torque to subtract from a particle with total contact load
     /// `load` (Σ R_i |F_n|), spin `omega` and inverse moment of inertia `inv_inertia`.
     fn rolling_torque(&self, load: f64, omega: Vec3, inv_inertia: f64, dt: f64) -> Vec3;
+}
+
+/// A law's lane form on one contact: its history as the vector the parts compute with,
+/// and back.
+#[inline(always)]
+fn one_contact<H: History>(
+    history: &mut H,
+    eval: impl FnOnce(&mut V3<f64>) -> Forces<f64>,
+) -> ContactForce {
+    let mut xi = history.to_v3();
+    let f = eval(&mut xi);
+    *history = H::from_v3(xi);
+    f.into()
 }
 
 /// Unit vector of `v`, or zero for a zero-length (or non-normalisable) vector.
