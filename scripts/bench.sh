@@ -130,9 +130,9 @@ def show(label, values, fmt):
     if not values:
         return
     if len(values) == 1:
-        print(f"{label:52s} {fmt(values[0])}")
+        print(f"{label:56s} {fmt(values[0])}")
     else:
-        print(f"{label:52s} {fmt(statistics.median(values))}  [{fmt(min(values))}, {fmt(max(values))}]")
+        print(f"{label:56s} {fmt(statistics.median(values))}  [{fmt(min(values))}, {fmt(max(values))}]")
 rate = lambda v: f"{v:.4g}"
 ratio = lambda v: f"{v:.3f}"
 def per_rep(f):
