@@ -348,19 +348,7 @@ fn every_damaged_checkpoint_is_refused_with_its_dataset_and_touches_nothing() {
         "the results folder is untouched"
     );
     // The good file itself still restarts: the checks refuse only what is wrong.
-    let out = Command::new(BIN)
-        .arg("restart")
-        .arg(&good)
-        .args(["--set", "run.max_steps=120", "--out"])
-        .arg(work.join("continued"))
-        .current_dir(ROOT)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    restart_succeeds(&good, &work.join("continued"));
     for d in [good_dir, work] {
         let _ = std::fs::remove_dir_all(d);
     }
@@ -452,19 +440,7 @@ fn a_law_without_history_restarts_from_a_file_with_zero_histories() {
             .unwrap();
         f.close().unwrap();
     }
-    let out = Command::new(BIN)
-        .arg("restart")
-        .arg(&ck)
-        .args(["--set", "run.max_steps=120", "--out"])
-        .arg(dir.join("continued"))
-        .current_dir(ROOT)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    restart_succeeds(&ck, &dir.join("continued"));
     poke_first_wall_history(&ck);
     let out = Command::new(BIN)
         .arg("restart")
@@ -481,6 +457,23 @@ fn a_law_without_history_restarts_from_a_file_with_zero_histories() {
         "{err}"
     );
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// `granpack restart CK` for 120 steps into `out` exits 0.
+fn restart_succeeds(ck: &Path, out: &Path) {
+    let run = Command::new(BIN)
+        .arg("restart")
+        .arg(ck)
+        .args(["--set", "run.max_steps=120", "--out"])
+        .arg(out)
+        .current_dir(ROOT)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
 }
 
 fn poke_first_wall_history(path: &Path) {

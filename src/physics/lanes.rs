@@ -3,7 +3,7 @@
 //! Every part of a law is written once, generic over [`Real`], and the force loop runs it
 //! on four contacts per call (SIMD: one vector instruction per operation). Each lane of
 //! [`F4`] applies exactly the IEEE operation the scalar `f64` does (`+ - * /`, `sqrt`,
-//! `f64::max`/`min`), and branches become [`Real::select`] between values computed by
+//! `f64::max`), and branches become [`Real::select`] between values computed by
 //! the same operations, so a contact gives the same bits whichever lane it runs in, or
 //! whether it runs alone. No operation is fused or reordered (Rust never contracts
 //! a·b + c into an FMA by itself).
@@ -28,8 +28,6 @@ pub trait Real:
     fn sqrt(self) -> Self;
     /// `f64::max` per lane (the other operand where one is NaN).
     fn max(self, o: Self) -> Self;
-    /// `f64::min` per lane.
-    fn min(self, o: Self) -> Self;
     fn abs(self) -> Self;
     fn lt(self, o: Self) -> Self::Mask;
     fn le(self, o: Self) -> Self::Mask;
@@ -56,10 +54,6 @@ impl Real for f64 {
     #[inline(always)]
     fn max(self, o: f64) -> f64 {
         f64::max(self, o)
-    }
-    #[inline(always)]
-    fn min(self, o: f64) -> f64 {
-        f64::min(self, o)
     }
     #[inline(always)]
     fn abs(self) -> f64 {
@@ -196,10 +190,6 @@ impl Real for F4 {
     #[inline(always)]
     fn max(self, o: F4) -> F4 {
         lanewise!(self, o, |x, y| x.max(y))
-    }
-    #[inline(always)]
-    fn min(self, o: F4) -> F4 {
-        lanewise!(self, o, |x, y| x.min(y))
     }
     #[inline(always)]
     fn abs(self) -> F4 {
@@ -360,7 +350,6 @@ mod tests {
             let (x, y) = (a[l], b[l]);
             assert_eq!((fa / fb).0[l].to_bits(), (x / y).to_bits());
             assert_eq!(fa.max(fb).0[l].to_bits(), x.max(y).to_bits());
-            assert_eq!(fa.min(fb).0[l].to_bits(), x.min(y).to_bits());
             assert_eq!(fb.abs().sqrt().0[l].to_bits(), y.abs().sqrt().to_bits());
             let m = fa.lt(fb);
             let s = F4::select(m, fa, fb).0[l];

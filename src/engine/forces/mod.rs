@@ -131,6 +131,24 @@ pub fn compute<L: ContactLaw>(
     stats
 }
 
+/// Call `reset` on each contact of `candidates` that is not in `now` (both sorted): the
+/// contacts that left the law's reach since `candidates` was taken. One merge pass.
+fn for_each_ended<K: Ord + Copy>(
+    candidates: impl IntoIterator<Item = K>,
+    now: &[K],
+    mut reset: impl FnMut(K),
+) {
+    let mut a = 0;
+    for c in candidates {
+        while a < now.len() && now[a] < c {
+            a += 1;
+        }
+        if a == now.len() || now[a] != c {
+            reset(c);
+        }
+    }
+}
+
 /// The force loop of one contact law, behind one virtual call per evaluation.
 pub trait ForceKernel: Send + Sync {
     /// [`compute`] with this kernel's law.

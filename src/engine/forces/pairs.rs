@@ -77,26 +77,10 @@ pub(super) fn in_reach<H: History>(
             h.fill(0.0);
         }
     };
-    // The pairs of `candidates` (sorted) that are not in `active` (sorted): a merge.
-    let mut a = 0;
-    let mut not_active = |k: usize| {
-        while a < active.len() && (active[a] as usize) < k {
-            a += 1;
-        }
-        a == active.len() || active[a] as usize != k
-    };
     if same_list {
-        for &k in was.iter() {
-            if not_active(k as usize) {
-                reset(k as usize);
-            }
-        }
+        super::for_each_ended(was.iter().copied(), active, |k| reset(k as usize));
     } else {
-        for k in 0..nl.pairs.len() {
-            if not_active(k) {
-                reset(k);
-            }
-        }
+        super::for_each_ended(0..nl.pairs.len() as u32, active, |k| reset(k as usize));
     }
 }
 

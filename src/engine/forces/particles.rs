@@ -89,35 +89,19 @@ fn near_walls<H: History>(
     let same_order = scratch.walls_generation == generation;
     scratch.walls_generation = generation;
     let history = &mut store.wall_history.data;
-    let mut reset = |(k, w): (u32, u32)| {
+    let reset = |(k, w): (u32, u32)| {
         let at = (k as usize * N_WALLS + w as usize) * hw;
         let h = &mut history[at..at + hw];
         if h.iter().any(|&v| v != 0.0) {
             h.fill(0.0);
         }
     };
-    // The contacts of `candidates` (sorted) that are not in `near` (sorted): a merge.
-    let mut a = 0;
-    let mut not_near = |c: (u32, u32)| {
-        while a < near.len() && near[a] < c {
-            a += 1;
-        }
-        a == near.len() || near[a] != c
-    };
     if same_order {
-        for &c in was.iter() {
-            if not_near(c) {
-                reset(c);
-            }
-        }
+        super::for_each_ended(was.iter().copied(), near, reset);
     } else {
-        for k in 0..store.n_owned as u32 {
-            for w in 0..N_WALLS as u32 {
-                if not_near((k, w)) {
-                    reset((k, w));
-                }
-            }
-        }
+        let every =
+            (0..store.n_owned as u32).flat_map(|k| (0..N_WALLS as u32).map(move |w| (k, w)));
+        super::for_each_ended(every, near, reset);
     }
 }
 

@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Two builds compared on this noisy machine (not a test): both run at the same time, one
+# per core, cores swapped between repetitions, so that the host's drift hits both alike;
+# prints each pair's rates and the ratio B/A. How docs/performance.md's "what each change
+# bought" figures were taken.
+#   scripts/pair_builds.sh BIN_A BIN_B CHECKPOINT TO_STEP [REPS]
+# e.g. a restart of a settled bed for 3000 steps:
+#   scripts/pair_builds.sh old/granpack target/release/granpack out/x/checkpoint_0000150000.h5 153000 4
+set -euo pipefail
+shopt -s inherit_errexit
+source "$(dirname "$0")/env.sh"
+A="${1:?usage: scripts/pair_builds.sh BIN_A BIN_B CHECKPOINT TO_STEP [REPS]}"
+B="${2:?}" CK="${3:?}" TO="${4:?}" REPS="${5:-4}"
+TMP="$(mktemp -d)"
+trap 'rm -rf "$TMP"' EXIT
+run() { # core binary out
+  RUST_LOG=error taskset -c "$1" "$2" restart "$CK" --out "$3" --overwrite \
+    --set run.max_steps="$TO" --set run.stop_at_equilibrium=false >/dev/null </dev/null
+}
+rate() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['particle_steps_per_second'])" "$1/stats.json"; }
+for r in $(seq "$REPS"); do
+  ca=$((r % 2)) cb=$((1 - r % 2))
+  run "$ca" "$A" "$TMP/a" &
+  pa=$!
+  run "$cb" "$B" "$TMP/b" &
+  pb=$!
+  wait "$pa" "$pb"
+  python3 -c "a, b = $(rate "$TMP/a"), $(rate "$TMP/b"); print(f'A {a:.4g}  B {b:.4g}  B/A {b / a:.3f}')"
+done
