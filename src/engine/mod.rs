@@ -249,6 +249,7 @@ impl Simulation {
             box_size: s.box_size,
             stabilise: s.damping == DampingIntegration::Stabilised,
             half_overlap_lever: s.half_overlap_lever,
+            skin: s.skin,
         }
     }
 

@@ -51,6 +51,11 @@ impl NeighborList {
         }
     }
 
+    /// Positions of the owned particles at the last build (store order).
+    pub fn positions_at_build(&self) -> &[Vec3] {
+        &self.x_at_build
+    }
+
     /// Whether any owned particle moved more than skin/2 since the last build (or holds a
     /// non-finite position: the rebuild's checks then report it).
     pub fn local_needs_rebuild(&self, store: &Store, skin: f64) -> bool {

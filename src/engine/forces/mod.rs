@@ -41,6 +41,8 @@ pub struct ForceParams {
     pub stabilise: bool,
     /// Lever arm R - δ/2 of the contact point (LIGGGHTS 3.8) instead of R.
     pub half_overlap_lever: bool,
+    /// The neighbor skin: between list builds no particle moves more than half of it.
+    pub skin: f64,
 }
 
 /// Counts and extremes from one force evaluation (owned particles).
@@ -54,27 +56,34 @@ pub struct ForceStats {
     pub max_damp_number: f64,
 }
 
-/// What the loop keeps between steps so that the hot path does not allocate: per-particle
-/// sums (dashpot coefficients, rolling loads), the pairs in reach, per-pair constants.
+/// What the loop keeps between steps so that the hot path does not allocate: the pairs in
+/// reach, per-pair constants, the particle rows and their sums, the wall contacts.
 #[derive(Debug, Clone, Default)]
 pub struct Scratch {
-    damp: Vec<f64>,
-    roll: Vec<f64>,
-    /// Indices of the listed pairs within the law's reach this step, and the step before.
+    /// Indices of the listed pairs within the law's reach this step: the first
+    /// `n_active` entries.
     active: Vec<u32>,
-    was_active: Vec<u32>,
-    /// `NeighborList::generation` of the list `active` indexes.
-    active_generation: u64,
+    n_active: usize,
+    /// Per listed pair: 1 if within reach at the last step that changed histories.
+    was_near: Vec<u8>,
+    /// `NeighborList::generation` of the list `was_near` follows.
+    near_generation: u64,
     /// What does not change between list builds, per listed pair.
     pairs: PairConstants,
     /// The particles as the pair loop reads them, and what it adds to them.
     hot: Vec<pairs::Hot>,
     acc: Vec<pairs::Acc>,
+    /// Per owned particle, the stability number dt·Σc/m of this evaluation.
+    damp_number: Vec<f64>,
     /// (particle, wall) contacts within the law's reach this step, and the step before.
     walls: Vec<(u32, u32)>,
     was_walls: Vec<(u32, u32)>,
     /// `NeighborList::generation` (the particle order) `walls` refers to.
     walls_generation: u64,
+    /// The owned particles that can come within reach of a wall before the next list
+    /// build, and the `NeighborList::generation` they were found for.
+    wall_candidates: Vec<u32>,
+    candidates_generation: u64,
 }
 
 /// Per-particle split of the forces, for the analysis of the final bed.
@@ -100,10 +109,7 @@ pub fn compute<L: ContactLaw>(
 ) -> ForceStats {
     let mut lap = Lap::start();
     let n = store.len();
-    scratch.damp.resize(n, 0.0);
-    if L::ROLLING {
-        scratch.roll.resize(n, 0.0);
-    }
+    scratch.damp_number.resize(store.n_owned, 0.0);
     if let Some(b) = breakdown.as_deref_mut() {
         b.vdw = vec![Vec3::zeros(); n];
         b.contact = vec![Vec3::zeros(); n];
@@ -123,10 +129,8 @@ pub fn compute<L: ContactLaw>(
         breakdown.as_deref_mut(),
         &mut stats,
     );
-    let s = &mut *scratch;
-    pairs::store_sums(store, &s.acc, &mut s.damp, &mut s.roll, L::ROLLING);
     lap.lap(&mut timers.pairs_law);
-    particles::evaluate(law, p, store, scratch, breakdown, &mut stats, nl.generation);
+    particles::evaluate(law, p, store, scratch, breakdown, &mut stats, nl);
     lap.lap(&mut timers.particles);
     stats
 }

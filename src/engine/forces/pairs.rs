@@ -40,11 +40,12 @@ impl PairConstants {
     }
 }
 
-/// The listed pairs within the law's reach, in list order, into `scratch.active`. The
-/// others are out of contact: their histories are reset, which is needed only for pairs
-/// that were in reach the step before (a pair out of reach keeps a zero history), or for
-/// any pair after a list build. Branch-free: whether a pair is in reach is a coin toss in
-/// a dense bed.
+/// The listed pairs within the law's reach, in list order, into the first
+/// `scratch.n_active` entries of `scratch.active`. The others are out of contact: their
+/// histories are reset, which is needed only for pairs that were in reach at the last
+/// step (`scratch.was_near`; a pair out of reach keeps a zero history), or for any pair
+/// after a list build. The test is branch-free (whether a pair is in reach is a coin toss
+/// in a dense bed); a reset is rare, so its branch is predicted.
 #[inline(never)]
 pub(super) fn in_reach<H: History>(
     nl: &mut NeighborList,
@@ -53,35 +54,44 @@ pub(super) fn in_reach<H: History>(
     frozen_history: bool,
 ) {
     let x = &store.x[..];
-    let (active, was) = (&mut scratch.active, &mut scratch.was_active);
-    std::mem::swap(active, was);
-    active.clear();
-    active.resize(nl.pairs.len() + 1, 0);
-    let mut n = 0;
-    for (k, (&(i, j), &reach2)) in nl.pairs.iter().zip(&scratch.pairs.reach2).enumerate() {
-        let in_reach = (x[i as usize] - x[j as usize]).norm_squared() < reach2;
-        active[n] = k as u32;
-        n += in_reach as usize;
-    }
-    active.truncate(n);
+    let n_pairs = nl.pairs.len();
+    let active = &mut scratch.active;
+    // One spare entry: each pair is written at the count so far, then counted or not.
+    active.resize(n_pairs + 1, 0);
+    let pairs = nl.pairs.iter().zip(&scratch.pairs.reach2);
     let hw = H::WIDTH;
+    let mut n = 0;
     if hw == 0 || frozen_history {
+        for (k, (&(i, j), &reach2)) in pairs.enumerate() {
+            let near = (x[i as usize] - x[j as usize]).norm_squared() < reach2;
+            active[n] = k as u32;
+            n += near as usize;
+        }
+        scratch.n_active = n;
         return;
     }
-    let same_list = scratch.active_generation == nl.generation;
-    scratch.active_generation = nl.generation;
-    let history = &mut nl.history;
-    let mut reset = |k: usize| {
-        let h = &mut history[k * hw..(k + 1) * hw];
-        if h.iter().any(|&v| v != 0.0) {
-            h.fill(0.0);
-        }
-    };
-    if same_list {
-        super::for_each_ended(was.iter().copied(), active, |k| reset(k as usize));
-    } else {
-        super::for_each_ended(0..nl.pairs.len() as u32, active, |k| reset(k as usize));
+    let was_near = &mut scratch.was_near;
+    if scratch.near_generation != nl.generation || was_near.len() != n_pairs {
+        // A new list: every pair out of reach may hold a carried history.
+        scratch.near_generation = nl.generation;
+        was_near.clear();
+        was_near.resize(n_pairs, 1);
     }
+    let history = &mut nl.history;
+    for (k, ((&(i, j), &reach2), was)) in pairs.zip(was_near.iter_mut()).enumerate() {
+        let near = ((x[i as usize] - x[j as usize]).norm_squared() < reach2) as u8;
+        active[n] = k as u32;
+        n += near as usize;
+        // As integers, so that the coin toss `near` is not compiled into a branch.
+        if *was > near {
+            let h = &mut history[k * hw..(k + 1) * hw];
+            if h.iter().any(|&v| v != 0.0) {
+                h.fill(0.0);
+            }
+        }
+        *was = near;
+    }
+    scratch.n_active = n;
 }
 
 /// What the law reads of a particle, in one row (two cache lines): a pair's gathers
@@ -102,11 +112,11 @@ pub(super) struct Hot {
 /// same IEEE result), so that a pair's share is one vector addition per particle.
 #[derive(Debug, Clone, Copy, Default)]
 #[repr(C, align(64))]
-pub(super) struct Acc([f64; 8]);
+pub(super) struct Acc(pub(super) [f64; 8]);
 
 impl Acc {
     #[inline(always)]
-    fn add(&mut self, v: &[f64; 8]) {
+    pub(super) fn add(&mut self, v: &[f64; 8]) {
         for (a, b) in self.0.iter_mut().zip(v) {
             *a += b;
         }
@@ -125,26 +135,6 @@ pub(super) fn load_rows(store: &Store, hot: &mut Vec<Hot>, acc: &mut Vec<Acc>) {
     }));
     acc.clear();
     acc.resize(n, Acc::default());
-}
-
-/// The pairs' sums into the store (forces, torques) and the scratch (dashpot sums,
-/// rolling loads): each was zero before the pairs, so these are the same values.
-pub(super) fn store_sums(
-    store: &mut Store,
-    acc: &[Acc],
-    damp: &mut [f64],
-    roll: &mut [f64],
-    rolling: bool,
-) {
-    for (k, a) in acc.iter().enumerate() {
-        let a = &a.0;
-        store.force[k] = Vec3::new(a[0], a[1], a[2]);
-        damp[k] = a[3];
-        store.torque[k] = Vec3::new(a[4], a[5], a[6]);
-        if rolling {
-            roll[k] = a[7];
-        }
-    }
 }
 
 /// A group of four rows as lanes: a vector and a number (a 4×4 transpose).
@@ -173,6 +163,7 @@ pub(super) fn evaluate<L: ContactLaw>(
     let owned = store.n_owned;
     let Scratch {
         active,
+        n_active,
         pairs: consts,
         hot,
         acc,
@@ -180,7 +171,7 @@ pub(super) fn evaluate<L: ContactLaw>(
     } = scratch;
     let zero = F4::splat(0.0);
     let up = V3::new(zero, zero, F4::splat(1.0));
-    for chunk in active.chunks(LANES) {
+    for chunk in active[..*n_active].chunks(LANES) {
         let m = chunk.len();
         // A short last chunk repeats its last pair in the spare lanes (results dropped).
         let ks: [usize; LANES] = std::array::from_fn(|l| chunk[l.min(m - 1)] as usize);

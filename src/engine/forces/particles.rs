@@ -2,6 +2,7 @@
 //! a time), gravity, rolling friction and the particle's dashpot stability number.
 
 use super::{Breakdown, ForceParams, ForceStats, Scratch};
+use crate::engine::NeighborList;
 use crate::physics::{ContactLaw, Dashpot, Geom, History, Real, Vec3, F4, LANES, V3};
 use crate::state::{Store, N_WALLS};
 
@@ -19,7 +20,9 @@ fn wall_gaps(x: &Vec3, r: f64, size: &Vec3) -> [f64; N_WALLS] {
     })
 }
 
-/// Walls, then gravity, rolling friction and the stability number, per owned particle.
+/// Walls (added to the pairs' sums in `scratch.acc`), then per owned particle its force
+/// and torque into the store: the sums, gravity, rolling friction, and the stability
+/// number.
 #[inline(never)]
 pub(super) fn evaluate<L: ContactLaw>(
     law: &L,
@@ -28,30 +31,53 @@ pub(super) fn evaluate<L: ContactLaw>(
     scratch: &mut Scratch,
     mut breakdown: Option<&mut Breakdown>,
     stats: &mut ForceStats,
-    generation: u64,
+    nl: &NeighborList,
 ) {
     if p.walls {
-        near_walls::<L::History>(law, p, store, scratch, generation, breakdown.is_some());
+        let frozen = breakdown.is_some();
+        near_walls::<L::History>(law, p, store, scratch, nl, frozen);
         walls(law, p, store, scratch, breakdown.as_deref_mut(), stats);
     }
     let frozen_history = breakdown.is_some();
-    let Scratch {
-        damp,
-        roll: roll_load,
-        ..
-    } = scratch;
-    for k in 0..store.n_owned {
-        store.force[k] += store.mass[k] * p.gravity;
-        if L::ROLLING && roll_load[k] > 0.0 {
-            let t = law.rolling_torque(roll_load[k], store.omega[k], store.inv_inertia[k], p.dt);
-            store.torque[k] -= t;
+    let n = store.n_owned;
+    let rows = scratch.acc[..n]
+        .iter()
+        .zip(&mut store.force[..n])
+        .zip(&mut store.torque[..n])
+        .zip(&mut scratch.damp_number[..n])
+        .zip(store.mass[..n].iter().zip(&store.inv_mass[..n]))
+        .zip(store.omega[..n].iter().zip(&store.inv_inertia[..n]));
+    for (((((a, force), torque), s), (&m, &inv_m)), (omega, &inv_i)) in rows {
+        let a = &a.0;
+        *force = Vec3::new(a[0], a[1], a[2]) + m * p.gravity;
+        let mut t = Vec3::new(a[4], a[5], a[6]);
+        if L::ROLLING && a[7] > 0.0 {
+            t -= law.rolling_torque(a[7], *omega, inv_i, p.dt);
         }
-        let s = p.dt * damp[k] * store.inv_mass[k];
-        if !frozen_history {
-            store.damp_rate[k] = s;
-        }
-        stats.max_damp_number = stats.max_damp_number.max(s);
+        *torque = t;
+        *s = p.dt * a[3] * inv_m;
     }
+    let s = &scratch.damp_number[..n];
+    stats.max_damp_number = largest(s, stats.max_damp_number);
+    if !frozen_history {
+        store.damp_rate[..n].copy_from_slice(s);
+    }
+}
+
+/// The largest of `start` and the numbers in `s`, NaN ignored as by `f64::max` (the
+/// numbers are >= +0, so the result does not depend on the order): four running maxima,
+/// not one chain of dependent comparisons.
+fn largest(s: &[f64], start: f64) -> f64 {
+    let mut m = [start; 4];
+    let quads = s.chunks_exact(4);
+    let rest = quads.remainder();
+    for q in quads {
+        for (m, &v) in m.iter_mut().zip(q) {
+            *m = if v > *m { v } else { *m };
+        }
+    }
+    rest.iter()
+        .fold(m[0].max(m[1]).max(m[2].max(m[3])), |m, &v| m.max(v))
 }
 
 /// The (particle, wall) pairs within the law's reach, by particle and wall, into
@@ -63,17 +89,34 @@ fn near_walls<H: History>(
     p: &ForceParams,
     store: &mut Store,
     scratch: &mut Scratch,
-    generation: u64,
+    nl: &NeighborList,
     frozen_history: bool,
 ) {
+    let (generation, x_at_build) = (nl.generation, nl.positions_at_build());
     let hw = H::WIDTH;
     let wall_cut = law.gap_cutoff().max(0.0);
+    if scratch.candidates_generation != generation {
+        // Between builds a particle moves at most skin / 2 from where it was at the build;
+        // a whole skin of margin covers the rounding of the distances the rebuild test
+        // measures.
+        scratch.candidates_generation = generation;
+        let margin = wall_cut + p.skin;
+        let cands = &mut scratch.wall_candidates;
+        cands.clear();
+        for (k, x) in x_at_build.iter().enumerate().take(store.n_owned) {
+            let gaps = wall_gaps(x, store.radius[k], &p.box_size);
+            if gaps.iter().any(|&g| g < margin) {
+                cands.push(k as u32);
+            }
+        }
+    }
     let (near, was) = (&mut scratch.walls, &mut scratch.was_walls);
     std::mem::swap(near, was);
     near.clear();
-    for k in 0..store.n_owned {
+    for &k in &scratch.wall_candidates {
+        let k = k as usize;
         let gaps = wall_gaps(&store.x[k], store.radius[k], &p.box_size);
-        // Branch-free test first: most particles are far from every wall.
+        // Branch-free test first: many candidates are not within reach of any wall.
         if gaps.iter().fold(true, |far, &g| far & (g >= wall_cut)) {
             continue;
         }
@@ -118,10 +161,7 @@ fn walls<L: ContactLaw>(
     let hw = L::History::WIDTH;
     let frozen_history = breakdown.is_some();
     let Scratch {
-        damp,
-        roll: roll_load,
-        walls: near,
-        ..
+        acc, walls: near, ..
     } = scratch;
     let zero = F4::splat(0.0);
     for chunk in near.chunks(LANES) {
@@ -183,14 +223,16 @@ fn walls<L: ContactLaw>(
         let torque = nrm.cross(&cf.tangential).scale(lever);
         let roll = r * cf.normal_mag;
         for (l, &(k, _)) in c[..m].iter().enumerate() {
-            store.force[k] += Vec3::from(total.lane(l));
-            if L::TANGENTIAL {
-                store.torque[k] -= Vec3::from(torque.lane(l));
-            }
-            if L::ROLLING {
-                roll_load[k] += roll.0[l];
-            }
-            damp[k] += cf.damping.0[l];
+            let f = total.lane(l);
+            // The torque is added negated (the same IEEE result as subtracting it).
+            let t = if L::TANGENTIAL {
+                let t = torque.lane(l);
+                [-t.x, -t.y, -t.z]
+            } else {
+                [0.0; 3]
+            };
+            let roll = if L::ROLLING { roll.0[l] } else { 0.0 };
+            acc[k].add(&[f.x, f.y, f.z, cf.damping.0[l], t[0], t[1], t[2], roll]);
             if gap.0[l] < 0.0 {
                 stats.wall_contacts += 1;
             }
