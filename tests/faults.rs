@@ -1,14 +1,15 @@
 //! Faults during a run: a full disk on 1 and 2 ranks (met before the write, when the
-//! file's space is claimed, and inside HDF5 itself), an I/O error on one rank, and
-//! SIGTERM sent to mpirun. Each must end within a time bound with exit 1 (75 for a
+//! file's space is claimed, and inside HDF5 itself), an I/O error on one rank (injected,
+//! and from a disk that fails under one rank: tests/fixtures/io_error.c), and SIGTERM
+//! sent to mpirun. Each must end within a time bound with exit 1 (75 for a
 //! signal), one granpack line, no temporary file, and the previous checkpoint intact
 //! and loadable. The full-disk cases mount a small tmpfs and need root; elsewhere they
 //! print why they are skipped.
 
 mod common;
 use common::{
-    file_names, finish_within, granpack_lines, mpirun_command, out_dir, output_within, run,
-    start_logging, Tmpfs,
+    file_names, finish_within, granpack_lines, mpirun_command, mpirun_with, out_dir, output_within,
+    run, start_logging, Tmpfs,
 };
 use std::path::{Path, PathBuf};
 
@@ -186,6 +187,58 @@ fn a_write_error_on_one_rank_is_the_same_error_on_every_rank() {
     );
     assert!(!dir.join("latest.h5").exists());
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// tests/fixtures/io_error.c built as a preload library (the C compiler Rust links with).
+fn io_error_library() -> PathBuf {
+    let lib = out_dir("io-error-lib").join("io_error.so");
+    std::fs::create_dir_all(lib.parent().unwrap()).unwrap();
+    let built = std::process::Command::new("cc")
+        .args(["-shared", "-fPIC", "-O1", "-o"])
+        .arg(&lib)
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/io_error.c"))
+        .arg("-ldl")
+        .status()
+        .expect("cc, the C compiler Rust links with, is installed");
+    assert!(built.success(), "building tests/fixtures/io_error.c");
+    lib
+}
+
+#[test]
+fn an_io_error_under_one_rank_ends_the_run_on_every_rank() {
+    // Not a full disk (the same for all ranks, and caught before HDF5 writes): a disk that
+    // fails under one rank only, from its first byte of the second checkpoint on. Only
+    // rank 0 writes HDF5's structures, so either rank's failure is met in its own row
+    // writes, and the ranks agree on it: no watchdog is needed, the default one (600 s)
+    // would exceed the bound.
+    let lib = io_error_library();
+    for rank in [0, 1] {
+        let dir = out_dir(&format!("io-error-{rank}"));
+        let target = dir.join("checkpoint_0000000200.h5.tmp");
+        let what = format!("I/O error under rank {rank} of 2");
+        let a = args(&dir, &[]);
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        let exported = [
+            "-x",
+            "LD_PRELOAD",
+            "-x",
+            "IO_ERROR_PATH",
+            "-x",
+            "IO_ERROR_RANK",
+        ];
+        let mut c = mpirun_with(2, &exported, &a);
+        c.env("LD_PRELOAD", &lib)
+            .env("IO_ERROR_PATH", &target)
+            .env("IO_ERROR_RANK", rank.to_string());
+        let out = output_within(c, 60, &what);
+        assert_failed_once(&out, "file write failed", &what);
+        assert!(
+            granpack_lines(&out)[0].contains("earlier checkpoints are kept"),
+            "{what}"
+        );
+        assert_previous_intact(&dir, 100, &what);
+        let _ = std::fs::remove_dir_all(dir);
+    }
 }
 
 #[test]

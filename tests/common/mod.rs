@@ -125,17 +125,17 @@ pub fn mpirun(n: usize, args: &[&str]) -> Output {
 
 /// `mpirun -n N granpack ARGS` as a command, to be started by the caller.
 pub fn mpirun_command(n: usize, args: &[&str]) -> Command {
+    mpirun_with(n, &[], args)
+}
+
+/// `mpirun OPTIONS -n N granpack ARGS` as a command (OPTIONS: mpirun's own, e.g. `-x VAR`).
+pub fn mpirun_with(n: usize, options: &[&str], args: &[&str]) -> Command {
     let mut c = Command::new("mpirun");
     c
         // Tests run side by side: unbound, or every 1-rank job would share core 0.
-        .args([
-            "--oversubscribe",
-            "--bind-to",
-            "none",
-            "-n",
-            &n.to_string(),
-            BIN,
-        ])
+        .args(["--oversubscribe", "--bind-to", "none"])
+        .args(options)
+        .args(["-n", &n.to_string(), BIN])
         .args(args)
         .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
         .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")

@@ -5,17 +5,20 @@
 //! while the others are inside one of them hangs the job. So no rank returns on its own.
 //! Each phase (room on disk, create the file and its datasets, write this rank's rows,
 //! flush, close, rename) records its failure, and all ranks take the verdict of
-//! [`Comm::agree`] before the next collective call. On a failure every rank abandons the
-//! file together: rank 0 truncates it (freeing the disk, so that HDF5's closing writes
-//! succeed even on a full disk), all close it, rank 0 removes it, the previous checkpoint
-//! stays. A watchdog ends the process if a write hangs anyway (a file system that stops
-//! answering): `run.checkpoint_timeout`.
+//! [`Comm::agree`] before the next collective call. Only rank 0 writes HDF5's own
+//! structures; the others write just their rows, so that their failures are met outside
+//! HDF5's collective calls. On a failure every rank abandons the file together, without
+//! closing it (see [`abandon`]); rank 0 removes it, the previous checkpoint stays, and the
+//! process ends after its line. A watchdog ends the process if a write hangs anyway (a
+//! file system that stops answering, or a failure inside HDF5's collective flush on rank
+//! 0): `run.checkpoint_timeout`.
 
 use super::{fault, name, particle_set, FORMAT_VERSION, LATEST};
 use crate::error::{Error, Result};
 use crate::io::{space, temp_path};
 use crate::parallel::Comm;
 use crate::state::{ColumnInfo, Kind, SnapshotView, Store, COLUMNS};
+use hdf5::plist::file_access::MetadataWriteStrategy;
 use hdf5::types::VarLenUnicode;
 use mpi::traits::AsRaw;
 use std::path::{Path, PathBuf};
@@ -161,9 +164,22 @@ fn publish(tmp: &Path, path: &Path, particles: usize) -> Result<()> {
 fn write_file(comm: &Comm, snap: &SnapshotView, l: &Layout, tmp: &Path, path: &Path) -> Result<()> {
     let e = |err: hdf5::Error| Error::run(format!("{}: HDF5 error: {err}", path.display()));
     let created = match comm.raw_world() {
-        Some(world) => hdf5::FileBuilder::new()
-            .with_fapl(|p| p.mpio(world.as_raw(), None))
-            .create(tmp),
+        Some(world) => hdf5::plist::FileAccess::try_new()
+            .map(|defaults| {
+                // Rank 0 alone writes HDF5's own structures: the other ranks write only
+                // their rows, inside `write_rows`, where a failure is theirs to report
+                // and the ranks agree on it. (Spread over the ranks, a write failing on
+                // one of them inside HDF5's collective flush leaves the ranks in different
+                // collective calls, a hang no agreement outside HDF5 can mend.)
+                let mut mdc = defaults.mdc_config();
+                mdc.metadata_write_strategy = MetadataWriteStrategy::ProcessZeroOnly;
+                mdc
+            })
+            .and_then(|mdc| {
+                hdf5::FileBuilder::new()
+                    .with_fapl(|p| p.mpio(world.as_raw(), None).mdc_config(&mdc))
+                    .create(tmp)
+            }),
         None => hdf5::File::create(tmp),
     }
     .map_err(e);
@@ -193,27 +209,22 @@ fn write_file(comm: &Comm, snap: &SnapshotView, l: &Layout, tmp: &Path, path: &P
         outcome = comm.agree(file.flush().map_err(e));
     }
     if outcome.is_err() {
-        abandon(comm, file, tmp, e);
+        abandon(file);
         return outcome;
     }
     comm.agree(file.close().map_err(e))
 }
 
-/// Close a file whose writing failed, on every rank together.
-fn abandon(comm: &Comm, file: hdf5::File, tmp: &Path, e: impl Fn(hdf5::Error) -> Error) {
-    // Free the disk first: HDF5 writes its structures again when it closes the file.
-    if comm.is_root() {
-        let _ = std::fs::OpenOptions::new()
-            .write(true)
-            .open(tmp)
-            .and_then(|f| f.set_len(0));
-    }
-    comm.barrier();
-    if comm.agree(file.close().map_err(e)).is_err() {
-        // HDF5 cannot close a file after some failed flushes, and would then crash at
-        // MPI_Finalize trying again: the process must end without finalising.
-        space::mark_hdf5_unusable();
-    }
+/// Give up a file whose writing failed (every rank, after agreeing on the failure). It is
+/// not closed: closing makes HDF5 write its structures again, collectively, and a rank
+/// whose writes keep failing (an I/O error that is not a full disk) would leave that
+/// collective on its own while the others wait in it. The handle stays open until the
+/// process ends, which it then does with `_exit` after its one line
+/// ([`space::hdf5_unusable`]): MPI_Finalize would try to close the file. Rank 0 removes
+/// the file.
+fn abandon(file: hdf5::File) {
+    std::mem::forget(file);
+    space::mark_hdf5_unusable();
 }
 
 /// [`space::reserve`], skipped in the fault-injection test of a full disk met inside HDF5.
