@@ -62,6 +62,43 @@ fn restart_continues_bit_identically_on_any_rank_count() {
 }
 
 #[test]
+fn a_restart_that_runs_no_step_reports_the_run_that_wrote_the_checkpoint() {
+    // run.max_steps equal to the checkpoint's step: the results of the state as the run
+    // that wrote it left it (contacts and speeds of its last step included); below the
+    // step, a one-line refusal before any file is touched.
+    let scenes = out_dir("ck0-scene");
+    let scene = hard_bed_scene(&scenes);
+    let first = run(2, "ck0-first", &scene, &["run.max_steps=3000"]);
+    let ck = checkpoint(&first, 3000);
+    for ranks in [1, 2] {
+        let again = restart(ranks, &format!("ck0-again{ranks}"), &ck, &[]);
+        assert_same(
+            &first,
+            &again,
+            &format!("no step, restart on {ranks} ranks"),
+        );
+        let _ = std::fs::remove_dir_all(again);
+    }
+    let below = out_dir("ck0-below");
+    let out = Command::new(BIN)
+        .args(["restart", &ck, "--out", &below.to_string_lossy()])
+        .args(["--set", "run.max_steps=2999"])
+        .current_dir(ROOT)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.trim().lines().count() == 1 && err.contains("run.max_steps = 2999 is below"),
+        "{err}"
+    );
+    assert!(!below.exists(), "nothing written");
+    for d in [first, scenes] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
 fn tangential_forces_continue_unchanged_after_a_restart() {
     // The sliding pair: checkpoint at step 1500 while the pair is in contact and its
     // tangential history is non-zero; the restarted trace (force, torque, velocity and

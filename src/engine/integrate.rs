@@ -27,6 +27,18 @@ pub fn first_half(s: &mut Store, dt: f64) {
     }
 }
 
+/// The largest squared speed of the owned particles and how many are faster than
+/// `v_slow`: what [`second_half`] returned for the state as it left it.
+pub fn speeds(s: &Store, v_slow: f64) -> (f64, u64) {
+    let slow2 = v_slow * v_slow;
+    s.v[..s.n_owned]
+        .iter()
+        .fold((0.0f64, 0u64), |(vmax2, moving), v| {
+            let v2 = v.norm_squared();
+            (vmax2.max(v2), moving + (v2 > slow2) as u64)
+        })
+}
+
 /// Second half kick; returns the largest squared speed of the owned particles and how
 /// many of them are faster than `v_slow`.
 pub fn second_half(s: &mut Store, dt: f64, v_slow: f64) -> (f64, u64) {

@@ -343,6 +343,10 @@ impl Simulation {
         let skin = self.scene.skin;
         if self.nlist.builds == 0 {
             self.rebuild(comm)?;
+            if self.restored && n == 0 {
+                // A restart that runs no step reports the state as the checkpoint holds it.
+                self.totals_of_restored_state();
+            }
             if !self.restored {
                 self.totals.last = self.kernel.compute(
                     &p,
@@ -471,6 +475,26 @@ impl Simulation {
     }
 
     /// The forces of the current state split into vdW and contact parts per owned
+    /// The per-step totals of a restored state (contacts, speeds) as the step that wrote it
+    /// left them, for a restart that runs no step; the state itself is not changed. Ghosts
+    /// must be fresh (a rebuild just made them).
+    fn totals_of_restored_state(&mut self) {
+        let p = self.force_params();
+        // A copy, and histories frozen: forces, torques and histories stay as checkpointed.
+        let mut store = self.store.clone();
+        self.totals.last = self.kernel.compute(
+            &p,
+            &mut store,
+            &mut self.nlist,
+            &mut forces::Scratch::default(),
+            Some(&mut Breakdown::default()),
+            &mut Timers::default(),
+        );
+        let (vmax2, moving) = integrate::speeds(&self.store, self.scene.eq_max_speed);
+        self.local.vmax2 = vmax2;
+        self.local.moving = moving;
+    }
+
     /// particle (history untouched). Collective: ghosts are refreshed first, so that they
     /// carry the same state as their owners.
     pub fn force_breakdown(&mut self, comm: &Comm) -> Breakdown {

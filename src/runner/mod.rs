@@ -128,6 +128,12 @@ pub fn restart(
     }
     let loaded = config::from_text(&ck.header.config, checkpoint, sets)?;
     let scene = Scene::new(&loaded)?;
+    if scene.max_steps < ck.header.step {
+        return Err(Error::input(format!(
+            "{checkpoint}: run.max_steps = {} is below the checkpoint's step {}: a restart runs on to run.max_steps (allowed: >= {}; equal writes the results of the checkpoint's state)",
+            scene.max_steps, ck.header.step, ck.header.step
+        )));
+    }
     comm.agree(checkpoint::validate(&ck, &scene, path))?;
     check_ranks(comm, &scene, checkpoint)?;
     let own_dir = match path.parent() {
