@@ -318,6 +318,47 @@ fn a_short_run_writes_final_h5_and_stats_json() {
 }
 
 #[test]
+fn a_bed_too_shallow_for_a_core_says_so_and_never_prints_nan() {
+    // Two spheres on the floor: no core window (it needs 2 × core_margin diameters of
+    // bed), no contacts. The summary says "undefined", stats.json leaves the values out.
+    let dir = tmp("shallow");
+    let d = dir.to_string_lossy().to_string();
+    let rows = "[[50e-6, 2e-4, 2e-4, 2.5e-5, 0, 0, 0, 0, 0, 0], \
+                [50e-6, 5e-4, 5e-4, 2.5e-5, 0, 0, 0, 0, 0, 0]]";
+    let explicit = format!("particles.explicit={rows}");
+    let out = granpack(&[
+        "run",
+        "configs/default.toml",
+        "--out",
+        &d,
+        "--set",
+        "particles.distribution=explicit",
+        "--set",
+        &explicit,
+        "--set",
+        "run.max_steps=10",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!text.contains("NaN") && !text.contains("nan"), "{text}");
+    assert!(
+        text.contains("core undefined (empty core window)"),
+        "{text}"
+    );
+    assert!(text.contains("no contacts"), "{text}");
+    let stats = std::fs::read_to_string(dir.join("stats.json")).unwrap();
+    assert!(!stats.contains("null") && !stats.contains("NaN"), "{stats}");
+    let stats: serde_json::Value = serde_json::from_str(&stats).unwrap();
+    assert!(stats.get("porosity_core").is_none());
+    assert_eq!(stats["core_particles"], 0);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn runs_under_mpirun() {
     let dir = tmp("mpirun");
     let d = dir.to_string_lossy().to_string();

@@ -192,15 +192,27 @@ fn print_summary(r: &stats::RunStats, out: &Path) {
     );
     let b = &r.bed;
     println!("  bed height {:.4e} m", b.bed_height);
+    // An undefined measure (an empty bed or core window) is said in words, never NaN.
+    let value = |v: f64, digits: usize, none: &str| {
+        if v.is_finite() {
+            format!("{v:.digits$}")
+        } else {
+            none.to_string()
+        }
+    };
     println!(
-        "  porosity: bed {:.4}  core {:.4}",
-        b.porosity_bed, b.porosity_core
+        "  porosity: bed {}  core {}",
+        value(b.porosity_bed, 4, "undefined (no bed)"),
+        value(b.porosity_core, 4, "undefined (empty core window)")
     );
     println!(
-        "  coordination number: all {:.3}  core {:.3} ({} particles)",
-        b.coordination_number, b.coordination_number_core, b.core_particles
+        "  coordination number: all {}  core {} ({} particles)",
+        value(b.coordination_number, 3, "undefined (no particles)"),
+        value(b.coordination_number_core, 3, "undefined"),
+        b.core_particles
     );
-    if let Some((k, g)) = b.rdf.g.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) {
+    let peak = b.rdf.g.iter().enumerate().filter(|(_, g)| g.is_finite());
+    if let Some((k, g)) = peak.max_by(|a, b| a.1.total_cmp(b.1)) {
         println!("  RDF first peak g = {:.3} at r = {:.3} L", g, b.rdf.r[k]);
     }
     let f = &b.forces;
