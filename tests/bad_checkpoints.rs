@@ -259,6 +259,23 @@ fn corruptions() -> Vec<(&'static str, &'static str, Edit)> {
                 set_text_attr(f, "config", &t);
             },
         ),
+        (
+            "config_other_youngs_modulus",
+            "attribute `physics`: youngs_modulus = 1e7, but its stored config gives 2e7",
+            |f| {
+                let t = config_text(f).replace("youngs_modulus = 10000000.0", "youngs_modulus = 2e7");
+                set_text_attr(f, "config", &t);
+            },
+        ),
+        (
+            "physics_edited",
+            "attribute `physics`: sliding_friction = 5e-1, but its stored config gives 3e-1",
+            |f| {
+                let t: VarLenUnicode = f.attr("physics").unwrap().read_scalar().unwrap();
+                let t = t.as_str().replace("sliding_friction = 3e-1", "sliding_friction = 5e-1");
+                set_text_attr(f, "physics", &t);
+            },
+        ),
         ("config_not_toml", "malformed TOML", |f| {
             set_text_attr(f, "config", "[run\ndt = ")
         }),

@@ -262,6 +262,66 @@ impl Scene {
         self.law.cohesion == Cohesion::Hamaker
     }
 
+    /// The physics of the scene as `name = value` lines (numbers exact, shortest
+    /// round-trip): material, derived moduli, the contact law's parts and settings,
+    /// gravity, box, time step. A checkpoint keeps them, so that a restart can tell that
+    /// its stored config still gives the run it continues.
+    pub fn physics_figures(&self) -> String {
+        let m = &self.material;
+        let c = &self.parts;
+        let number = |name: &str, v: f64| format!("{name} = {v:e}\n");
+        let mut out = String::new();
+        for (name, v) in [
+            ("density", m.density),
+            ("youngs_modulus", m.youngs),
+            ("poisson_ratio", m.poisson),
+            ("restitution", m.restitution),
+            ("sliding_friction", m.mu_s),
+            ("rolling_friction", m.mu_r),
+            ("damping_time", m.gamma),
+            ("hamaker", m.hamaker),
+            ("effective_youngs_modulus", m.y_eff),
+            ("effective_shear_modulus", m.g_eff),
+            ("restitution_beta", m.beta),
+            ("xi_max_per_overlap", m.xi_max_per_overlap),
+            ("shear_modulus", m.shear),
+            ("dt", c.dt),
+            ("vdw_h_min", c.vdw_h_min),
+            ("vdw_cutoff", c.vdw_cutoff),
+            ("linear_stiffness", c.linear_stiffness),
+            ("gravity_x", self.gravity.x),
+            ("gravity_y", self.gravity.y),
+            ("gravity_z", self.gravity.z),
+            ("box_x", self.box_size.x),
+            ("box_y", self.box_size.y),
+            ("box_z", self.box_size.z),
+        ] {
+            out += &number(name, v);
+        }
+        for (name, v) in [
+            ("normal_part", self.law.normal.name()),
+            ("tangential_part", self.law.tangential.name()),
+            ("cohesion_part", self.law.cohesion.name()),
+            ("rolling_part", self.law.rolling.name()),
+        ] {
+            out += &format!("{name} = {v}\n");
+        }
+        for (name, v) in [
+            ("normal_damping", c.damping),
+            ("clip_normal_force", c.clip),
+            ("walls", self.components.walls),
+            ("gravity_on", self.components.gravity),
+            (
+                "stabilised_dashpot",
+                self.damping == DampingIntegration::Stabilised,
+            ),
+            ("half_overlap_lever", self.half_overlap_lever),
+        ] {
+            out += &format!("{name} = {v}\n");
+        }
+        out
+    }
+
     /// Derived quantities a user wants to see before a long run, as (label, value) lines.
     pub fn derived_report(&self) -> Vec<(String, String)> {
         let mat = &self.material;

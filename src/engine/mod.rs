@@ -197,6 +197,7 @@ impl Simulation {
                     self.balance.rebalances,
                 ],
                 max_damp_number: self.totals.max_damp_number,
+                physics: self.scene.physics_figures(),
             },
             store: st,
             pairs,

@@ -92,6 +92,10 @@ pub struct Header {
     /// rebuilds, migrations, rebalances so far.
     pub counters: [u64; 3],
     pub max_damp_number: f64,
+    /// The physics the config gave the run that wrote it (`Scene::physics_figures`):
+    /// `name = value` lines, checked against the stored config on restart. Empty in files
+    /// written before it was kept.
+    pub physics: String,
 }
 
 /// A run's state read from a file: header, all particles, all pair histories.

@@ -308,6 +308,12 @@ fn read_header(r: &Reader) -> Result<Header> {
         },
         counters: [counters[0], counters[1], counters[2]],
         max_damp_number: r.finite_attr("max_damp_number")?,
+        // Absent from files written before it was kept: nothing to check then.
+        physics: if r.file.attr("physics").is_ok() {
+            r.text("physics")?
+        } else {
+            String::new()
+        },
     };
     if h.dt <= 0.0 {
         return Err(bad(
@@ -400,7 +406,40 @@ pub fn validate(snap: &Snapshot, scene: &Scene, path: &Path) -> Result<()> {
         ));
     }
     validate_particles(&snap.store, scene, path)?;
-    validate_slabs(h, scene, path)
+    validate_slabs(h, scene, path)?;
+    validate_physics(h, scene, path)
+}
+
+/// The physics the file says its run had against what its stored config gives: an edited
+/// config (or attribute) is refused. Figures are compared to a relative 1e-9, so that a
+/// later build that computes one with its operations in another order still restarts the
+/// file; a figure one side does not know is skipped.
+fn validate_physics(h: &Header, scene: &Scene, path: &Path) -> Result<()> {
+    let figures = |text: &str| -> Vec<(String, String)> {
+        text.lines()
+            .filter_map(|l| l.split_once(" = "))
+            .map(|(k, v)| (k.trim().to_string(), v.trim().to_string()))
+            .collect()
+    };
+    let now = figures(&scene.physics_figures());
+    for (name, stored) in figures(&h.physics) {
+        let Some((_, expect)) = now.iter().find(|(k, _)| *k == name) else {
+            continue;
+        };
+        let same = match (stored.parse::<f64>(), expect.parse::<f64>()) {
+            (Ok(a), Ok(b)) => a == b || (a - b).abs() <= DERIVED_RTOL * a.abs().max(b.abs()),
+            _ => stored == *expect,
+        };
+        if !same {
+            return Err(bad(
+                path,
+                format!(
+                    "attribute `physics`: {name} = {stored}, but its stored config gives {expect} (the config or the file was edited)"
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Every particle inside the box, its radius within the config's sizes, its mass from

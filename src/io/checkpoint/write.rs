@@ -278,6 +278,7 @@ fn write_attributes(file: &hdf5::File, snap: &SnapshotView, l: &Layout) -> hdf5:
     for (name, v) in [
         ("config", h.config.as_str()),
         ("model", h.model.as_str()),
+        ("physics", h.physics.as_str()),
         ("granpack_version", env!("CARGO_PKG_VERSION")),
     ] {
         file.new_attr::<VarLenUnicode>()
