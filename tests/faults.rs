@@ -59,7 +59,10 @@ fn assert_previous_intact(dir: &Path, step: u64, what: &str) {
         PathBuf::from(ck.file_name().unwrap()),
         "{what}"
     );
-    let cont = out_dir("fault-cont");
+    // Tests run side by side: a folder of its own for each kept checkpoint.
+    static CONTINUATIONS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let k = CONTINUATIONS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let cont = out_dir(&format!("fault-cont-{k}"));
     let ck = ck.to_string_lossy().to_string();
     let c = mpirun_command(
         1,
@@ -289,7 +292,12 @@ fn sigterm_to_mpirun_leaves_a_complete_checkpoint_named_by_latest() {
         "the line names the file: {stop}"
     );
     assert!(!dir.join("stats.json").exists());
-    // The checkpoint is complete: it restarts and the run finishes.
+    // The checkpoint is complete: it restarts and the run finishes, here without a step
+    // (run.max_steps = the checkpoint's step).
+    let step: u64 = target.to_string_lossy()["checkpoint_".len()..][..10]
+        .parse()
+        .unwrap();
+    let to_step = format!("run.max_steps={step}");
     let cont = out_dir("term-cont");
     let c = mpirun_command(
         2,
@@ -299,7 +307,7 @@ fn sigterm_to_mpirun_leaves_a_complete_checkpoint_named_by_latest() {
             "--out",
             &cont.to_string_lossy(),
             "--set",
-            "run.max_steps=1",
+            &to_step,
         ],
     );
     let out = output_within(c, BOUND_S, "restart from latest.h5");
@@ -308,8 +316,8 @@ fn sigterm_to_mpirun_leaves_a_complete_checkpoint_named_by_latest() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    // That restart ran no step (max_steps is behind it): the checkpoint it writes at the
-    // same step holds the same contact histories, none lost before a list was built.
+    // That restart ran no step: the checkpoint it writes at the same step holds the same
+    // contact histories, none lost before a list was built.
     let pairs = |p: &Path| {
         let f = hdf5::File::open(p).unwrap();
         let ids: Vec<u64> = f.dataset("contacts/pair_ids").unwrap().read_raw().unwrap();
