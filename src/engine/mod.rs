@@ -475,7 +475,6 @@ impl Simulation {
         }
     }
 
-    /// The forces of the current state split into vdW and contact parts per owned
     /// The per-step totals of a restored state (contacts, speeds) as the step that wrote it
     /// left them, for a restart that runs no step; the state itself is not changed. Ghosts
     /// must be fresh (a rebuild just made them).
@@ -496,6 +495,7 @@ impl Simulation {
         self.local.moving = moving;
     }
 
+    /// The forces of the current state split into vdW and contact parts per owned
     /// particle (history untouched). Collective: ghosts are refreshed first, so that they
     /// carry the same state as their owners.
     pub fn force_breakdown(&mut self, comm: &Comm) -> Breakdown {
