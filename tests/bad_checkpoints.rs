@@ -4,7 +4,7 @@
 //! at, with --overwrite, stays byte for byte the same).
 
 mod common;
-use common::{out_dir, output_within, run, snapshot, BIN, ROOT};
+use common::{out_dir, output_within, restart_refused, run, snapshot, BIN, ROOT};
 use hdf5::types::VarLenUnicode;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -81,9 +81,10 @@ fn set_text_attr(f: &hdf5::File, name: &str, v: &str) {
         .unwrap();
 }
 
-fn config_text(f: &hdf5::File) -> String {
-    let t: VarLenUnicode = f.attr("config").unwrap().read_scalar().unwrap();
-    t.as_str().to_string()
+/// Replace `from` by `to` in the text attribute `name`.
+fn edit_text_attr(f: &hdf5::File, name: &str, from: &str, to: &str) {
+    let t: VarLenUnicode = f.attr(name).unwrap().read_scalar().unwrap();
+    set_text_attr(f, name, &t.as_str().replace(from, to));
 }
 
 /// Every corruption of the good checkpoint (200 particles, 1 rank, step 100, no pair
@@ -247,33 +248,28 @@ fn corruptions() -> Vec<(&'static str, &'static str, Edit)> {
             "config_other_count",
             "particles/id: 200 particles, its config says particles.count = 300",
             |f| {
-                let t = config_text(f).replace("count = 200", "count = 300");
-                set_text_attr(f, "config", &t);
+                edit_text_attr(f, "config", "count = 200", "count = 300")
             },
         ),
         (
             "config_other_density",
             "particles/mass: row 0 (id 0) is",
             |f| {
-                let t = config_text(f).replace("density = 2504.0", "density = 3000.0");
-                set_text_attr(f, "config", &t);
+                edit_text_attr(f, "config", "density = 2504.0", "density = 3000.0")
             },
         ),
         (
             "config_other_youngs_modulus",
             "attribute `physics`: youngs_modulus = 1e7, but its stored config gives 2e7",
             |f| {
-                let t = config_text(f).replace("youngs_modulus = 10000000.0", "youngs_modulus = 2e7");
-                set_text_attr(f, "config", &t);
+                edit_text_attr(f, "config", "youngs_modulus = 10000000.0", "youngs_modulus = 2e7")
             },
         ),
         (
             "physics_edited",
             "attribute `physics`: sliding_friction = 5e-1, but its stored config gives 3e-1",
             |f| {
-                let t: VarLenUnicode = f.attr("physics").unwrap().read_scalar().unwrap();
-                let t = t.as_str().replace("sliding_friction = 3e-1", "sliding_friction = 5e-1");
-                set_text_attr(f, "physics", &t);
+                edit_text_attr(f, "physics", "sliding_friction = 3e-1", "sliding_friction = 5e-1")
             },
         ),
         ("config_not_toml", "malformed TOML", |f| {
@@ -459,16 +455,7 @@ fn a_law_without_history_restarts_from_a_file_with_zero_histories() {
     }
     restart_succeeds(&ck, &dir.join("continued"));
     poke_first_wall_history(&ck);
-    let out = Command::new(BIN)
-        .arg("restart")
-        .arg(&ck)
-        .args(["--out"])
-        .arg(dir.join("refused"))
-        .current_dir(ROOT)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
+    let err = restart_refused(&ck, &dir.join("refused"), &[]);
     assert!(
         err.contains("particles/wall_history: 3 values per wall contact"),
         "{err}"

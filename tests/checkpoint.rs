@@ -3,7 +3,9 @@
 //! tests/bad_checkpoints.rs; faults during a write: tests/faults.rs).
 
 mod common;
-use common::{assert_same, hard_bed_scene, launch, out_dir, run, start_logging, BIN, ROOT};
+use common::{
+    assert_same, hard_bed_scene, launch, out_dir, restart_refused, run, start_logging, BIN, ROOT,
+};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -80,14 +82,7 @@ fn a_restart_that_runs_no_step_reports_the_run_that_wrote_the_checkpoint() {
         let _ = std::fs::remove_dir_all(again);
     }
     let below = out_dir("ck0-below");
-    let out = Command::new(BIN)
-        .args(["restart", &ck, "--out", &below.to_string_lossy()])
-        .args(["--set", "run.max_steps=2999"])
-        .current_dir(ROOT)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
+    let err = restart_refused(Path::new(&ck), &below, &["run.max_steps=2999"]);
     assert!(
         err.trim().lines().count() == 1 && err.contains("run.max_steps = 2999 is below"),
         "{err}"

@@ -479,32 +479,19 @@ impl Simulation {
     /// left them, for a restart that runs no step; the state itself is not changed. Ghosts
     /// must be fresh (a rebuild just made them).
     fn totals_of_restored_state(&mut self) {
-        let p = self.force_params();
-        // A copy, and histories frozen: forces, torques and histories stay as checkpointed.
-        let mut store = self.store.clone();
-        self.totals.last = self.kernel.compute(
-            &p,
-            &mut store,
-            &mut self.nlist,
-            &mut forces::Scratch::default(),
-            Some(&mut Breakdown::default()),
-            &mut Timers::default(),
-        );
+        self.totals.last = self.frozen_evaluation().0;
         let (vmax2, moving) = integrate::speeds(&self.store, self.scene.eq_max_speed);
         self.local.vmax2 = vmax2;
         self.local.moving = moving;
     }
 
-    /// The forces of the current state split into vdW and contact parts per owned
-    /// particle (history untouched). Collective: ghosts are refreshed first, so that they
-    /// carry the same state as their owners.
-    pub fn force_breakdown(&mut self, comm: &Comm) -> Breakdown {
-        exchange::update_ghosts(comm, &self.ghosts, &mut self.store);
+    /// The force loop on the current state without changing it: on a copy of the store
+    /// (forces and torques stay as integrated), histories frozen, a scratch of its own.
+    fn frozen_evaluation(&mut self) -> (ForceStats, Breakdown) {
         let p = self.force_params();
         let mut b = Breakdown::default();
-        // Work on a copy: forces and torques of the state stay as integrated.
         let mut store = self.store.clone();
-        self.kernel.compute(
+        let stats = self.kernel.compute(
             &p,
             &mut store,
             &mut self.nlist,
@@ -512,6 +499,14 @@ impl Simulation {
             Some(&mut b),
             &mut Timers::default(),
         );
-        b
+        (stats, b)
+    }
+
+    /// The forces of the current state split into vdW and contact parts per owned
+    /// particle (history untouched). Collective: ghosts are refreshed first, so that they
+    /// carry the same state as their owners.
+    pub fn force_breakdown(&mut self, comm: &Comm) -> Breakdown {
+        exchange::update_ghosts(comm, &self.ghosts, &mut self.store);
+        self.frozen_evaluation().1
     }
 }

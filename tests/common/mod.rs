@@ -360,6 +360,20 @@ pub fn state_bits(dir: &Path) -> Vec<(String, Vec<u64>)> {
     out
 }
 
+/// `granpack restart CHECKPOINT --out OUT --set SETS…` on one process, which must be
+/// refused with exit 2; its stderr.
+pub fn restart_refused(ck: &Path, out: &Path, sets: &[&str]) -> String {
+    let mut c = Command::new(BIN);
+    c.arg("restart").arg(ck).arg("--out").arg(out);
+    for s in sets {
+        c.args(["--set", s]);
+    }
+    let run = c.current_dir(ROOT).output().unwrap();
+    let err = String::from_utf8_lossy(&run.stderr).into_owned();
+    assert_eq!(run.status.code(), Some(2), "{err}");
+    err
+}
+
 /// The physics figures of stats.json: everything but timings, rank count, balance, the
 /// number of list rebuilds (a restart adds one) and the name of the input.
 pub fn physics(mut s: serde_json::Value) -> serde_json::Value {

@@ -73,7 +73,8 @@ pub struct Scratch {
     /// The particles as the pair loop reads them, and what it adds to them.
     hot: Vec<pairs::Hot>,
     acc: Vec<pairs::Acc>,
-    /// Per owned particle, the stability number dt·Σc/m of this evaluation.
+    /// Per owned particle, the stability number dt·Σc/m of an evaluation that must not
+    /// change the state (the store's `damp_rate` takes it otherwise).
     damp_number: Vec<f64>,
     /// (particle, wall) contacts within the law's reach this step, and the step before.
     walls: Vec<(u32, u32)>,
@@ -109,7 +110,6 @@ pub fn compute<L: ContactLaw>(
 ) -> ForceStats {
     let mut lap = Lap::start();
     let n = store.len();
-    scratch.damp_number.resize(store.n_owned, 0.0);
     if let Some(b) = breakdown.as_deref_mut() {
         b.vdw = vec![Vec3::zeros(); n];
         b.contact = vec![Vec3::zeros(); n];

@@ -29,22 +29,28 @@ pub(super) fn evaluate<L: ContactLaw>(
     p: &ForceParams,
     store: &mut Store,
     scratch: &mut Scratch,
-    mut breakdown: Option<&mut Breakdown>,
+    breakdown: Option<&mut Breakdown>,
     stats: &mut ForceStats,
     nl: &NeighborList,
 ) {
-    if p.walls {
-        let frozen = breakdown.is_some();
-        near_walls::<L::History>(law, p, store, scratch, nl, frozen);
-        walls(law, p, store, scratch, breakdown.as_deref_mut(), stats);
-    }
     let frozen_history = breakdown.is_some();
+    if p.walls {
+        near_walls::<L::History>(law, p, store, scratch, nl, frozen_history);
+        walls(law, p, store, scratch, breakdown, stats);
+    }
     let n = store.n_owned;
+    // The stability numbers go to the store, or aside when the state must not change.
+    let numbers = if frozen_history {
+        scratch.damp_number.resize(n, 0.0);
+        &mut scratch.damp_number[..n]
+    } else {
+        &mut store.damp_rate[..n]
+    };
     let rows = scratch.acc[..n]
         .iter()
         .zip(&mut store.force[..n])
         .zip(&mut store.torque[..n])
-        .zip(&mut scratch.damp_number[..n])
+        .zip(numbers.iter_mut())
         .zip(store.mass[..n].iter().zip(&store.inv_mass[..n]))
         .zip(store.omega[..n].iter().zip(&store.inv_inertia[..n]));
     for (((((a, force), torque), s), (&m, &inv_m)), (omega, &inv_i)) in rows {
@@ -57,11 +63,7 @@ pub(super) fn evaluate<L: ContactLaw>(
         *torque = t;
         *s = p.dt * a[3] * inv_m;
     }
-    let s = &scratch.damp_number[..n];
-    stats.max_damp_number = largest(s, stats.max_damp_number);
-    if !frozen_history {
-        store.damp_rate[..n].copy_from_slice(s);
-    }
+    stats.max_damp_number = largest(numbers, stats.max_damp_number);
 }
 
 /// The largest of `start` and the numbers in `s`, NaN ignored as by `f64::max` (the
