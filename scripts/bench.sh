@@ -101,20 +101,18 @@ baseline() { # label extra --set args...
 
 for REP in $(seq "$RUNS"); do
   echo "repetition $REP of $RUNS ..."
-  if section hh; then
-    gp_phases 1 hh1 --set contact.model=hertz_history
-    gp_phases 2 hh2 --set contact.model=hertz_history
-    if have_liggghts; then
-      lig_phases 1 lig1
-      lig_phases 2 lig2
+  # Per rank count: granpack's hertz_history phases, LIGGGHTS' same phases, then the
+  # present model, back to back: this machine's speed drifts over minutes, and a ratio
+  # should compare runs as close in time as possible.
+  for R in 1 2; do
+    if section hh; then
+      gp_phases "$R" "hh$R" --set contact.model=hertz_history
+      if have_liggghts; then lig_phases "$R" "lig$R"; fi
     fi
-    baseline hh --set contact.model=hertz_history
-  fi
-  if section present; then
-    record present1.whole "$(gp "$STEPS" 1 p1)"
-    record present2.whole "$(gp "$STEPS" 2 p2)"
-    baseline present
-  fi
+    if section present; then record "present$R.whole" "$(gp "$STEPS" "$R" "p$R")"; fi
+  done
+  if section hh; then baseline hh --set contact.model=hertz_history; fi
+  if section present; then baseline present; fi
 done
 
 # Every rate and ratio: the value (one repetition) or median [min, max] (several).

@@ -3,64 +3,121 @@
 //! Step: half kick (v, ω), drift (x), forces at x(t+dt) with the half-step velocities,
 //! half kick. Velocity-dependent forces therefore see v(t+dt/2), as in LIGGGHTS, and a
 //! force is applied over one full dt split across two half kicks.
+//!
+//! The first half runs over the store here; the second half kick runs inside the force
+//! loop's per-particle pass (`forces`), right where each particle's force is summed, so
+//! that the step reads the particles once fewer. Both use [`half_kick`]: one formula.
 
+use crate::physics::Vec3;
 use crate::state::Store;
 
-/// First half kick and drift of the owned particles.
-pub fn first_half(s: &mut Store, dt: f64) {
+/// One half kick: v += (dt/2) F/m, ω += (dt/2) T/I; returns the new v (from the register:
+/// re-reading it from the store is what an indexed form compiled to, and it stalls on
+/// store forwarding).
+#[inline(always)]
+pub fn half_kick(
+    v: &mut Vec3,
+    omega: &mut Vec3,
+    f: &Vec3,
+    t: &Vec3,
+    half_dt: f64,
+    inv_m: f64,
+    inv_i: f64,
+) -> Vec3 {
+    let v_new = *v + (half_dt * inv_m) * f;
+    *v = v_new;
+    *omega += (half_dt * inv_i) * t;
+    v_new
+}
+
+/// A particle as the first half step left it, for a caller that keeps its own copy.
+#[derive(Debug, Clone, Copy)]
+pub struct Drifted<'a> {
+    pub x: &'a Vec3,
+    pub v: &'a Vec3,
+    pub omega: &'a Vec3,
+    pub radius: f64,
+    pub inv_mass: f64,
+    pub damp_rate: f64,
+}
+
+/// First half kick and drift of the owned particles, handing each particle's new state to
+/// `write` with its entry of `out` (at least `n_owned` long) as it goes.
+#[inline(always)]
+pub fn first_half_into<T>(
+    s: &mut Store,
+    dt: f64,
+    out: &mut [T],
+    mut write: impl FnMut(&mut T, Drifted),
+) {
     let h = 0.5 * dt;
     let n = s.n_owned;
     let rows = s.v[..n]
         .iter_mut()
         .zip(&mut s.x[..n])
         .zip(&mut s.omega[..n])
-        .zip(&s.force[..n])
-        .zip(&s.torque[..n])
-        .zip(s.inv_mass[..n].iter().zip(&s.inv_inertia[..n]));
-    // The new velocity is kept in a register for the drift: reading it back from the
-    // store (what the indexed form compiled to) stalls on store forwarding.
-    for (((((v, x), omega), f), t), (inv_m, inv_i)) in rows {
-        let v_new = *v + (h * inv_m) * f;
-        *v = v_new;
+        .zip(s.force[..n].iter().zip(&s.torque[..n]))
+        .zip(s.inv_mass[..n].iter().zip(&s.inv_inertia[..n]))
+        .zip(s.radius[..n].iter().zip(&s.damp_rate[..n]))
+        .zip(&mut out[..n]);
+    for ((((((v, x), omega), (f, t)), (&inv_m, &inv_i)), (&radius, &damp_rate)), o) in rows {
+        let v_new = half_kick(v, omega, f, t, h, inv_m, inv_i);
         *x += dt * v_new;
-        *omega += (h * inv_i) * t;
+        write(
+            o,
+            Drifted {
+                x,
+                v,
+                omega,
+                radius,
+                inv_mass: inv_m,
+                damp_rate,
+            },
+        );
     }
 }
 
-/// The largest squared speed of the owned particles and how many are faster than
-/// `v_slow`: what [`second_half`] returned for the state as it left it.
-pub fn speeds(s: &Store, v_slow: f64) -> (f64, u64) {
-    let slow2 = v_slow * v_slow;
-    s.v[..s.n_owned]
-        .iter()
-        .fold((0.0f64, 0u64), |(vmax2, moving), v| {
-            let v2 = v.norm_squared();
-            (vmax2.max(v2), moving + (v2 > slow2) as u64)
-        })
+/// The second half kick as the force loop applies it: half of dt, and the speed above
+/// which a particle counts as moving (squared).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Kick {
+    pub half_dt: f64,
+    pub slow2: f64,
 }
 
-/// Second half kick; returns the largest squared speed of the owned particles and how
-/// many of them are faster than `v_slow`.
-pub fn second_half(s: &mut Store, dt: f64, v_slow: f64) -> (f64, u64) {
-    let h = 0.5 * dt;
-    let slow2 = v_slow * v_slow;
-    let mut vmax2 = 0.0f64;
-    let mut moving = 0u64;
-    let n = s.n_owned;
-    let rows = s.v[..n]
-        .iter_mut()
-        .zip(&mut s.omega[..n])
-        .zip(&s.force[..n])
-        .zip(&s.torque[..n])
-        .zip(s.inv_mass[..n].iter().zip(&s.inv_inertia[..n]));
-    for ((((v, omega), f), t), (inv_m, inv_i)) in rows {
-        // The speed from the register, not re-read from the store (see first_half).
-        let v_new = *v + (h * inv_m) * f;
-        *v = v_new;
-        *omega += (h * inv_i) * t;
-        let v2 = v_new.norm_squared();
-        vmax2 = vmax2.max(v2);
-        moving += (v2 > slow2) as u64;
+impl Kick {
+    pub fn new(dt: f64, v_slow: f64) -> Kick {
+        Kick {
+            half_dt: 0.5 * dt,
+            slow2: v_slow * v_slow,
+        }
     }
-    (vmax2, moving)
+}
+
+/// The largest squared speed of the owned particles and how many are faster than the
+/// equilibrium speed, after a second half kick.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Speeds {
+    pub vmax2: f64,
+    pub moving: u64,
+}
+
+impl Speeds {
+    /// Count one particle's new velocity.
+    #[inline(always)]
+    pub fn add(&mut self, v: &Vec3, slow2: f64) {
+        let v2 = v.norm_squared();
+        self.vmax2 = self.vmax2.max(v2);
+        self.moving += (v2 > slow2) as u64;
+    }
+}
+
+/// [`Speeds`] of the state as it is (what the last second half kick returned).
+pub fn speeds(s: &Store, v_slow: f64) -> Speeds {
+    let slow2 = v_slow * v_slow;
+    let mut out = Speeds::default();
+    for v in &s.v[..s.n_owned] {
+        out.add(v, slow2);
+    }
+    out
 }

@@ -322,8 +322,13 @@ impl Simulation {
         b.imbalance_sum += imbalance;
         b.samples += 1;
         self.store.sort_owned_by_id();
-        self.ghosts =
-            exchange::build_ghosts(comm, &self.slabs, &mut self.store, self.scene.ghost_width());
+        exchange::build_ghosts(
+            comm,
+            &self.slabs,
+            &mut self.store,
+            self.scene.ghost_width(),
+            &mut self.ghosts,
+        );
         let reach = self.reach();
         self.nlist.build(
             &self.store,
@@ -341,6 +346,7 @@ impl Simulation {
     pub fn run(&mut self, comm: &Comm, n: u64, mut on_step: impl FnMut(&Simulation)) -> Result<()> {
         let p = self.force_params();
         let dt = self.scene.dt;
+        let kick = integrate::Kick::new(dt, self.scene.eq_max_speed);
         let skin = self.scene.skin;
         if self.nlist.builds == 0 {
             self.rebuild(comm)?;
@@ -355,6 +361,7 @@ impl Simulation {
                     &mut self.nlist,
                     &mut self.scratch,
                     None,
+                    None,
                     &mut self.timers,
                 );
             }
@@ -365,7 +372,7 @@ impl Simulation {
                 break;
             }
             let mut lap = Lap::start();
-            integrate::first_half(&mut self.store, dt);
+            forces::first_half(&mut self.store, &mut self.scratch, &self.nlist, dt);
             lap.lap(&mut self.timers.integrate);
             // One reduction carries both the rebuild decision and a pending signal.
             let signal = self
@@ -381,21 +388,21 @@ impl Simulation {
                 self.rebuild(comm)?;
                 lap.lap(&mut self.timers.neighbor);
             } else {
-                exchange::update_ghosts(comm, &self.ghosts, &mut self.store);
+                exchange::update_ghosts(comm, &mut self.ghosts, &mut self.store);
                 lap.lap(&mut self.timers.communication);
             }
+            // The second half step is the kick inside the force loop's per-particle pass.
             let fs = self.kernel.compute(
                 &p,
                 &mut self.store,
                 &mut self.nlist,
                 &mut self.scratch,
+                Some(kick),
                 None,
                 &mut self.timers,
             );
             let mut lap = Lap::start();
-            let (vmax2, moving) =
-                integrate::second_half(&mut self.store, dt, self.scene.eq_max_speed);
-            lap.lap(&mut self.timers.integrate);
+            let integrate::Speeds { vmax2, moving } = fs.speeds;
             self.step += 1;
             self.time = self.step as f64 * dt;
             // Only what a decision needs is reduced every step (communication is the cost
@@ -480,9 +487,9 @@ impl Simulation {
     /// must be fresh (a rebuild just made them).
     fn totals_of_restored_state(&mut self) {
         self.totals.last = self.frozen_evaluation().0;
-        let (vmax2, moving) = integrate::speeds(&self.store, self.scene.eq_max_speed);
-        self.local.vmax2 = vmax2;
-        self.local.moving = moving;
+        let speeds = integrate::speeds(&self.store, self.scene.eq_max_speed);
+        self.local.vmax2 = speeds.vmax2;
+        self.local.moving = speeds.moving;
     }
 
     /// The force loop on the current state without changing it: on a copy of the store
@@ -496,6 +503,7 @@ impl Simulation {
             &mut store,
             &mut self.nlist,
             &mut forces::Scratch::default(),
+            None,
             Some(&mut b),
             &mut Timers::default(),
         );
@@ -506,7 +514,7 @@ impl Simulation {
     /// particle (history untouched). Collective: ghosts are refreshed first, so that they
     /// carry the same state as their owners.
     pub fn force_breakdown(&mut self, comm: &Comm) -> Breakdown {
-        exchange::update_ghosts(comm, &self.ghosts, &mut self.store);
+        exchange::update_ghosts(comm, &mut self.ghosts, &mut self.store);
         self.frozen_evaluation().1
     }
 }

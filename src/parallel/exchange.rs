@@ -1,9 +1,11 @@
 //! Moving particles between ranks: migration of owned particles (with their contact
 //! histories) and ghost copies of the particles within interaction range of a slab.
 //!
-//! Both go through one all-to-all of f64 rows, so slabs thinner than the ghost width,
-//! particles that crossed several slabs since the last rebuild and ranks without
-//! particles need no special case. What a message carries comes from the store's column
+//! Migration and the ghosts made at a rebuild go through one all-to-all of f64 rows, so
+//! slabs thinner than the ghost width, particles that crossed several slabs since the last
+//! rebuild and ranks without particles need no special case. The per-step ghost update
+//! goes only to the ranks that hold ghosts of this one, point to point, in buffers kept
+//! from step to step (it is most of a step's communication). What a message carries comes from the store's column
 //! table (`state::COLUMNS`): every migrating column for a particle that changes rank, the
 //! ghost columns when a ghost is made and the per-step ghost columns every step. Global
 //! ids travel as f64 bit patterns.
@@ -24,7 +26,8 @@ fn ghost_every_step(c: &ColumnInfo) -> bool {
     c.ghost == Ghost::Step
 }
 
-/// Who gets which owned particle as a ghost, fixed between rebuilds.
+/// Who gets which owned particle as a ghost, fixed between rebuilds, and the buffers of
+/// the per-step update (kept from one rebuild to the next).
 #[derive(Debug, Clone, Default)]
 pub struct GhostPlan {
     /// Per destination rank: local indices of owned particles.
@@ -33,16 +36,12 @@ pub struct GhostPlan {
     pub recv: Vec<(usize, usize)>,
     /// f64 values per ghost in the per-step update.
     step_width: usize,
-}
-
-impl GhostPlan {
+    /// Per destination rank: the packed rows of a per-step update.
+    send_buf: Vec<Vec<f64>>,
+    /// The rows of a per-step update from every source rank, in rank order.
+    recv_buf: Vec<f64>,
     /// f64 values arriving from each rank in a per-step update.
-    fn recv_counts(&self) -> Vec<i32> {
-        self.recv
-            .iter()
-            .map(|&(_, n)| (n * self.step_width) as i32)
-            .collect()
-    }
+    recv_counts: Vec<usize>,
 }
 
 /// Send every owned particle that left this rank's slab to its owner, with the non-zero
@@ -126,17 +125,24 @@ pub fn migrate(
 }
 
 /// Attach ghost copies: every owned particle within `width` of another rank's slab is
-/// sent there (static data and current state). Returns the plan for the per-step update.
-pub fn build_ghosts(comm: &Comm, slabs: &Slabs, store: &mut Store, width: f64) -> GhostPlan {
+/// sent there (static data and current state). Makes `plan` the plan for the per-step
+/// update (its buffers are reused).
+pub fn build_ghosts(
+    comm: &Comm,
+    slabs: &Slabs,
+    store: &mut Store,
+    width: f64,
+    plan: &mut GhostPlan,
+) {
     let p = comm.size as usize;
     let me = comm.rank as usize;
-    let mut plan = GhostPlan {
-        send: vec![Vec::new(); p],
-        recv: vec![(store.len(), 0); p],
-        step_width: store.row_width(ghost_every_step),
-    };
+    plan.send.resize(p, Vec::new());
+    plan.send.iter_mut().for_each(Vec::clear);
+    plan.send_buf.resize(p, Vec::new());
+    plan.recv = vec![(store.len(), 0); p];
+    plan.step_width = store.row_width(ghost_every_step);
     if p == 1 {
-        return plan;
+        return;
     }
     for k in 0..store.n_owned {
         for r in slabs.ranks_near(store.x[k][slabs.axis], width) {
@@ -160,31 +166,30 @@ pub fn build_ghosts(comm: &Comm, slabs: &Slabs, store: &mut Store, width: f64) -
         let start = store.append(count, ghost_at_build, &r);
         plan.recv[src] = (start, count);
     }
-    plan
+    plan.recv_counts = plan
+        .recv
+        .iter()
+        .map(|&(_, n)| n * plan.step_width)
+        .collect();
 }
 
-/// Refresh the ghosts' per-step columns (positions, velocities, damping numbers).
-pub fn update_ghosts(comm: &Comm, plan: &GhostPlan, store: &mut Store) {
+/// Refresh the ghosts' per-step columns (positions, velocities, damping numbers): one
+/// message to each rank that holds ghosts of this one and from each whose ghosts this one
+/// holds (the counts are fixed between rebuilds), no allocation once the buffers have
+/// grown to the largest update.
+pub fn update_ghosts(comm: &Comm, plan: &mut GhostPlan, store: &mut Store) {
     if comm.size == 1 {
         return;
     }
-    let rows: Vec<Vec<f64>> = plan
-        .send
-        .iter()
-        .map(|list| {
-            let mut buf = Vec::with_capacity(list.len() * plan.step_width);
-            store.pack(list, ghost_every_step, &mut buf);
-            buf
-        })
-        .collect();
-    // The counts are fixed between rebuilds: one all-to-all, no count exchange.
-    for (src, r) in comm
-        .exchange_known(rows, &plan.recv_counts())
-        .into_iter()
-        .enumerate()
-    {
-        let (start, count) = plan.recv[src];
-        debug_assert_eq!(r.len(), count * plan.step_width);
-        store.unpack(start, count, ghost_every_step, &r);
+    for (list, buf) in plan.send.iter().zip(&mut plan.send_buf) {
+        buf.clear();
+        store.pack(list, ghost_every_step, buf);
+    }
+    plan.recv_buf.resize(plan.recv_counts.iter().sum(), 0.0);
+    comm.exchange_with_peers(&plan.send_buf, &mut plan.recv_buf, &plan.recv_counts);
+    let mut at = 0;
+    for (&(start, count), &n) in plan.recv.iter().zip(&plan.recv_counts) {
+        store.unpack(start, count, ghost_every_step, &plan.recv_buf[at..at + n]);
+        at += n;
     }
 }

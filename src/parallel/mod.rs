@@ -166,6 +166,39 @@ impl Comm {
             .collect()
     }
 
+    /// Point-to-point exchange with the ranks that have something to say: `send[r]` goes
+    /// to rank r if it is not empty; `recv_counts[r]` values are expected from rank r
+    /// (0: no message), into consecutive parts of `recv` in rank order. Both sides must
+    /// agree on the counts (they come from an earlier exchange).
+    pub fn exchange_with_peers(&self, send: &[Vec<f64>], recv: &mut [f64], recv_counts: &[usize]) {
+        if self.size == 1 {
+            return;
+        }
+        let w = self.mpi();
+        let me = self.rank as usize;
+        mpi::request::scope(|scope| {
+            let mut requests = Vec::with_capacity(4);
+            let mut rest = recv;
+            for (src, &n) in recv_counts.iter().enumerate() {
+                let (part, tail) = rest.split_at_mut(n);
+                rest = tail;
+                if n > 0 && src != me {
+                    let from = w.process_at_rank(src as i32);
+                    requests.push(from.immediate_receive_into_with_tag(scope, part, PEER_TAG));
+                }
+            }
+            for (dst, buf) in send.iter().enumerate() {
+                if !buf.is_empty() && dst != me {
+                    let to = w.process_at_rank(dst as i32);
+                    requests.push(to.immediate_send_with_tag(scope, &buf[..], PEER_TAG));
+                }
+            }
+            for r in requests {
+                r.wait_without_status();
+            }
+        });
+    }
+
     pub fn barrier(&self) {
         if let Some(w) = &self.world {
             w.barrier();
@@ -203,6 +236,10 @@ impl Comm {
         Err(crate::error::Error::from_wire(&bytes))
     }
 }
+
+/// The tag of [`Comm::exchange_with_peers`]' messages (no other point-to-point message
+/// is in flight while it runs).
+const PEER_TAG: i32 = 17;
 
 /// The whole bed on rank 0: what the analysis and final.h5 need, in global id order.
 #[derive(Debug, Clone, Default)]

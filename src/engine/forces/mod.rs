@@ -19,11 +19,13 @@
 //! loop: [`pairs::in_reach`] picks the listed pairs within the law's reach,
 //! [`pairs::evaluate`] runs the law on them LANES at a time and adds the results pair by
 //! pair in list order, [`particles::evaluate`] adds walls, gravity and rolling friction
-//! per owned particle.
+//! per owned particle (and there the integrator's second half kick, so that the step
+//! reads the particles once fewer).
 
 mod pairs;
 mod particles;
 
+use super::integrate::{self, Kick, Speeds};
 use super::timers::{Lap, Timers};
 use super::NeighborList;
 use crate::physics::registry::{self, LawSpec, LawUser};
@@ -54,6 +56,8 @@ pub struct ForceStats {
     pub wall_contacts: u64,
     /// Largest explicit damping stability number dt·Σc/m.
     pub max_damp_number: f64,
+    /// After the second half kick, if the evaluation made one.
+    pub speeds: Speeds,
 }
 
 /// What the loop keeps between steps so that the hot path does not allocate: the pairs in
@@ -73,6 +77,11 @@ pub struct Scratch {
     /// The particles as the pair loop reads them, and what it adds to them.
     hot: Vec<pairs::Hot>,
     acc: Vec<pairs::Acc>,
+    /// The `NeighborList::generation` for which [`first_half`] wrote the owned particles'
+    /// rows of `hot` since the last evaluation (None: copy them from the store).
+    rows_of: Option<u64>,
+    /// Leading entries of `acc` known to be zero (the per-particle pass clears what it read).
+    acc_clean: usize,
     /// Per owned particle, the stability number dt·Σc/m of an evaluation that must not
     /// change the state (the store's `damp_rate` takes it otherwise).
     damp_number: Vec<f64>,
@@ -97,17 +106,38 @@ pub struct Breakdown {
     pub pair_normal: Vec<((u64, u64), f64)>,
 }
 
-/// Evaluate all forces and torques on the owned particles. With `breakdown`, the vdW and
-/// contact parts are recorded per particle and no history is changed.
+/// The integrator's first half step (kick and drift of the owned particles), writing each
+/// particle's row for the next force evaluation as it goes: that evaluation then copies
+/// only the ghosts' rows, unless a list build in between reordered the particles.
+pub fn first_half(store: &mut Store, scratch: &mut Scratch, nl: &NeighborList, dt: f64) {
+    let n = store.n_owned;
+    if scratch.hot.len() < n {
+        scratch.hot.resize(n, pairs::Hot::default());
+    }
+    integrate::first_half_into(store, dt, &mut scratch.hot, |row, d| {
+        *row = pairs::Hot::new(d.x, d.radius, d.v, d.inv_mass, d.omega, d.damp_rate)
+    });
+    scratch.rows_of = Some(nl.generation);
+}
+
+/// Evaluate all forces and torques on the owned particles, then apply `kick` (the second
+/// half step of the integrator) if given. With `breakdown`, the vdW and contact parts are
+/// recorded per particle and nothing of the state is changed (no kick).
+#[allow(clippy::too_many_arguments)]
 pub fn compute<L: ContactLaw>(
     law: &L,
     p: &ForceParams,
     store: &mut Store,
     nl: &mut NeighborList,
     scratch: &mut Scratch,
+    kick: Option<Kick>,
     mut breakdown: Option<&mut Breakdown>,
     timers: &mut Timers,
 ) -> ForceStats {
+    assert!(
+        kick.is_none() || breakdown.is_none(),
+        "a frozen evaluation cannot kick"
+    );
     let mut lap = Lap::start();
     let n = store.len();
     if let Some(b) = breakdown.as_deref_mut() {
@@ -119,7 +149,7 @@ pub fn compute<L: ContactLaw>(
     pairs::in_reach::<L::History>(nl, store, scratch, frozen_history);
     lap.lap(&mut timers.pairs_reach);
     let mut stats = ForceStats::default();
-    pairs::load_rows(store, &mut scratch.hot, &mut scratch.acc);
+    pairs::load_rows(store, scratch, nl.generation);
     pairs::evaluate(
         law,
         p,
@@ -130,7 +160,7 @@ pub fn compute<L: ContactLaw>(
         &mut stats,
     );
     lap.lap(&mut timers.pairs_law);
-    particles::evaluate(law, p, store, scratch, breakdown, &mut stats, nl);
+    particles::evaluate(law, p, store, scratch, kick, breakdown, &mut stats, nl);
     lap.lap(&mut timers.particles);
     stats
 }
@@ -156,12 +186,14 @@ fn for_each_ended<K: Ord + Copy>(
 /// The force loop of one contact law, behind one virtual call per evaluation.
 pub trait ForceKernel: Send + Sync {
     /// [`compute`] with this kernel's law.
+    #[allow(clippy::too_many_arguments)]
     fn compute(
         &self,
         p: &ForceParams,
         store: &mut Store,
         nl: &mut NeighborList,
         scratch: &mut Scratch,
+        kick: Option<Kick>,
         breakdown: Option<&mut Breakdown>,
         timers: &mut Timers,
     ) -> ForceStats;
@@ -176,10 +208,11 @@ impl<L: ContactLaw> ForceKernel for Kernel<L> {
         store: &mut Store,
         nl: &mut NeighborList,
         scratch: &mut Scratch,
+        kick: Option<Kick>,
         breakdown: Option<&mut Breakdown>,
         timers: &mut Timers,
     ) -> ForceStats {
-        compute::<L>(&self.0, p, store, nl, scratch, breakdown, timers)
+        compute::<L>(&self.0, p, store, nl, scratch, kick, breakdown, timers)
     }
 }
 

@@ -123,18 +123,44 @@ impl Acc {
     }
 }
 
-/// The store's rows as [`Hot`] rows, and zeroed accumulators, for every particle held.
-pub(super) fn load_rows(store: &Store, hot: &mut Vec<Hot>, acc: &mut Vec<Acc>) {
+impl Hot {
+    pub(super) fn new(x: &Vec3, radius: f64, v: &Vec3, inv_mass: f64, omega: &Vec3, s: f64) -> Hot {
+        let row = |v: &Vec3, w: f64| [v[0], v[1], v[2], w];
+        Hot {
+            x_r: row(x, radius),
+            v_im: row(v, inv_mass),
+            w_s: row(omega, s),
+        }
+    }
+
+    fn of(store: &Store, k: usize) -> Hot {
+        Hot::new(
+            &store.x[k],
+            store.radius[k],
+            &store.v[k],
+            store.inv_mass[k],
+            &store.omega[k],
+            store.damp_rate[k],
+        )
+    }
+}
+
+/// [`Hot`] rows and zeroed accumulators for every particle held. The owned particles'
+/// rows are copied only if the first half step did not write them for this list
+/// (`scratch.rows_of`); accumulators only where the last per-particle pass did not clear
+/// them (`scratch.acc_clean`). Either way the rows are the store's values.
+pub(super) fn load_rows(store: &Store, scratch: &mut Scratch, generation: u64) {
     let n = store.len();
-    hot.clear();
-    let row = |v: &Vec3, w: f64| [v[0], v[1], v[2], w];
-    hot.extend((0..n).map(|k| Hot {
-        x_r: row(&store.x[k], store.radius[k]),
-        v_im: row(&store.v[k], store.inv_mass[k]),
-        w_s: row(&store.omega[k], store.damp_rate[k]),
-    }));
-    acc.clear();
+    let fresh = scratch.rows_of == Some(generation) && scratch.hot.len() >= store.n_owned;
+    let from = if fresh { store.n_owned } else { 0 };
+    scratch.rows_of = None;
+    let hot = &mut scratch.hot;
+    hot.truncate(from);
+    hot.extend((from..n).map(|k| Hot::of(store, k)));
+    let acc = &mut scratch.acc;
+    acc.truncate(scratch.acc_clean.min(n));
     acc.resize(n, Acc::default());
+    scratch.acc_clean = 0;
 }
 
 /// A group of four rows as lanes: a vector and a number (a 4×4 transpose).
@@ -249,9 +275,8 @@ pub(super) fn evaluate<L: ContactLaw>(
             acc[i].add(&[f.x, f.y, f.z, c, ti[0], ti[1], ti[2], rli]);
             acc[j].add(&[-f.x, -f.y, -f.z, c, tj[0], tj[1], tj[2], rlj]);
             let touching = gap.0[l] < 0.0 && i < owned;
-            if touching {
-                stats.contacts += 1;
-            }
+            // Counted without a branch: with a gap cutoff, touching is a coin toss.
+            stats.contacts += touching as u64;
             if let Some(b) = breakdown.as_deref_mut() {
                 let vdw = Vec3::from(cf.vdw.lane(l));
                 let contact = Vec3::from((cf.normal + cf.tangential).lane(l));

@@ -1,7 +1,10 @@
 //! Per owned particle, after its pairs: the six walls (their contacts evaluated LANES at
-//! a time), gravity, rolling friction and the particle's dashpot stability number.
+//! a time), gravity, rolling friction, the particle's dashpot stability number, and the
+//! integrator's second half kick.
 
+use super::pairs::Acc;
 use super::{Breakdown, ForceParams, ForceStats, Scratch};
+use crate::engine::integrate::{half_kick, Kick, Speeds};
 use crate::engine::NeighborList;
 use crate::physics::{ContactLaw, Dashpot, Geom, History, Real, Vec3, F4, LANES, V3};
 use crate::state::{Store, N_WALLS};
@@ -22,13 +25,15 @@ fn wall_gaps(x: &Vec3, r: f64, size: &Vec3) -> [f64; N_WALLS] {
 
 /// Walls (added to the pairs' sums in `scratch.acc`), then per owned particle its force
 /// and torque into the store: the sums, gravity, rolling friction, and the stability
-/// number.
+/// number; then `kick`, if given. The sums read are cleared for the next evaluation.
 #[inline(never)]
+#[allow(clippy::too_many_arguments)]
 pub(super) fn evaluate<L: ContactLaw>(
     law: &L,
     p: &ForceParams,
     store: &mut Store,
     scratch: &mut Scratch,
+    kick: Option<Kick>,
     breakdown: Option<&mut Breakdown>,
     stats: &mut ForceStats,
     nl: &NeighborList,
@@ -46,15 +51,17 @@ pub(super) fn evaluate<L: ContactLaw>(
     } else {
         &mut store.damp_rate[..n]
     };
+    let mut speeds = Speeds::default();
     let rows = scratch.acc[..n]
-        .iter()
+        .iter_mut()
         .zip(&mut store.force[..n])
         .zip(&mut store.torque[..n])
         .zip(numbers.iter_mut())
         .zip(store.mass[..n].iter().zip(&store.inv_mass[..n]))
-        .zip(store.omega[..n].iter().zip(&store.inv_inertia[..n]));
-    for (((((a, force), torque), s), (&m, &inv_m)), (omega, &inv_i)) in rows {
-        let a = &a.0;
+        .zip(store.omega[..n].iter_mut().zip(&store.inv_inertia[..n]))
+        .zip(&mut store.v[..n]);
+    for ((((((sum, force), torque), s), (&m, &inv_m)), (omega, &inv_i)), v) in rows {
+        let a = &sum.0;
         *force = Vec3::new(a[0], a[1], a[2]) + m * p.gravity;
         let mut t = Vec3::new(a[4], a[5], a[6]);
         if L::ROLLING && a[7] > 0.0 {
@@ -62,8 +69,15 @@ pub(super) fn evaluate<L: ContactLaw>(
         }
         *torque = t;
         *s = p.dt * a[3] * inv_m;
+        *sum = Acc::default();
+        if let Some(k) = kick {
+            let v_new = half_kick(v, omega, force, torque, k.half_dt, inv_m, inv_i);
+            speeds.add(&v_new, k.slow2);
+        }
     }
+    scratch.acc_clean = n;
     stats.max_damp_number = largest(numbers, stats.max_damp_number);
+    stats.speeds = speeds;
 }
 
 /// The largest of `start` and the numbers in `s`, NaN ignored as by `f64::max` (the
