@@ -20,7 +20,7 @@ use crate::config::scene::{DampingIntegration, Scene};
 use crate::error::{Error, Result};
 use crate::parallel::decomp::Slabs;
 use crate::parallel::exchange::{self, GhostPlan};
-use crate::parallel::Comm;
+use crate::parallel::{Comm, TrafficStats};
 use crate::physics::Vec3;
 use crate::state::{Header, PairHistory, Snapshot, SnapshotView};
 use forces::{Breakdown, ForceKernel, ForceParams, ForceStats};
@@ -72,6 +72,9 @@ pub struct Simulation {
     pub report_every: u64,
     /// Where this rank's step-loop time went.
     pub timers: Timers,
+    /// What this rank sent per step of the step loop (progress reports and checkpoints
+    /// between steps are not counted).
+    pub traffic: TrafficStats,
     local: LocalTotals,
     /// The force loop compiled for the scene's contact law.
     kernel: Box<dyn ForceKernel>,
@@ -220,6 +223,7 @@ impl Simulation {
             balance: Balance::default(),
             report_every: 1,
             timers: Timers::default(),
+            traffic: TrafficStats::default(),
             local: LocalTotals::default(),
             ghosts: GhostPlan::default(),
             scratch: forces::Scratch::default(),
@@ -293,6 +297,7 @@ impl Simulation {
             &self.nlist.keys,
             &self.nlist.history,
             self.nlist.width,
+            self.scene.ghost_width(),
         );
         carried.append(&mut arrived);
         self.balance.migrations += comm.sum_u64(moved);
@@ -310,6 +315,7 @@ impl Simulation {
                 &known.keys,
                 &known.values,
                 known.width,
+                self.scene.ghost_width(),
             );
             carried.append(&mut more);
             self.balance.migrations += comm.sum_u64(moved);
@@ -371,6 +377,7 @@ impl Simulation {
             if self.equilibrium.reached_at.is_some() && self.scene.stop_at_equilibrium {
                 break;
             }
+            let sent_before = comm.traffic();
             let mut lap = Lap::start();
             forces::first_half(&mut self.store, &mut self.scratch, &self.nlist, dt);
             lap.lap(&mut self.timers.integrate);
@@ -427,6 +434,7 @@ impl Simulation {
                 self.reduce_totals(comm)?;
             }
             lap.lap(&mut self.timers.communication);
+            self.traffic.add(comm.traffic() - sent_before);
             on_step(self);
             if self.interrupted {
                 break;

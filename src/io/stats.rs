@@ -75,6 +75,29 @@ pub struct RunStats {
     /// Seconds of the step loop per phase, the largest over the ranks (performance
     /// figures; docs/performance.md).
     pub time_breakdown_s: crate::engine::timers::Timers,
+    /// What each rank sent per step (performance figures; docs/parallel.md).
+    pub communication: CommunicationReport,
+}
+
+/// Per rank, what it sent per step of the step loop: point-to-point messages (an
+/// all-to-all counts one to every other rank) and their bytes, and the collective
+/// operations it took part in; mean over the steps and the largest step.
+#[derive(Debug, Clone, Serialize)]
+pub struct RankTraffic {
+    pub rank: usize,
+    pub messages_per_step_mean: f64,
+    pub messages_per_step_max: u64,
+    pub bytes_per_step_mean: f64,
+    pub bytes_per_step_max: u64,
+    pub collectives_per_step_mean: f64,
+    pub collectives_per_step_max: u64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct CommunicationReport {
+    /// Steps the counts are over (this run's, not a restarted run's earlier steps).
+    pub steps: u64,
+    pub per_rank: Vec<RankTraffic>,
 }
 
 /// Write `stats` to `path` (a temporary name, renamed with final.h5 by the caller).

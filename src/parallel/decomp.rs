@@ -51,6 +51,23 @@ impl Slabs {
         self.owner(c - w)..=self.owner(c + w)
     }
 
+    /// The ranks other than `me` whose slab lies within `w` of `me`'s along the axis:
+    /// those that exchange ghosts and migrants with it (symmetric: each of them names
+    /// `me`, since the gap between two slabs is one subtraction of the same boundaries).
+    pub fn peers(&self, me: usize, w: f64) -> Vec<usize> {
+        let b = &self.bounds;
+        (0..self.ranks())
+            .filter(|&s| {
+                let gap = match s.cmp(&me) {
+                    std::cmp::Ordering::Greater => b[s] - b[me + 1],
+                    std::cmp::Ordering::Less => b[me] - b[s + 1],
+                    std::cmp::Ordering::Equal => return false,
+                };
+                gap < w
+            })
+            .collect()
+    }
+
     /// Particle count of every rank (exact integer reduction).
     pub fn counts(comm: &Comm, store: &Store) -> Vec<u64> {
         let mut counts = vec![0u64; comm.size as usize];

@@ -1,11 +1,13 @@
 //! Moving particles between ranks: migration of owned particles (with their contact
 //! histories) and ghost copies of the particles within interaction range of a slab.
 //!
-//! Migration and the ghosts made at a rebuild go through one all-to-all of f64 rows, so
-//! slabs thinner than the ghost width, particles that crossed several slabs since the last
-//! rebuild and ranks without particles need no special case. The per-step ghost update
-//! goes only to the ranks that hold ghosts of this one, point to point, in buffers kept
-//! from step to step (it is most of a step's communication). What a message carries comes from the store's column
+//! Every exchange goes point to point to the slabs within the ghost width of this one
+//! (`Slabs::peers`): the per-step ghost update to the ranks that hold ghosts of this one,
+//! in buffers kept from step to step; migration and the ghosts made at a rebuild with
+//! their counts first (`Comm::exchange_sparse`, which falls back to one all-to-all when a
+//! particle must go further, e.g. after a rebalance). Slabs thinner than the ghost width,
+//! particles that crossed several slabs since the last rebuild and ranks without
+//! particles need no special case. What a message carries comes from the store's column
 //! table (`state::COLUMNS`): every migrating column for a particle that changes rank, the
 //! ghost columns when a ghost is made and the per-step ghost columns every step. Global
 //! ids travel as f64 bit patterns.
@@ -46,8 +48,9 @@ pub struct GhostPlan {
 
 /// Send every owned particle that left this rank's slab to its owner, with the non-zero
 /// pair histories it takes part in (`keys` and `hist`, `width` values per key, of the
-/// current neighbor list). Returns the histories that arrived, and how many particles
-/// left.
+/// current neighbor list). `reach`: the ghost width, within which slabs are peers.
+/// Returns the histories that arrived, and how many particles left.
+#[allow(clippy::too_many_arguments)]
 pub fn migrate(
     comm: &Comm,
     slabs: &Slabs,
@@ -55,12 +58,14 @@ pub fn migrate(
     keys: &[(u64, u64)],
     hist: &[f64],
     width: usize,
+    reach: f64,
 ) -> (PairHistory, u64) {
     let p = comm.size as usize;
     if p == 1 {
         return (PairHistory::new(width), 0);
     }
     let me = comm.rank as usize;
+    let peers = slabs.peers(me, reach);
     let n = store.n_owned;
     let dest: Vec<usize> = (0..n)
         .map(|k| slabs.owner(store.x[k][slabs.axis]))
@@ -110,13 +115,13 @@ pub fn migrate(
     let keep: Vec<bool> = dest.iter().map(|&d| d == me).collect();
     store.retain_owned(&keep);
     let row = store.row_width(migrating);
-    for r in comm.exchange(rows) {
+    for r in comm.exchange_sparse(&peers, rows) {
         let count = r.len() / row;
         store.append(count, migrating, &r);
         store.n_owned += count;
     }
     let mut carried = PairHistory::new(width);
-    for r in comm.exchange(hrows) {
+    for r in comm.exchange_sparse(&peers, hrows) {
         for e in r.chunks_exact(2 + width) {
             carried.push((e[0].to_bits(), e[1].to_bits()), &e[2..]);
         }
@@ -161,7 +166,8 @@ pub fn build_ghosts(
         })
         .collect();
     let row = store.row_width(ghost_at_build);
-    for (src, r) in comm.exchange(rows).into_iter().enumerate() {
+    let peers = slabs.peers(me, width);
+    for (src, r) in comm.exchange_sparse(&peers, rows).into_iter().enumerate() {
         let count = r.len() / row;
         let start = store.append(count, ghost_at_build, &r);
         plan.recv[src] = (start, count);

@@ -1,11 +1,16 @@
 //! MPI: the communicator and the exact reductions every global decision is taken from.
 //!
-//! Only this module talks to MPI. `decomp` owns the slabs, `exchange` moves particles. Decisions (rebuild, stop, failure) use exact
+//! Only this module talks to MPI. `decomp` owns the slabs, `exchange` moves particles,
+//! `peers` holds the point-to-point exchanges with the ranks a slab talks to and counts
+//! what every rank sends. Decisions (rebuild, stop, failure) use exact
 //! reductions (logical or, max of f64, integer sums), never floating-point sums whose
 //! order would depend on the rank count.
 
 pub mod decomp;
 pub mod exchange;
+mod peers;
+
+pub use peers::{Traffic, TrafficStats};
 
 use mpi::collective::SystemOperation;
 use mpi::topology::SimpleCommunicator;
@@ -18,6 +23,8 @@ pub struct Comm {
     world: Option<SimpleCommunicator>,
     pub rank: i32,
     pub size: i32,
+    /// What this rank has sent so far (messages, bytes, collectives).
+    traffic: std::cell::Cell<Traffic>,
 }
 
 impl Comm {
@@ -28,6 +35,7 @@ impl Comm {
             world: Some(world),
             rank,
             size,
+            traffic: Default::default(),
         }
     }
 
@@ -37,6 +45,7 @@ impl Comm {
             world: None,
             rank: 0,
             size: 1,
+            traffic: Default::default(),
         }
     }
 
@@ -55,6 +64,7 @@ impl Comm {
         if self.size == 1 {
             return flag;
         }
+        self.count_collectives(1);
         let local = flag as u8;
         let mut global = 0u8;
         self.mpi()
@@ -67,6 +77,7 @@ impl Comm {
         if self.size == 1 {
             return v;
         }
+        self.count_collectives(1);
         let mut g = 0.0f64;
         self.mpi()
             .all_reduce_into(&v, &mut g, SystemOperation::max());
@@ -78,6 +89,7 @@ impl Comm {
         if self.size == 1 {
             return v;
         }
+        self.count_collectives(1);
         let mut g = 0u64;
         self.mpi()
             .all_reduce_into(&v, &mut g, SystemOperation::sum());
@@ -89,6 +101,7 @@ impl Comm {
         if self.size == 1 {
             return v;
         }
+        self.count_collectives(1);
         let mut g = 0.0f64;
         self.mpi()
             .all_reduce_into(&v, &mut g, SystemOperation::sum());
@@ -105,6 +118,7 @@ impl Comm {
         if self.size == 1 {
             return vec![v];
         }
+        self.count_collectives(1);
         let mut out = vec![0u64; self.size as usize];
         self.mpi().all_gather_into(&v, &mut out[..]);
         out
@@ -115,6 +129,7 @@ impl Comm {
         if self.size == 1 {
             return flags;
         }
+        self.count_collectives(1);
         let mut g = 0u8;
         self.mpi()
             .all_reduce_into(&flags, &mut g, SystemOperation::bitwise_or());
@@ -126,6 +141,7 @@ impl Comm {
         if self.size == 1 {
             return;
         }
+        self.count_collectives(1);
         let local = v.to_vec();
         self.mpi()
             .all_reduce_into(&local[..], v, SystemOperation::sum());
@@ -141,6 +157,7 @@ impl Comm {
         let mut recv_counts = vec![0i32; self.size as usize];
         self.mpi()
             .all_to_all_into(&counts[..], &mut recv_counts[..]);
+        self.count_collectives(1);
         self.exchange_known(send, &recv_counts)
     }
 
@@ -151,6 +168,13 @@ impl Comm {
         }
         let p = self.size as usize;
         let counts: Vec<i32> = send.iter().map(|b| b.len() as i32).collect();
+        // Counted as a message to every other rank: an all-to-all talks to all of them.
+        self.count_collectives(1);
+        let others: usize = (0..p)
+            .filter(|&r| r != self.rank as usize)
+            .map(|r| send[r].len())
+            .sum();
+        self.count_sent(p as u64 - 1, others);
         let sd = displacements(&counts);
         let rd = displacements(recv_counts);
         let flat: Vec<f64> = send.concat();
@@ -166,41 +190,9 @@ impl Comm {
             .collect()
     }
 
-    /// Point-to-point exchange with the ranks that have something to say: `send[r]` goes
-    /// to rank r if it is not empty; `recv_counts[r]` values are expected from rank r
-    /// (0: no message), into consecutive parts of `recv` in rank order. Both sides must
-    /// agree on the counts (they come from an earlier exchange).
-    pub fn exchange_with_peers(&self, send: &[Vec<f64>], recv: &mut [f64], recv_counts: &[usize]) {
-        if self.size == 1 {
-            return;
-        }
-        let w = self.mpi();
-        let me = self.rank as usize;
-        mpi::request::scope(|scope| {
-            let mut requests = Vec::with_capacity(4);
-            let mut rest = recv;
-            for (src, &n) in recv_counts.iter().enumerate() {
-                let (part, tail) = rest.split_at_mut(n);
-                rest = tail;
-                if n > 0 && src != me {
-                    let from = w.process_at_rank(src as i32);
-                    requests.push(from.immediate_receive_into_with_tag(scope, part, PEER_TAG));
-                }
-            }
-            for (dst, buf) in send.iter().enumerate() {
-                if !buf.is_empty() && dst != me {
-                    let to = w.process_at_rank(dst as i32);
-                    requests.push(to.immediate_send_with_tag(scope, &buf[..], PEER_TAG));
-                }
-            }
-            for r in requests {
-                r.wait_without_status();
-            }
-        });
-    }
-
     pub fn barrier(&self) {
         if let Some(w) = &self.world {
+            self.count_collectives(1);
             w.barrier();
         }
     }
@@ -218,6 +210,7 @@ impl Comm {
             return local;
         }
         let w = self.mpi();
+        self.count_collectives(1);
         let mine = if local.is_err() { self.rank } else { self.size };
         let mut first = self.size;
         w.all_reduce_into(&mine, &mut first, SystemOperation::min());
@@ -225,6 +218,7 @@ impl Comm {
             return Ok(());
         }
         let root = w.process_at_rank(first);
+        self.count_collectives(2);
         let mut bytes = match &local {
             Err(e) if self.rank == first => e.to_wire(),
             _ => Vec::new(),
@@ -236,10 +230,6 @@ impl Comm {
         Err(crate::error::Error::from_wire(&bytes))
     }
 }
-
-/// The tag of [`Comm::exchange_with_peers`]' messages (no other point-to-point message
-/// is in flight while it runs).
-const PEER_TAG: i32 = 17;
 
 /// The whole bed on rank 0: what the analysis and final.h5 need, in global id order.
 #[derive(Debug, Clone, Default)]
@@ -278,6 +268,7 @@ impl Comm {
             (ids.to_vec(), rows.to_vec())
         } else {
             let root = self.mpi().process_at_rank(0);
+            self.count_collectives(3);
             let count = ids.len() as i32;
             if !self.is_root() {
                 root.gather_into(&count);

@@ -9,6 +9,7 @@ use crate::engine::Simulation;
 use crate::error::Result;
 use crate::io::{self, stats};
 use crate::parallel::Comm;
+use crate::parallel::TrafficStats;
 use std::path::Path;
 use std::time::Instant;
 
@@ -21,6 +22,31 @@ pub(super) struct RunInfo<'a> {
     pub t0: Instant,
     pub steps_run: u64,
     pub run_wall: f64,
+}
+
+/// Every rank's traffic per step (collective; the same report on every rank).
+fn communication_report(comm: &Comm, t: &TrafficStats) -> stats::CommunicationReport {
+    let all = |v: u64| comm.all_gather_u64(v);
+    let steps = all(t.steps);
+    let (msg, msg_max) = (all(t.sum.messages), all(t.max.messages));
+    let (bytes, bytes_max) = (all(t.sum.bytes), all(t.max.bytes));
+    let (coll, coll_max) = (all(t.sum.collectives), all(t.max.collectives));
+    let per_step = |sum: u64, n: u64| sum as f64 / n.max(1) as f64;
+    let per_rank = (0..comm.size as usize)
+        .map(|r| stats::RankTraffic {
+            rank: r,
+            messages_per_step_mean: per_step(msg[r], steps[r]),
+            messages_per_step_max: msg_max[r],
+            bytes_per_step_mean: per_step(bytes[r], steps[r]),
+            bytes_per_step_max: bytes_max[r],
+            collectives_per_step_mean: per_step(coll[r], steps[r]),
+            collectives_per_step_max: coll_max[r],
+        })
+        .collect();
+    stats::CommunicationReport {
+        steps: steps[0],
+        per_rank,
+    }
 }
 
 /// Measure and write (collective); every rank returns rank 0's verdict.
@@ -38,6 +64,7 @@ fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
     let contacts = comm.sum_u64(sim.totals.last.contacts);
     let wall_contacts = comm.sum_u64(sim.totals.last.wall_contacts);
     let timers = Timers::from_phases(sim.timers.phases().map(|(_, t)| comm.max(t)));
+    let communication = communication_report(comm, &sim.traffic);
     // Per-contact normal forces, keyed by the id pair (ids < 2^32), gathered in key order.
     let keys: Vec<u64> = breakdown
         .pair_normal
@@ -131,6 +158,7 @@ fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
             max_stability_number: sim.totals.max_damp_number,
         },
         time_breakdown_s: timers,
+        communication,
     };
     let pairs: Vec<(u64, u64)> = pair_keys
         .iter()

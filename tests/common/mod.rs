@@ -374,14 +374,15 @@ pub fn restart_refused(ck: &Path, out: &Path, sets: &[&str]) -> String {
     err
 }
 
-/// The physics figures of stats.json: everything but timings, rank count, balance, the
-/// number of list rebuilds (a restart adds one) and the name of the input.
+/// The physics figures of stats.json: everything but timings, rank count, balance,
+/// traffic, the number of list rebuilds (a restart adds one) and the name of the input.
 pub fn physics(mut s: serde_json::Value) -> serde_json::Value {
     let o = s.as_object_mut().unwrap();
     for k in [
         "wall_time_s",
         "particle_steps_per_second",
         "time_breakdown_s",
+        "communication",
         "ranks",
         "load_balance",
         "neighbor_rebuilds",
