@@ -8,8 +8,7 @@ use crate::engine::timers::Timers;
 use crate::engine::Simulation;
 use crate::error::Result;
 use crate::io::{self, stats};
-use crate::parallel::Comm;
-use crate::parallel::TrafficStats;
+use crate::parallel::{Comm, TrafficStats};
 use std::path::Path;
 use std::time::Instant;
 
