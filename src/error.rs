@@ -70,3 +70,11 @@ pub type Result<T> = std::result::Result<T, Error>;
 /// Exit code after SIGTERM/SIGUSR1: the step finished and a checkpoint was written
 /// (75 = EX_TEMPFAIL, "try again": restart from the checkpoint).
 pub const STOPPED_EXIT_CODE: i32 = 75;
+
+/// Print `line` and a newline to stderr in one write: under `mpirun` a line written in
+/// pieces can be split by the launcher's own messages (a rank that exits with an error
+/// makes OpenMPI print a banner), and the user would get half a line.
+pub fn print_line(line: &str) {
+    use std::io::Write;
+    let _ = std::io::stderr().write_all(format!("{line}\n").as_bytes());
+}

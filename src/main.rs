@@ -58,9 +58,9 @@ fn main() {
                     let line = e.to_string().replace(['\n', '\r'], " ");
                     match e {
                         granpack::error::Error::Stopped(_) => {
-                            eprintln!("granpack: stopped: {line}")
+                            granpack::error::print_line(&format!("granpack: stopped: {line}"))
                         }
-                        _ => eprintln!("granpack: error: {line}"),
+                        _ => granpack::error::print_line(&format!("granpack: error: {line}")),
                     }
                 }
                 if granpack::io::space::hdf5_unusable() {

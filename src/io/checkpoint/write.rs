@@ -417,10 +417,10 @@ impl Watchdog {
             {
                 if root {
                     space::remove_if_present(&tmp);
-                    eprintln!(
+                    crate::error::print_line(&format!(
                         "granpack: error: {}: the checkpoint write did not finish within run.checkpoint_timeout = {timeout_s} s (a file system that stopped answering?); the run ends, earlier checkpoints are kept",
                         path.display()
-                    );
+                    ));
                 }
                 // Not exit(): its handlers would call into HDF5 and MPI, which are stuck.
                 unsafe { libc::_exit(1) };
