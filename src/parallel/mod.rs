@@ -162,7 +162,7 @@ impl Comm {
     }
 
     /// [`Comm::exchange`] when the receiver already knows how much each rank sends.
-    pub fn exchange_known(&self, send: Vec<Vec<f64>>, recv_counts: &[i32]) -> Vec<Vec<f64>> {
+    fn exchange_known(&self, send: Vec<Vec<f64>>, recv_counts: &[i32]) -> Vec<Vec<f64>> {
         if self.size == 1 {
             return send;
         }

@@ -91,6 +91,8 @@ impl Comm {
         let me = self.rank as usize;
         let (mut messages, mut values) = (0, 0);
         mpi::request::scope(|scope| {
+            // The request handles are the one allocation per call (they cannot outlive
+            // the scope); the rows travel in the caller's buffers.
             let mut requests = Vec::with_capacity(4);
             let mut rest = recv;
             for (src, &n) in recv_counts.iter().enumerate() {
@@ -120,7 +122,7 @@ impl Comm {
     /// must name this rank exactly when this rank's names it): the counts, then the rows,
     /// point to point. Collective: if any rank has rows for a rank outside its peers, all
     /// ranks take one all-to-all instead.
-    pub fn exchange_sparse(&self, peers: &[usize], send: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
+    pub fn exchange_sparse(&self, peers: &[usize], mut send: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
         if self.size == 1 {
             return send;
         }
@@ -159,17 +161,21 @@ impl Comm {
             recv_counts[r] = n as usize;
         }
         let mut flat = vec![0.0; recv_counts.iter().sum()];
+        // What this rank keeps is not sent (it is its own part of the result).
+        let mut mine = std::mem::take(&mut send[me]);
         self.exchange_with_peers(&send, &mut flat, &recv_counts);
-        let mut out = Vec::with_capacity(send.len());
         let mut at = 0;
-        for (r, &n) in recv_counts.iter().enumerate() {
-            out.push(if r == me {
-                send[me].clone()
-            } else {
-                flat[at..at + n].to_vec()
-            });
-            at += n;
-        }
-        out
+        recv_counts
+            .iter()
+            .enumerate()
+            .map(|(r, &n)| {
+                at += n;
+                if r == me {
+                    std::mem::take(&mut mine)
+                } else {
+                    flat[at - n..at].to_vec()
+                }
+            })
+            .collect()
     }
 }
