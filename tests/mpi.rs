@@ -3,7 +3,7 @@
 //! between rebuilds, ranks that own nothing and contact history across rank boundaries.
 
 mod common;
-use common::{assert_same, hard_bed_scene, mpirun, out_dir, run, stats};
+use common::{assert_same, hard_bed_scene, mpirun, out_dir, run, state_bits, stats};
 
 #[test]
 fn dense_polydisperse_bed_is_bit_identical_on_1_and_2_ranks() {
@@ -118,6 +118,68 @@ fn default_scene_on_2_ranks_matches_1_rank() {
     assert_same(&one, &two, "default scene, 1 vs 2 ranks");
     let _ = std::fs::remove_dir_all(&one);
     let _ = std::fs::remove_dir_all(&two);
+}
+
+/// `particles.numbering = "spatial"` relabels the placed spheres and nothing else: at
+/// step 0 the bed is the same set of rows (radius, position) as with the placement's
+/// numbering, under other ids; consecutive ids are then near in space (what makes a large
+/// bed cache-friendly); and a run is bit-identical on 1 and 2 ranks, as with any ids.
+#[test]
+fn spatial_numbering_relabels_the_placed_bed_and_keeps_rank_counts_identical() {
+    let placed = run(
+        1,
+        "numbering-placement",
+        "configs/default.toml",
+        &["run.max_steps=0"],
+    );
+    let sets = ["run.max_steps=0", "particles.numbering=spatial"];
+    let spatial = run(1, "numbering-spatial", "configs/default.toml", &sets);
+    let rows = |dir: &std::path::Path| {
+        let bits = state_bits(dir);
+        let (r, x) = (&bits[1].1, &bits[2].1);
+        let mut rows: Vec<[u64; 4]> = (0..r.len())
+            .map(|k| [r[k], x[3 * k], x[3 * k + 1], x[3 * k + 2]])
+            .collect();
+        // Consecutive ids' mean distance, in units of the box's first side.
+        let at = |k: usize| {
+            (0..3)
+                .map(|c| f64::from_bits(rows[k][1 + c]))
+                .collect::<Vec<_>>()
+        };
+        let step: f64 = (1..rows.len())
+            .map(|k| {
+                let (a, b) = (at(k - 1), at(k));
+                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+            })
+            .sum::<f64>()
+            / (rows.len() - 1) as f64;
+        rows.sort_unstable();
+        (rows, step)
+    };
+    let ((a, step_placed), (b, step_spatial)) = (rows(&placed), rows(&spatial));
+    assert_eq!(a.len(), 4500);
+    assert!(a == b, "the same spheres at the same places");
+    assert_ne!(
+        state_bits(&placed)[2].1,
+        state_bits(&spatial)[2].1,
+        "under other ids"
+    );
+    // Random ids: about half the box apart (≈ 5e-4 m); Z-order: a few diameters.
+    assert!(
+        step_spatial < 0.2 * step_placed,
+        "consecutive ids near in space: {step_spatial:.3e} m against {step_placed:.3e} m"
+    );
+    let sets = ["particles.numbering=spatial", "run.max_steps=20000"];
+    let one = run(1, "numbering-spatial-1", "configs/default.toml", &sets);
+    let two = run(2, "numbering-spatial-2", "configs/default.toml", &sets);
+    assert!(
+        stats(&two)["contacts"].as_u64().unwrap() > 100,
+        "a bed in contact"
+    );
+    assert_same(&one, &two, "spatial numbering, 1 vs 2 ranks");
+    for d in [placed, spatial, one, two] {
+        let _ = std::fs::remove_dir_all(&d);
+    }
 }
 
 #[test]

@@ -102,6 +102,9 @@ pub struct ParticlesCfg {
     /// distribution = "explicit": one row per particle,
     /// [diameter, x, y, z, vx, vy, vz, wx, wy, wz] in SI units (the box is not scaled).
     pub explicit: Vec<Vec<f64>>,
+    /// placement | spatial: the ids of placed spheres in the order they were drawn, or
+    /// along a space-filling curve through the box (cache-friendly for large beds).
+    pub numbering: String,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -252,6 +255,7 @@ impl Default for ParticlesCfg {
             truncation_sigmas: 2.0,
             density: 2504.0,
             explicit: Vec::new(),
+            numbering: "placement".into(),
         }
     }
 }

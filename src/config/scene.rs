@@ -84,6 +84,9 @@ pub struct Scene {
     pub eq_min_time: f64,
     /// Rows of `particles.explicit` ([d, x, v, ω]).
     pub explicit: Vec<[f64; 10]>,
+    /// `particles.numbering = "spatial"`: placed spheres are numbered along a Z-order
+    /// curve through the box (see `engine::init::number_spatially`).
+    pub spatial_ids: bool,
     pub trace_ids: Vec<u64>,
     /// Slab axis (0, 1, 2).
     pub slab_axis: usize,
@@ -213,6 +216,17 @@ impl Scene {
             max_diameter: sizes.max_d,
             density: sizes.density,
             explicit: sizes.explicit,
+            spatial_ids: match c.particles.numbering.as_str() {
+                "placement" => false,
+                "spatial" => true,
+                other => {
+                    return Err(bad(
+                        s,
+                        "particles.numbering",
+                        format!("unknown numbering `{other}` (allowed: placement, spatial)"),
+                    ))
+                }
+            },
             box_size,
             law,
             parts,

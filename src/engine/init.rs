@@ -118,3 +118,87 @@ pub fn place(radii: &[f64], box_size: Vec3, seed: u64) -> Result<Vec<Vec3>> {
     }
     Ok(pos)
 }
+
+/// A renumbering of placed spheres along a Z-order (Morton) curve through cells of
+/// `cell` in a box of `box_size`: entry k is the placement index of the sphere that gets
+/// id k. Spheres near in space then get near ids, and the force loop, which visits pairs
+/// and adds them in id order, reads a large bed from cache instead of from anywhere in
+/// memory. A pure function of the positions, so every rank computes the same.
+pub fn number_spatially(pos: &[Vec3], box_size: Vec3, cell: f64) -> Vec<usize> {
+    let cell = cell.max(1e-30);
+    let key = |p: &Vec3| {
+        (0..3).fold(0u64, |key, k| {
+            let f = (p[k] / cell).floor();
+            let c = if f.is_finite() && f > 0.0 {
+                (f as u64).min(MORTON_MAX)
+            } else {
+                0
+            };
+            key | spread_bits(c) << k
+        })
+    };
+    debug_assert!((0..3).all(|k| box_size[k] / cell < MORTON_MAX as f64));
+    let mut order: Vec<usize> = (0..pos.len()).collect();
+    order.sort_by_key(|&i| (key(&pos[i]), i));
+    order
+}
+
+/// The largest cell coordinate of a Morton key (21 bits per axis).
+const MORTON_MAX: u64 = (1 << 21) - 1;
+
+/// The 21 low bits of `v` spread out to every third bit, for a Morton key.
+fn spread_bits(v: u64) -> u64 {
+    let mut v = v & MORTON_MAX;
+    v = (v | v << 32) & 0x001f_0000_0000_ffff;
+    v = (v | v << 16) & 0x001f_0000_ff00_00ff;
+    v = (v | v << 8) & 0x100f_00f0_0f00_f00f;
+    v = (v | v << 4) & 0x10c3_0c30_c30c_30c3;
+    v = (v | v << 2) & 0x1249_2492_4924_9249;
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spread_bits_puts_bit_b_at_3b() {
+        for b in 0..21 {
+            assert_eq!(spread_bits(1 << b), 1 << (3 * b), "bit {b}");
+        }
+        assert_eq!(spread_bits(MORTON_MAX), 0x1249_2492_4924_9249);
+        assert_eq!(spread_bits(1 << 21), 0, "bits past 21 are dropped");
+    }
+
+    /// On a lattice of one point per cell, every aligned 2×2×2 block of cells (and every
+    /// 4×4×4 block) gets consecutive ids: the Z-order curve fills a block before it leaves.
+    #[test]
+    fn spatial_numbering_fills_each_block_before_the_next() {
+        let n = 8;
+        let mut pos = Vec::new();
+        // Placement order scrambled on purpose (a stride coprime with n³).
+        for q in 0..n * n * n {
+            let i = (q * 101) % (n * n * n);
+            let c = [i % n, (i / n) % n, i / (n * n)];
+            pos.push(Vec3::new(
+                c[0] as f64 + 0.5,
+                c[1] as f64 + 0.5,
+                c[2] as f64 + 0.5,
+            ));
+        }
+        let order = number_spatially(&pos, Vec3::repeat(n as f64), 1.0);
+        let mut seen = order.clone();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..n * n * n).collect::<Vec<_>>(), "a permutation");
+        for block in [2usize, 4] {
+            for ids in order.chunks(block * block * block) {
+                let b = |i: usize, k: usize| (pos[i][k] as usize) / block;
+                let first = ids[0];
+                assert!(
+                    ids.iter().all(|&i| (0..3).all(|k| b(i, k) == b(first, k))),
+                    "ids in one {block}³ block"
+                );
+            }
+        }
+    }
+}

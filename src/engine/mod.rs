@@ -104,7 +104,16 @@ impl Simulation {
             );
             let radii: Vec<f64> = d.iter().map(|x| 0.5 * x).collect();
             let pos = init::place(&radii, scene.box_size, scene.seed)?;
-            (radii, pos)
+            if scene.spatial_ids {
+                let cell = scene.max_diameter + scene.gap_cutoff() + scene.skin;
+                let order = init::number_spatially(&pos, scene.box_size, cell);
+                (
+                    order.iter().map(|&i| radii[i]).collect(),
+                    order.iter().map(|&i| pos[i]).collect(),
+                )
+            } else {
+                (radii, pos)
+            }
         } else {
             let e = &scene.explicit;
             let pos = e.iter().map(|r| Vec3::new(r[1], r[2], r[3])).collect();
