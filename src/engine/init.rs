@@ -138,9 +138,9 @@ pub fn number_spatially(pos: &[Vec3], box_size: Vec3, cell: f64) -> Vec<usize> {
         })
     };
     debug_assert!((0..3).all(|k| box_size[k] / cell < MORTON_MAX as f64));
-    let mut order: Vec<usize> = (0..pos.len()).collect();
-    order.sort_by_key(|&i| (key(&pos[i]), i));
-    order
+    let mut keyed: Vec<(u64, usize)> = pos.iter().enumerate().map(|(i, p)| (key(p), i)).collect();
+    keyed.sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
 }
 
 /// The largest cell coordinate of a Morton key (21 bits per axis).
