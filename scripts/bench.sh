@@ -200,9 +200,16 @@ PY
   echo
   echo "large beds: 2 ranks, the first $LSTEPS steps (pouring), present model, $RUNS repetitions"
   for REP in $(seq "$RUNS"); do
-    read -r RS SS AS MS <<<"$(large_case "small$REP" configs/default.toml 4500)"
+    # The 4500-sphere scene's 3000 steps take a third of a second, and one such run's rate
+    # scatters by ±25% on this machine: the median of five runs.
+    SMALL_RATES=()
+    for K in 1 2 3 4 5; do
+      read -r RS SS AS MS <<<"$(large_case "small$REP.$K" configs/default.toml 4500)"
+      SMALL_RATES+=("$RS")
+    done
+    RS=$(python3 -c "import statistics, sys; print(statistics.median(map(float, sys.argv[1:])))" "${SMALL_RATES[@]}")
     read -r RL SL AL ML <<<"$(large_case "large$REP" configs/large.toml 1000000)"
-    echo "  repetition $REP: 4500: $RS particle-steps/s; 1e6: $RL particle-steps/s," \
+    echo "  repetition $REP: 4500: $RS particle-steps/s (median of ${SMALL_RATES[*]}); 1e6: $RL particle-steps/s," \
       "setup $SL s, analysis $AL s, peak RSS of the ranks $((ML / 1024)) MB"
     record large.cost "$(python3 -c "print($RS / $RL)")"
     record large.rss "$(python3 -c "print($ML * 1024 / 1e6)")"

@@ -192,6 +192,24 @@ impl Scene {
                 format!("must be in [0, 1), got {f}"),
             ));
         }
+        let spatial_ids = match c.particles.numbering.as_str() {
+            "placement" => false,
+            "spatial" if !sizes.explicit.is_empty() => {
+                return Err(bad(
+                    s,
+                    "particles.numbering",
+                    "`spatial` renumbers placed spheres; explicit rows keep their order as ids (use placement)",
+                ))
+            }
+            "spatial" => true,
+            other => {
+                return Err(bad(
+                    s,
+                    "particles.numbering",
+                    format!("unknown numbering `{other}` (allowed: placement, spatial)"),
+                ))
+            }
+        };
         let scene = Scene {
             trace_ids: c.run.trace_ids.clone(),
             slab_axis: slab_axis(s, &c.parallel.slab_axis, box_size)?,
@@ -216,17 +234,7 @@ impl Scene {
             max_diameter: sizes.max_d,
             density: sizes.density,
             explicit: sizes.explicit,
-            spatial_ids: match c.particles.numbering.as_str() {
-                "placement" => false,
-                "spatial" => true,
-                other => {
-                    return Err(bad(
-                        s,
-                        "particles.numbering",
-                        format!("unknown numbering `{other}` (allowed: placement, spatial)"),
-                    ))
-                }
-            },
+            spatial_ids,
             box_size,
             law,
             parts,
