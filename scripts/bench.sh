@@ -10,7 +10,7 @@
 #  present: granpack, present model (the paper's), 1 and 2 ranks, the whole run, against
 #           LIGGGHTS' Hertz-history rate of the same repetition.
 #  checkpoints: write and read times on 2 ranks, and the cost of a cadence.
-#  large (not in the default sections: ~15 minutes): 10^6 spheres (configs/large.toml)
+#  large (not in the default sections: ~20 minutes): 10^6 spheres (configs/large.toml)
 #           against the default scene, the first BENCH_LARGE_STEPS (default 3000) steps of
 #           pouring on 2 ranks, back to back in each repetition: cost per particle-step
 #           ratio, peak memory of every rank per particle, setup and analysis times; and
@@ -209,9 +209,14 @@ PY
     done
     RS=$(python3 -c "import statistics, sys; print(statistics.median(map(float, sys.argv[1:])))" "${SMALL_RATES[@]}")
     read -r RL SL AL ML <<<"$(large_case "large$REP" configs/large.toml 1000000)"
+    # The same bed numbered as placed (random ids in space), for the gain of the Z-order ids.
+    read -r RP _ _ _ <<<"$(large_case "placed$REP" configs/large.toml 1000000 --set particles.numbering=placement)"
     echo "  repetition $REP: 4500: $RS particle-steps/s (median of ${SMALL_RATES[*]}); 1e6: $RL particle-steps/s," \
-      "setup $SL s, analysis $AL s, peak RSS of the ranks $((ML / 1024)) MB"
+      "setup $SL s, analysis $AL s, peak RSS of the ranks $((ML / 1024)) MB;" \
+      "1e6 numbered as placed: $RP particle-steps/s"
     record large.cost "$(python3 -c "print($RS / $RL)")"
+    record large.cost_placed "$(python3 -c "print($RS / $RP)")"
+    record large.numbering_gain "$(python3 -c "print($RL / $RP)")"
     record large.rss "$(python3 -c "print($ML * 1024 / 1e6)")"
     record large.setup "$SL"
     record large.analysis "$AL"
@@ -227,6 +232,8 @@ def show(label, name, fmt):
     x = v[name]
     print(f"  {label:62s} {fmt(statistics.median(x))}" + (f"  [{fmt(min(x))}, {fmt(max(x))}]" if len(x) > 1 else ""))
 show("cost per particle-step, 1e6 / 4500 (target <= 1.2)", "large.cost", lambda x: f"{x:.3f}")
+show("  the same with ids as placed (particles.numbering=placement)", "large.cost_placed", lambda x: f"{x:.3f}")
+show("  speed-up of Z-order ids at 1e6 (spatial / placement)", "large.numbering_gain", lambda x: f"{x:.3f}")
 show("peak RSS of all ranks / N at 1e6, bytes (target <= 1024)", "large.rss", lambda x: f"{x:.0f}")
 show("peak RSS of all ranks / N at 4500, bytes (fixed costs dominate)", "small.rss", lambda x: f"{x:.0f}")
 show("setup at 1e6, s", "large.setup", lambda x: f"{x:.2f}")

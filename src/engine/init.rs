@@ -63,7 +63,7 @@ pub fn place(radii: &[f64], box_size: Vec3, seed: u64) -> Result<Vec<Vec3>> {
     let cell_of = |p: &Vec3| -> [usize; 3] {
         std::array::from_fn(|k| ((p[k] / box_size[k] * dims[k] as f64) as usize).min(dims[k] - 1))
     };
-    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
+    let mut grid = PlacementGrid::new(dims[0] * dims[1] * dims[2]);
     let mut pos = vec![Vec3::zeros(); n];
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| radii[b].total_cmp(&radii[a]).then(a.cmp(&b)));
@@ -81,6 +81,10 @@ pub fn place(radii: &[f64], box_size: Vec3, seed: u64) -> Result<Vec<Vec3>> {
                 continue;
             }
             let c = cell_of(&p);
+            let touches = |q: &[f64]| {
+                let lim = r + q[3];
+                (p - Vec3::new(q[0], q[1], q[2])).norm_squared() <= lim * lim
+            };
             let mut free = true;
             'search: for dx in -1i64..=1 {
                 for dy in -1i64..=1 {
@@ -91,20 +95,16 @@ pub fn place(radii: &[f64], box_size: Vec3, seed: u64) -> Result<Vec<Vec3>> {
                         }
                         let idx =
                             (q[0] as usize * dims[1] + q[1] as usize) * dims[2] + q[2] as usize;
-                        for &j in &grid[idx] {
-                            let j = j as usize;
-                            let lim = r + radii[j];
-                            if (p - pos[j]).norm_squared() <= lim * lim {
-                                free = false;
-                                break 'search;
-                            }
+                        if grid.any_in(idx, &pos, radii, touches) {
+                            free = false;
+                            break 'search;
                         }
                     }
                 }
             }
             if free {
                 pos[i] = p;
-                grid[(c[0] * dims[1] + c[1]) * dims[2] + c[2]].push(i as u32);
+                grid.insert((c[0] * dims[1] + c[1]) * dims[2] + c[2], i, &p, r);
                 placed = true;
                 break;
             }
@@ -117,6 +117,77 @@ pub fn place(radii: &[f64], box_size: Vec3, seed: u64) -> Result<Vec<Vec3>> {
         }
     }
     Ok(pos)
+}
+
+/// The spheres placed so far, by cell: the first two of a cell inline, as (x, y, z, r) in
+/// one 64-byte line of a flat array (r = 0: empty), further ones by index in a side map.
+/// Each attempt looks at 27 cells of a grid far larger than the caches at 10⁶ spheres:
+/// one cache line per cell instead of a list's header, its buffer and every member's
+/// position.
+struct PlacementGrid {
+    /// 8 values per cell from `base`, which aligns the cells to cache lines.
+    slots: Vec<f64>,
+    base: usize,
+    more: std::collections::HashMap<usize, Vec<u32>>,
+}
+
+impl PlacementGrid {
+    fn new(cells: usize) -> PlacementGrid {
+        // Zeroed memory comes lazily from the system: an almost empty box costs little.
+        let slots = vec![0.0f64; 8 * cells + 8];
+        let base = (64 - slots.as_ptr() as usize % 64) % 64 / 8;
+        PlacementGrid {
+            slots,
+            base,
+            more: std::collections::HashMap::new(),
+        }
+    }
+
+    fn cell(&self, c: usize) -> &[f64] {
+        &self.slots[self.base + 8 * c..self.base + 8 * c + 8]
+    }
+
+    /// Whether any sphere of cell `c` satisfies `touches` (its x, y, z, r).
+    fn any_in(
+        &self,
+        c: usize,
+        pos: &[Vec3],
+        radii: &[f64],
+        touches: impl Fn(&[f64]) -> bool,
+    ) -> bool {
+        let line = self.cell(c);
+        if line[3] == 0.0 {
+            return false;
+        }
+        if touches(&line[..4]) {
+            return true;
+        }
+        if line[7] == 0.0 {
+            return false;
+        }
+        if touches(&line[4..]) {
+            return true;
+        }
+        self.more.get(&c).is_some_and(|list| {
+            list.iter().any(|&j| {
+                let (x, r) = (pos[j as usize], radii[j as usize]);
+                touches(&[x.x, x.y, x.z, r])
+            })
+        })
+    }
+
+    fn insert(&mut self, c: usize, i: usize, p: &Vec3, r: f64) {
+        let at = self.base + 8 * c;
+        let line = &mut self.slots[at..at + 8];
+        let row = [p.x, p.y, p.z, r];
+        if line[3] == 0.0 {
+            line[..4].copy_from_slice(&row);
+        } else if line[7] == 0.0 {
+            line[4..].copy_from_slice(&row);
+        } else {
+            self.more.entry(c).or_default().push(i as u32);
+        }
+    }
 }
 
 /// A renumbering of placed spheres along a Z-order (Morton) curve through cells of
