@@ -7,8 +7,8 @@
 use super::Scene;
 use crate::error::{Error, Result};
 
-/// Cells of one largest diameter the box may hold: the placement grid (a list per cell)
-/// and the neighbor grid scale with it. A dense bed needs about 1.5 per particle; more
+/// Cells of one largest diameter the box may hold: the placement grid (64 bytes per cell,
+/// taken from the system as they are written) and the neighbor grid scale with it. A dense bed needs about 1.5 per particle; more
 /// than this many per particle (with a floor for small scenes) is an almost empty box.
 pub const GRID_CELLS_PER_PARTICLE: f64 = 8.0;
 pub const MIN_GRID_CELL_LIMIT: f64 = (1u64 << 25) as f64;
