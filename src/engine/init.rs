@@ -191,11 +191,12 @@ impl PlacementGrid {
 }
 
 /// A renumbering of placed spheres along a Z-order (Morton) curve through cells of
-/// `cell` in a box of `box_size`: entry k is the placement index of the sphere that gets
-/// id k. Spheres near in space then get near ids, and the force loop, which visits pairs
-/// and adds them in id order, reads a large bed from cache instead of from anywhere in
-/// memory. A pure function of the positions, so every rank computes the same.
-pub fn number_spatially(pos: &[Vec3], box_size: Vec3, cell: f64) -> Vec<usize> {
+/// `cell` from the box's corner (the origin): entry k is the placement index of the
+/// sphere that gets id k. Spheres near in space then get near ids, and the force loop,
+/// which visits pairs and adds them in id order, reads a large bed from cache instead of
+/// from anywhere in memory. A pure function of the positions, so every rank computes the
+/// same.
+pub fn number_spatially(pos: &[Vec3], cell: f64) -> Vec<usize> {
     let cell = cell.max(1e-30);
     let key = |p: &Vec3| {
         (0..3).fold(0u64, |key, k| {
@@ -208,7 +209,7 @@ pub fn number_spatially(pos: &[Vec3], box_size: Vec3, cell: f64) -> Vec<usize> {
             key | spread_bits(c) << k
         })
     };
-    debug_assert!((0..3).all(|k| box_size[k] / cell < MORTON_MAX as f64));
+    // A side longer than MORTON_MAX cells clamps: still a relabelling, only less local.
     let mut keyed: Vec<(u64, usize)> = pos.iter().enumerate().map(|(i, p)| (key(p), i)).collect();
     keyed.sort_unstable();
     keyed.into_iter().map(|(_, i)| i).collect()
@@ -257,7 +258,7 @@ mod tests {
                 c[2] as f64 + 0.5,
             ));
         }
-        let order = number_spatially(&pos, Vec3::repeat(n as f64), 1.0);
+        let order = number_spatially(&pos, 1.0);
         let mut seen = order.clone();
         seen.sort_unstable();
         assert_eq!(seen, (0..n * n * n).collect::<Vec<_>>(), "a permutation");

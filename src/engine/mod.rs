@@ -106,7 +106,7 @@ impl Simulation {
             let pos = init::place(&radii, scene.box_size, scene.seed)?;
             if scene.spatial_ids {
                 let cell = scene.max_diameter + scene.gap_cutoff() + scene.skin;
-                let order = init::number_spatially(&pos, scene.box_size, cell);
+                let order = init::number_spatially(&pos, cell);
                 (
                     order.iter().map(|&i| radii[i]).collect(),
                     order.iter().map(|&i| pos[i]).collect(),
