@@ -182,9 +182,9 @@ impl Comm {
 
     /// All-to-all of one flat buffer, for large one-off moves: `counts[r]` consecutive
     /// values of `send` (in rank order) go to rank r. Returns what arrived, in source
-    /// order, and how many values came from each rank; `send` is freed before the receive
-    /// buffer fills, and nothing else is copied. An all-to-all counts as a message to every
-    /// other rank: it talks to all of them.
+    /// order, and how many values came from each rank. Both buffers exist during the call;
+    /// `send` is freed as soon as it has gone, and nothing else is copied. An all-to-all
+    /// counts as a message to every other rank: it talks to all of them.
     pub fn exchange_flat(&self, send: Vec<f64>, counts: &[usize]) -> (Vec<f64>, Vec<usize>) {
         if self.size == 1 {
             return (send, counts.to_vec());
