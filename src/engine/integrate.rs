@@ -4,9 +4,11 @@
 //! half kick. Velocity-dependent forces therefore see v(t+dt/2), as in LIGGGHTS, and a
 //! force is applied over one full dt split across two half kicks.
 //!
-//! The first half runs over the store here; the second half kick runs inside the force
-//! loop's per-particle pass (`forces`), right where each particle's force is summed, so
-//! that the step reads the particles once fewer. Both use [`half_kick`]: one formula.
+//! The second half kick runs inside the force loop's per-particle pass (`forces`), right
+//! where each particle's force is summed, and the next step's first half right after it,
+//! so that the step reads the particles once. The first half over the store here serves a
+//! step that no evaluation prepared (the first of a run). All use [`half_kick`] and
+//! [`drift`]: one formula each.
 
 use crate::physics::Vec3;
 use crate::state::Store;
@@ -30,6 +32,12 @@ pub fn half_kick(
     v_new
 }
 
+/// The drift of the first half step: x += dt v (v after the first half kick).
+#[inline(always)]
+pub fn drift(x: &Vec3, v_new: &Vec3, dt: f64) -> Vec3 {
+    x + dt * v_new
+}
+
 /// A particle as the first half step left it, for a caller that keeps its own copy.
 #[derive(Debug, Clone, Copy)]
 pub struct Drifted<'a> {
@@ -42,13 +50,13 @@ pub struct Drifted<'a> {
 }
 
 /// First half kick and drift of the owned particles, handing each particle's new state to
-/// `write` with its entry of `out` (at least `n_owned` long) as it goes.
+/// `write` with its item of `out` (at least `n_owned` of them) as it goes.
 #[inline(always)]
 pub fn first_half_into<T>(
     s: &mut Store,
     dt: f64,
-    out: &mut [T],
-    mut write: impl FnMut(&mut T, Drifted),
+    out: impl IntoIterator<Item = T>,
+    mut write: impl FnMut(T, Drifted),
 ) {
     let h = 0.5 * dt;
     let n = s.n_owned;
@@ -59,10 +67,10 @@ pub fn first_half_into<T>(
         .zip(s.force[..n].iter().zip(&s.torque[..n]))
         .zip(s.inv_mass[..n].iter().zip(&s.inv_inertia[..n]))
         .zip(s.radius[..n].iter().zip(&s.damp_rate[..n]))
-        .zip(&mut out[..n]);
+        .zip(out);
     for ((((((v, x), omega), (f, t)), (&inv_m, &inv_i)), (&radius, &damp_rate)), o) in rows {
         let v_new = half_kick(v, omega, f, t, h, inv_m, inv_i);
-        *x += dt * v_new;
+        *x = drift(x, &v_new, dt);
         write(
             o,
             Drifted {
@@ -77,12 +85,14 @@ pub fn first_half_into<T>(
     }
 }
 
-/// The second half kick as the force loop applies it: half of dt, and the speed above
-/// which a particle counts as moving (squared).
+/// The second half kick as the force loop applies it: half of dt, the speed above which
+/// a particle counts as moving (squared), and whether the full step goes into the store
+/// (positions, velocities, forces, torques), or only into the rows of the next step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Kick {
     pub half_dt: f64,
     pub slow2: f64,
+    pub store_full_step: bool,
 }
 
 impl Kick {
@@ -90,6 +100,7 @@ impl Kick {
         Kick {
             half_dt: 0.5 * dt,
             slow2: v_slow * v_slow,
+            store_full_step: true,
         }
     }
 }

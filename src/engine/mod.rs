@@ -70,6 +70,13 @@ pub struct Simulation {
     pub balance: Balance,
     /// Steps between reductions of the reported totals (max speed, moving particles).
     pub report_every: u64,
+    /// Whether `run`'s `on_step` may skip the steps between reports: the store then holds
+    /// the full step only after the steps something reads (each `report_every`-th, the
+    /// last of a `run`, one a signal ends, one that may reach equilibrium); in between,
+    /// the force loop keeps the state in its rows only and writes no positions,
+    /// velocities, forces or torques to the store (at a million spheres, a fifth of the
+    /// step's memory traffic). False: the store holds every step.
+    pub reports_only: bool,
     /// Where this rank's step-loop time went.
     pub timers: Timers,
     /// What this rank sent per step of the step loop (progress reports and checkpoints
@@ -231,6 +238,7 @@ impl Simulation {
             slabs,
             balance: Balance::default(),
             report_every: 1,
+            reports_only: false,
             timers: Timers::default(),
             traffic: TrafficStats::default(),
             local: LocalTotals::default(),
@@ -391,26 +399,45 @@ impl Simulation {
             }
             let sent_before = comm.traffic();
             let mut lap = Lap::start();
-            forces::first_half(&mut self.store, &mut self.scratch, &self.nlist, dt);
+            // The last step's per-particle pass made this step's first half into the
+            // force loop's rows, unless this is the first step of the run.
+            let ahead = self.scratch.take_ahead(self.nlist.generation);
+            let moved_far = match ahead {
+                Some(moved) => moved,
+                None => {
+                    forces::first_half(&mut self.store, &mut self.scratch, &self.nlist, dt);
+                    self.nlist.local_needs_rebuild(&self.store, skin)
+                }
+            };
             lap.lap(&mut self.timers.integrate);
             // One reduction carries both the rebuild decision and a pending signal.
             let signal = self
                 .stop_flag
                 .as_ref()
                 .is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed));
-            let local =
-                self.nlist.local_needs_rebuild(&self.store, skin) as u8 | (signal as u8) << 1;
+            let local = moved_far as u8 | (signal as u8) << 1;
             let flags = comm.or_bits(local);
             self.interrupted = flags & 2 != 0;
             if flags & 1 != 0 {
                 lap.lap(&mut self.timers.communication);
+                // The list build migrates and reorders the store: it takes the half step.
+                forces::commit_rows(&mut self.store, &self.scratch, None);
                 self.rebuild(comm)?;
                 lap.lap(&mut self.timers.neighbor);
             } else {
+                // Only the particles other ranks hold as ghosts need the half step in the
+                // store (the update sends it from there).
+                for list in &self.ghosts.send {
+                    forces::commit_rows(&mut self.store, &self.scratch, Some(list));
+                }
                 exchange::update_ghosts(comm, &mut self.ghosts, &mut self.store);
                 lap.lap(&mut self.timers.communication);
             }
             // The second half step is the kick inside the force loop's per-particle pass.
+            let kick = integrate::Kick {
+                store_full_step: self.store_full_step(k + 1 == n),
+                ..kick
+            };
             let fs = self.kernel.compute(
                 &p,
                 &mut self.store,
@@ -489,6 +516,21 @@ impl Simulation {
             );
         }
         Ok(())
+    }
+
+    /// Whether the step about to run must leave its full state in the store
+    /// ([`Simulation::reports_only`]); `last`: the last step of this `run`. The
+    /// equilibrium test is the one `update_equilibrium` makes after the step, without its
+    /// time condition (an extra stored step costs only time).
+    fn store_full_step(&self, last: bool) -> bool {
+        let next = self.step + 1;
+        let may_settle = self.equilibrium.reached_at.is_none()
+            && self.equilibrium.calm_steps + 1 >= self.scene.eq_hold_steps;
+        !self.reports_only
+            || last
+            || self.interrupted
+            || may_settle
+            || next % self.report_every.max(1) == 0
     }
 
     fn update_equilibrium(&mut self, moving: u64) {

@@ -25,6 +25,9 @@ pub struct NeighborList {
     /// Positions of the owned particles at the last build.
     x_at_build: Vec<Vec3>,
     pub builds: u64,
+    /// Whether the owned particles were in ascending id order at the build (the store
+    /// sorts them so): the force loop's blocks rest on it.
+    pub owned_in_id_order: bool,
     /// Unique over the process for each build (and 0 before the first), so that what a
     /// force loop derived from the pairs knows when to derive it again.
     pub generation: u64,
@@ -62,14 +65,11 @@ impl NeighborList {
         if self.x_at_build.len() != store.n_owned {
             return true;
         }
-        let lim = 0.25 * skin * skin;
+        let lim = moved_far_limit(skin);
         store.x[..store.n_owned]
             .iter()
             .zip(&self.x_at_build)
-            .any(|(x, x0)| {
-                let d2 = (x - x0).norm_squared();
-                d2 > lim || d2.is_nan()
-            })
+            .any(|(x, x0)| moved_far(x, x0, lim))
     }
 
     /// Rebuild from the store's current positions; `reach` = gap cutoff + skin.
@@ -180,9 +180,26 @@ impl NeighborList {
         self.keys = keys;
         self.history = history;
         self.x_at_build = store.x[..store.n_owned].to_vec();
+        self.owned_in_id_order = store.id[..store.n_owned].windows(2).all(|w| w[0] < w[1]);
         self.builds += 1;
         self.generation = GENERATIONS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     }
+}
+
+/// The squared displacement since the last build beyond which the list must be rebuilt:
+/// (skin / 2)².
+#[inline(always)]
+pub fn moved_far_limit(skin: f64) -> f64 {
+    0.25 * skin * skin
+}
+
+/// Whether a particle at `x`, at `x0` at the last build, needs a rebuild (`lim` from
+/// [`moved_far_limit`]); a non-finite position does too, so that the rebuild's checks
+/// report it.
+#[inline(always)]
+pub fn moved_far(x: &Vec3, x0: &Vec3, lim: f64) -> bool {
+    let d2 = (x - x0).norm_squared();
+    d2 > lim || d2.is_nan()
 }
 
 /// Histories for `new_keys` (sorted), taken from (old_keys, old_hist) where the key

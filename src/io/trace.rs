@@ -52,6 +52,11 @@ impl Tracer {
         Ok(Tracer { ids, out })
     }
 
+    /// Whether `record` reads the particles (some ids are traced).
+    pub fn is_active(&self) -> bool {
+        !self.ids.is_empty()
+    }
+
     /// The traced particles' lines for `step` (collective unless no id is traced).
     pub fn record(&mut self, comm: &Comm, step: u64, p: &Particles) {
         if self.ids.is_empty() {

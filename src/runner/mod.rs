@@ -236,6 +236,8 @@ impl<'a> Settling<'a> {
         let progress = Progress::new(n_total, scene.max_steps, sim.step);
         let last_checkpoint = Instant::now();
         let (tracer, series) = open_side_outputs(comm, &scene, out_dir, sim.step == 0)?;
+        // The steps between reports read the state only to trace particles.
+        sim.reports_only = !tracer.is_active();
         Ok(Settling {
             comm,
             sim,

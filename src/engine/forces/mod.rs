@@ -19,8 +19,16 @@
 //! loop: [`pairs::in_reach`] picks the listed pairs within the law's reach,
 //! [`pairs::evaluate`] runs the law on them LANES at a time and adds the results pair by
 //! pair in list order, [`particles::evaluate`] adds walls, gravity and rolling friction
-//! per owned particle (and there the integrator's second half kick, so that the step
-//! reads the particles once fewer).
+//! per owned particle, and there applies the integrator's second half kick and, right
+//! after it, the next step's first half (kick and drift) into the rows the next step's
+//! pair passes read: the per-particle state is then read once per step, not twice.
+//!
+//! Between steps the store holds the full step (what checkpoints, reports and the analysis
+//! read), unless the kick says no step reads it (`Kick::store_full_step`: positions,
+//! velocities, forces and torques then stay in the rows only); within a step the half step
+//! lives in the rows ([`Scratch`]). Whoever needs the
+//! half step in the store (a list build, which migrates particles; a ghost update, which
+//! sends them) takes it with [`commit_rows`] first.
 
 mod pairs;
 mod particles;
@@ -32,6 +40,7 @@ use crate::physics::registry::{self, LawSpec, LawUser};
 use crate::physics::{ContactLaw, PartContext, Vec3};
 use crate::state::Store;
 use pairs::PairConstants;
+use std::ops::Range;
 
 /// Settings of the force loop that are not part of the contact law.
 #[derive(Debug, Clone, Copy)]
@@ -74,12 +83,20 @@ pub struct Scratch {
     near_generation: u64,
     /// What does not change between list builds, per listed pair.
     pairs: PairConstants,
-    /// The particles as the pair loop reads them, and what it adds to them.
-    hot: Vec<pairs::Hot>,
+    /// The particles as the pair loop reads them (position and radius; velocity, 1/m, ω,
+    /// stability number), and what it adds to them.
+    hot_x: Vec<pairs::HotX>,
+    hot_v: Vec<pairs::HotV>,
     acc: Vec<pairs::Acc>,
-    /// The `NeighborList::generation` for which [`first_half`] wrote the owned particles'
-    /// rows of `hot` since the last evaluation (None: copy them from the store).
+    /// The `NeighborList::generation` for which a first half step wrote the owned
+    /// particles' rows since the last evaluation (None: copy them from the store).
     rows_of: Option<u64>,
+    /// Set by an evaluation that kicked: the rows hold the next step's first half for this
+    /// `NeighborList::generation`, and whether an owned particle then moved far enough
+    /// from where it was at the list build to need a rebuild.
+    ahead: Option<(u64, bool)>,
+    /// The blocks of the last evaluation (kept for their memory).
+    blocks: Vec<Block>,
     /// Leading entries of `acc` known to be zero (the per-particle pass clears what it read).
     acc_clean: usize,
     /// Per owned particle, the stability number dt·Σc/m of an evaluation that must not
@@ -106,18 +123,53 @@ pub struct Breakdown {
     pub pair_normal: Vec<((u64, u64), f64)>,
 }
 
-/// The integrator's first half step (kick and drift of the owned particles), writing each
-/// particle's row for the next force evaluation as it goes: that evaluation then copies
-/// only the ghosts' rows, unless a list build in between reordered the particles.
+impl Scratch {
+    /// If the last evaluation already made this step's first half (for the list of
+    /// `generation`): whether an owned particle moved far enough to need a rebuild. The
+    /// step then skips [`first_half`]. Taken once.
+    pub fn take_ahead(&mut self, generation: u64) -> Option<bool> {
+        self.ahead.take().filter(|a| a.0 == generation).map(|a| a.1)
+    }
+}
+
+/// The integrator's first half step over the store (kick and drift of the owned
+/// particles), writing each particle's rows for the next force evaluation as it goes:
+/// that evaluation then copies only the ghosts' rows, unless a list build in between
+/// reordered the particles. Needed only where the last evaluation did not make it
+/// ([`Scratch::take_ahead`]): the first step of a run, or after a frozen evaluation.
 pub fn first_half(store: &mut Store, scratch: &mut Scratch, nl: &NeighborList, dt: f64) {
     let n = store.n_owned;
-    if scratch.hot.len() < n {
-        scratch.hot.resize(n, pairs::Hot::default());
-    }
-    integrate::first_half_into(store, dt, &mut scratch.hot, |row, d| {
-        *row = pairs::Hot::new(d.x, d.radius, d.v, d.inv_mass, d.omega, d.damp_rate)
+    scratch
+        .hot_x
+        .resize(n.max(scratch.hot_x.len()), pairs::HotX::default());
+    scratch
+        .hot_v
+        .resize(n.max(scratch.hot_v.len()), pairs::HotV::default());
+    let rows = scratch.hot_x.iter_mut().zip(scratch.hot_v.iter_mut());
+    integrate::first_half_into(store, dt, rows, |(hx, hv), d| {
+        *hx = pairs::HotX::new(d.x, d.radius);
+        *hv = pairs::HotV::new(d.v, d.inv_mass, d.omega, d.damp_rate);
     });
     scratch.rows_of = Some(nl.generation);
+    scratch.ahead = None;
+}
+
+/// Put the half step the rows hold (position, velocity, angular velocity) into the store,
+/// for the owned particles `which` (all if None): a list build and a ghost update read the
+/// store. The per-particle pass later overwrites them with the full step.
+pub fn commit_rows(store: &mut Store, scratch: &Scratch, which: Option<&[u32]>) {
+    if scratch.rows_of.is_none() {
+        return;
+    }
+    let mut put = |k: usize| {
+        store.x[k] = scratch.hot_x[k].x();
+        store.v[k] = scratch.hot_v[k].v();
+        store.omega[k] = scratch.hot_v[k].omega();
+    };
+    match which {
+        Some(list) => list.iter().for_each(|&k| put(k as usize)),
+        None => (0..store.n_owned).for_each(put),
+    }
 }
 
 /// Evaluate all forces and torques on the owned particles, then apply `kick` (the second
@@ -145,24 +197,116 @@ pub fn compute<L: ContactLaw>(
         b.contact = vec![Vec3::zeros(); n];
     }
     let frozen_history = breakdown.is_some();
+    // Whatever the rows held ahead is used up (or overwritten) by this evaluation.
+    scratch.ahead = None;
     scratch.pairs.update(nl, store, law.gap_cutoff());
-    pairs::in_reach::<L::History>(nl, store, scratch, frozen_history);
+    pairs::load_rows(store, scratch, nl.generation);
+    if p.walls {
+        particles::near_walls::<L::History>(law, p, store, scratch, nl, frozen_history);
+    }
     lap.lap(&mut timers.pairs_reach);
     let mut stats = ForceStats::default();
-    pairs::load_rows(store, scratch, nl.generation);
-    pairs::evaluate(
-        law,
-        p,
-        store,
-        nl,
-        scratch,
-        breakdown.as_deref_mut(),
-        &mut stats,
-    );
-    lap.lap(&mut timers.pairs_law);
-    particles::evaluate(law, p, store, scratch, kick, breakdown, &mut stats, nl);
-    lap.lap(&mut timers.particles);
+    let mut moved = false;
+    scratch.n_active = 0;
+    let mut plan = std::mem::take(&mut scratch.blocks);
+    plan_blocks(&mut plan, store, nl, &scratch.walls, kick.is_some());
+    for b in &plan {
+        let first_active = scratch.n_active;
+        if plan.len() > 1 {
+            pairs::prefetch_block(scratch, b.owned.clone());
+        }
+        pairs::in_reach::<L::History>(nl, scratch, b.pairs.clone(), frozen_history);
+        lap.lap(&mut timers.pairs_reach);
+        let active = first_active..scratch.n_active;
+        let b_pairs = breakdown.as_deref_mut();
+        pairs::evaluate(law, p, store, nl, scratch, active, b_pairs, &mut stats);
+        lap.lap(&mut timers.pairs_law);
+        let b_walls = breakdown.as_deref_mut();
+        let (owned, walls) = (b.owned.clone(), b.walls.clone());
+        moved |= particles::evaluate(
+            law, p, store, scratch, kick, b_walls, &mut stats, nl, owned, walls,
+        );
+        lap.lap(&mut timers.particles);
+    }
+    scratch.blocks = plan;
+    scratch.acc_clean = store.n_owned;
+    if kick.is_some() {
+        scratch.rows_of = Some(nl.generation);
+        scratch.ahead = Some((nl.generation, moved));
+    }
     stats
+}
+
+/// Owned particles per block of the kicked evaluation: their rows and sums (160 bytes
+/// each) then stay within a core's L2 cache between the three passes.
+const BLOCK: usize = 1024;
+
+/// A block of the evaluation: owned particles, and the listed pairs and wall contacts to
+/// evaluate before their per-particle pass.
+#[derive(Debug, Clone, Default)]
+struct Block {
+    owned: Range<usize>,
+    pairs: Range<usize>,
+    walls: Range<usize>,
+}
+
+/// The evaluation in blocks of owned particles, into `plan`, so that what the pair passes
+/// read of a particle is still in cache when its per-particle pass reads it again (at a
+/// million spheres, nothing of a whole pass is). A block takes the listed pairs whose
+/// lower id is below the next block's first id: every pair of its particles comes before
+/// their per-particle pass, and no later pair reads a particle of an earlier block, whose
+/// rows that pass has overwritten with the next half step. Pairs, walls and particles keep
+/// their order, so the sums are the same bits as in one block. One block unless `kick`,
+/// or if the owned particles are not in id order (the list build says). `walls`: the
+/// wall contacts in reach, by particle.
+fn plan_blocks(
+    plan: &mut Vec<Block>,
+    store: &Store,
+    nl: &NeighborList,
+    walls: &[(u32, u32)],
+    kick: bool,
+) {
+    let n = store.n_owned;
+    let size = if kick && nl.owned_in_id_order {
+        BLOCK
+    } else {
+        n.max(1)
+    };
+    plan.clear();
+    let (mut lo, mut pair_at, mut wall_at) = (0, 0, 0);
+    loop {
+        let hi = (lo + size).min(n);
+        let pair_end = if hi < n {
+            let id = store.id[hi];
+            partition_from(&nl.keys, pair_at, |k| k.0 < id)
+        } else {
+            nl.pairs.len()
+        };
+        let wall_end = partition_from(walls, wall_at, |w| (w.0 as usize) < hi);
+        plan.push(Block {
+            owned: lo..hi,
+            pairs: pair_at..pair_end,
+            walls: wall_at..wall_end,
+        });
+        if hi == n {
+            break;
+        }
+        (lo, pair_at, wall_at) = (hi, pair_end, wall_end);
+    }
+}
+
+/// The first index from `from` on where `pred` is false, `pred` being true on a prefix of
+/// `s`: an exponential search from `from`, then a binary one, so that a boundary d
+/// entries ahead costs O(log d) nearby reads, not O(log len) reads all over the array.
+fn partition_from<T>(s: &[T], from: usize, pred: impl Fn(&T) -> bool) -> usize {
+    let (mut lo, mut hi, mut step) = (from, from, 1);
+    while hi < s.len() && pred(&s[hi]) {
+        lo = hi + 1;
+        hi = from + step;
+        step *= 2;
+    }
+    let hi = hi.min(s.len());
+    lo + s[lo..hi].partition_point(pred)
 }
 
 /// Call `reset` on each contact of `candidates` that is not in `now` (both sorted): the
@@ -226,4 +370,21 @@ impl LawUser for Kernel<()> {
 /// The force loop compiled for the parts of `spec`.
 pub fn kernel(spec: &LawSpec, c: &PartContext) -> Box<dyn ForceKernel> {
     registry::build::<Kernel<()>>(spec, c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::partition_from;
+
+    #[test]
+    fn partition_from_finds_the_end_of_the_prefix_from_any_start() {
+        let s: Vec<u32> = (0..1000).collect();
+        for end in [0u32, 1, 2, 3, 7, 8, 9, 500, 999, 1000] {
+            for from in [0, 1, 5, end.saturating_sub(1), end] {
+                let from = from.min(end) as usize;
+                assert_eq!(partition_from(&s, from, |&v| v < end), end as usize);
+            }
+        }
+        assert_eq!(partition_from(&[] as &[u32], 0, |_| true), 0);
+    }
 }

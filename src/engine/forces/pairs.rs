@@ -5,6 +5,7 @@ use super::{Breakdown, ForceParams, ForceStats, Scratch};
 use crate::engine::NeighborList;
 use crate::physics::{ContactLaw, Dashpot, Geom, History, Real, Vec3, F4, LANES, V3};
 use crate::state::Store;
+use std::ops::Range;
 
 /// Per listed pair, from the radii and masses (fixed between list builds): the square of
 /// the law's reach R_i + R_j + gap cutoff, R* and m*. Computed with the operations the
@@ -40,8 +41,8 @@ impl PairConstants {
     }
 }
 
-/// The listed pairs within the law's reach, in list order, into the first
-/// `scratch.n_active` entries of `scratch.active`. The others are out of contact: their
+/// The listed pairs of `range` within the law's reach, in list order, appended to the
+/// first `scratch.n_active` entries of `scratch.active`. The others are out of contact: their
 /// histories are reset, which is needed only for pairs that were in reach at the last
 /// step (`scratch.was_near`; a pair out of reach keeps a zero history), or for any pair
 /// after a list build. The test is branch-free (whether a pair is in reach is a coin toss
@@ -49,18 +50,22 @@ impl PairConstants {
 #[inline(never)]
 pub(super) fn in_reach<H: History>(
     nl: &mut NeighborList,
-    store: &Store,
     scratch: &mut Scratch,
+    range: Range<usize>,
     frozen_history: bool,
 ) {
-    let x = &store.x[..];
+    // The positions of this step: the rows (the store may still hold the last full step).
+    let x = &scratch.hot_x[..];
     let n_pairs = nl.pairs.len();
     let active = &mut scratch.active;
     // One spare entry: each pair is written at the count so far, then counted or not.
     active.resize(n_pairs + 1, 0);
-    let pairs = nl.pairs.iter().zip(&scratch.pairs.reach2);
+    let first = range.start;
+    let pairs = nl.pairs[range.clone()]
+        .iter()
+        .zip(&scratch.pairs.reach2[range.clone()]);
     let hw = H::WIDTH;
-    let mut n = 0;
+    let mut n = scratch.n_active;
     // Partner j is anywhere in memory (ids are not spatial): its position is asked for
     // PREFETCH_PAIRS pairs ahead, so that a large bed's cache misses overlap.
     let ahead = |k: usize| {
@@ -69,9 +74,9 @@ pub(super) fn in_reach<H: History>(
         }
     };
     if hw == 0 || frozen_history {
-        for (k, (&(i, j), &reach2)) in pairs.enumerate() {
+        for (k, (&(i, j), &reach2)) in (first..).zip(pairs) {
             ahead(k);
-            let near = (x[i as usize] - x[j as usize]).norm_squared() < reach2;
+            let near = (x[i as usize].x() - x[j as usize].x()).norm_squared() < reach2;
             active[n] = k as u32;
             n += near as usize;
         }
@@ -86,9 +91,9 @@ pub(super) fn in_reach<H: History>(
         was_near.resize(n_pairs, 1);
     }
     let history = &mut nl.history;
-    for (k, ((&(i, j), &reach2), was)) in pairs.zip(was_near.iter_mut()).enumerate() {
+    for (k, ((&(i, j), &reach2), was)) in (first..).zip(pairs.zip(&mut was_near[range])) {
         ahead(k);
-        let near = ((x[i as usize] - x[j as usize]).norm_squared() < reach2) as u8;
+        let near = ((x[i as usize].x() - x[j as usize].x()).norm_squared() < reach2) as u8;
         active[n] = k as u32;
         n += near as usize;
         // As integers, so that the coin toss `near` is not compiled into a branch.
@@ -101,6 +106,16 @@ pub(super) fn in_reach<H: History>(
         *was = near;
     }
     scratch.n_active = n;
+}
+
+/// Ask for the rows and sums of the owned particles `owned` (a block): the per-particle
+/// pass reads all of them after the pair passes, which reach them in no order the
+/// hardware prefetcher could follow. Streamed in first, they are in cache for both.
+pub(super) fn prefetch_block(scratch: &Scratch, owned: Range<usize>) {
+    for k in owned {
+        prefetch(&scratch.hot_v[k]);
+        prefetch(&scratch.acc[k]);
+    }
 }
 
 /// How many pairs ahead the partner's data is prefetched: about a DRAM latency of loop
@@ -121,17 +136,53 @@ fn prefetch<T>(v: &T) {
     let _ = v;
 }
 
-/// What the law reads of a particle, in one row (two cache lines): a pair's gathers
-/// touch two rows instead of six columns of the store. Copied from the store each step.
+/// A particle's position and radius as the pair passes read them: 32 bytes, two to a
+/// cache line, so that the reach scan streams little more than the position column.
 #[derive(Debug, Clone, Copy, Default)]
 #[repr(C, align(32))]
-pub(super) struct Hot {
-    /// x, y, z, radius.
-    x_r: [f64; 4],
+pub(super) struct HotX(pub(super) [f64; 4]);
+
+impl HotX {
+    #[inline(always)]
+    pub(super) fn new(x: &Vec3, radius: f64) -> HotX {
+        HotX([x[0], x[1], x[2], radius])
+    }
+
+    #[inline(always)]
+    pub(super) fn x(&self) -> Vec3 {
+        Vec3::new(self.0[0], self.0[1], self.0[2])
+    }
+}
+
+/// The rest of what the law reads of a particle, in one cache line: a pair's gathers touch
+/// two lines per particle (with [`HotX`]) instead of six columns of the store.
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(64))]
+pub(super) struct HotV {
     /// v, 1/m.
-    v_im: [f64; 4],
+    pub(super) v_im: [f64; 4],
     /// ω, the stability number dt·Σc/m of the last step.
-    w_s: [f64; 4],
+    pub(super) w_s: [f64; 4],
+}
+
+impl HotV {
+    #[inline(always)]
+    pub(super) fn new(v: &Vec3, inv_mass: f64, omega: &Vec3, s: f64) -> HotV {
+        HotV {
+            v_im: [v[0], v[1], v[2], inv_mass],
+            w_s: [omega[0], omega[1], omega[2], s],
+        }
+    }
+
+    #[inline(always)]
+    pub(super) fn v(&self) -> Vec3 {
+        Vec3::new(self.v_im[0], self.v_im[1], self.v_im[2])
+    }
+
+    #[inline(always)]
+    pub(super) fn omega(&self) -> Vec3 {
+        Vec3::new(self.w_s[0], self.w_s[1], self.w_s[2])
+    }
 }
 
 /// What the pairs add to a particle, in one cache line: force, dashpot coefficient,
@@ -150,40 +201,38 @@ impl Acc {
     }
 }
 
-impl Hot {
-    pub(super) fn new(x: &Vec3, radius: f64, v: &Vec3, inv_mass: f64, omega: &Vec3, s: f64) -> Hot {
-        let row = |v: &Vec3, w: f64| [v[0], v[1], v[2], w];
-        Hot {
-            x_r: row(x, radius),
-            v_im: row(v, inv_mass),
-            w_s: row(omega, s),
-        }
-    }
-
-    fn of(store: &Store, k: usize) -> Hot {
-        Hot::new(
-            &store.x[k],
-            store.radius[k],
+/// Particle `k`'s rows as the store holds it.
+fn rows_of(store: &Store, k: usize) -> (HotX, HotV) {
+    (
+        HotX::new(&store.x[k], store.radius[k]),
+        HotV::new(
             &store.v[k],
             store.inv_mass[k],
             &store.omega[k],
             store.damp_rate[k],
-        )
-    }
+        ),
+    )
 }
 
-/// [`Hot`] rows and zeroed accumulators for every particle held. The owned particles'
-/// rows are copied only if the first half step did not write them for this list
-/// (`scratch.rows_of`); accumulators only where the last per-particle pass did not clear
-/// them (`scratch.acc_clean`). Either way the rows are the store's values.
+/// Rows ([`HotX`], [`HotV`]) and zeroed accumulators for every particle held. The owned
+/// particles' rows are copied from the store only if no half step wrote them for this
+/// list (`scratch.rows_of`): the rows then hold the half step and the store may still
+/// hold the last full step. Accumulators are zeroed only where the last per-particle pass
+/// did not clear them (`scratch.acc_clean`).
 pub(super) fn load_rows(store: &Store, scratch: &mut Scratch, generation: u64) {
     let n = store.len();
-    let fresh = scratch.rows_of == Some(generation) && scratch.hot.len() >= store.n_owned;
+    let fresh = scratch.rows_of == Some(generation)
+        && scratch.hot_x.len() >= store.n_owned
+        && scratch.hot_v.len() >= store.n_owned;
     let from = if fresh { store.n_owned } else { 0 };
     scratch.rows_of = None;
-    let hot = &mut scratch.hot;
-    hot.truncate(from);
-    hot.extend((from..n).map(|k| Hot::of(store, k)));
+    scratch.hot_x.truncate(from);
+    scratch.hot_v.truncate(from);
+    for k in from..n {
+        let (hx, hv) = rows_of(store, k);
+        scratch.hot_x.push(hx);
+        scratch.hot_v.push(hv);
+    }
     let acc = &mut scratch.acc;
     acc.truncate(scratch.acc_clean.min(n));
     acc.resize(n, Acc::default());
@@ -192,22 +241,24 @@ pub(super) fn load_rows(store: &Store, scratch: &mut Scratch, generation: u64) {
 
 /// A group of four rows as lanes: a vector and a number (a 4×4 transpose).
 #[inline(always)]
-fn gather(rows: &[&Hot; LANES], group: impl Fn(&Hot) -> &[f64; 4]) -> (V3<F4>, F4) {
+fn gather<R>(rows: &[&R; LANES], group: impl Fn(&R) -> &[f64; 4]) -> (V3<F4>, F4) {
     let g = rows.map(group);
     let [x, y, z, w]: [F4; 4] = std::array::from_fn(|c| F4(std::array::from_fn(|l| g[l][c])));
     (V3::new(x, y, z), w)
 }
 
-/// The law on the pairs in reach, LANES at a time; the results are then added pair by
-/// pair in list order, so every particle sums its contacts in the same order as one at a
-/// time.
+/// The law on the pairs in reach (`active`: entries of `scratch.active`), LANES at a time;
+/// the results are then added pair by pair in list order, so every particle sums its
+/// contacts in the same order as one at a time.
 #[inline(never)]
+#[allow(clippy::too_many_arguments)]
 pub(super) fn evaluate<L: ContactLaw>(
     law: &L,
     p: &ForceParams,
     store: &mut Store,
     nl: &mut NeighborList,
     scratch: &mut Scratch,
+    active: Range<usize>,
     mut breakdown: Option<&mut Breakdown>,
     stats: &mut ForceStats,
 ) {
@@ -215,24 +266,24 @@ pub(super) fn evaluate<L: ContactLaw>(
     let frozen_history = breakdown.is_some();
     let owned = store.n_owned;
     let Scratch {
-        active,
-        n_active,
+        active: all_active,
         pairs: consts,
-        hot,
+        hot_x,
+        hot_v,
         acc,
         ..
     } = scratch;
     let zero = F4::splat(0.0);
     let up = V3::new(zero, zero, F4::splat(1.0));
-    let active = &active[..*n_active];
+    let active = &all_active[active];
     for (c, chunk) in active.chunks(LANES).enumerate() {
         // The rows of both particles PREFETCH_PAIRS pairs ahead: j is anywhere, and the
         // pairs in reach are too sparse in i for the hardware prefetcher to follow.
         for &k in active.iter().skip(c * LANES + PREFETCH_PAIRS).take(LANES) {
             let (i, j) = nl.pairs[k as usize];
             for p in [i as usize, j as usize] {
-                prefetch(&hot[p]);
-                prefetch(&hot[p].w_s);
+                prefetch(&hot_x[p]);
+                prefetch(&hot_v[p]);
                 prefetch(&acc[p]);
             }
         }
@@ -241,8 +292,9 @@ pub(super) fn evaluate<L: ContactLaw>(
         let ks: [usize; LANES] = std::array::from_fn(|l| chunk[l.min(m - 1)] as usize);
         let is = ks.map(|k| nl.pairs[k].0 as usize);
         let js = ks.map(|k| nl.pairs[k].1 as usize);
-        let (hi, hj) = (is.map(|i| &hot[i]), js.map(|j| &hot[j]));
-        let ((xi, ri), (xj, rj)) = (gather(&hi, |h| &h.x_r), gather(&hj, |h| &h.x_r));
+        let (xri, xrj) = (is.map(|i| &hot_x[i]), js.map(|j| &hot_x[j]));
+        let ((xi, ri), (xj, rj)) = (gather(&xri, |h| &h.0), gather(&xrj, |h| &h.0));
+        let (hi, hj) = (is.map(|i| &hot_v[i]), js.map(|j| &hot_v[j]));
         let ((vi, inv_mi), (vj, inv_mj)) = (gather(&hi, |h| &h.v_im), gather(&hj, |h| &h.v_im));
         let ((wi, si), (wj, sj)) = (gather(&hi, |h| &h.w_s), gather(&hj, |h| &h.w_s));
         let d = xi - xj;

@@ -1,13 +1,15 @@
 //! Per owned particle, after its pairs: the six walls (their contacts evaluated LANES at
-//! a time), gravity, rolling friction, the particle's dashpot stability number, and the
-//! integrator's second half kick.
+//! a time), gravity, rolling friction, the particle's dashpot stability number, the
+//! integrator's second half kick, and the next step's first half into the rows.
 
-use super::pairs::Acc;
+use super::pairs::{Acc, HotV, HotX};
 use super::{Breakdown, ForceParams, ForceStats, Scratch};
-use crate::engine::integrate::{half_kick, Kick, Speeds};
+use crate::engine::integrate::{drift, half_kick, Kick};
+use crate::engine::neighbor::{moved_far, moved_far_limit};
 use crate::engine::NeighborList;
 use crate::physics::{ContactLaw, Dashpot, Geom, History, Real, Vec3, F4, LANES, V3};
 use crate::state::{Store, N_WALLS};
+use std::ops::Range;
 
 /// Surface gaps to the walls x-, x+, y-, y+, z-, z+ (wall w: axis w / 2, the low wall,
 /// normal +axis, for even w).
@@ -23,9 +25,14 @@ fn wall_gaps(x: &Vec3, r: f64, size: &Vec3) -> [f64; N_WALLS] {
     })
 }
 
-/// Walls (added to the pairs' sums in `scratch.acc`), then per owned particle its force
+/// For the owned particles `owned`: their wall contacts (`walls`: entries of
+/// `scratch.walls`, added to the pairs' sums in `scratch.acc`), then per particle its force
 /// and torque into the store: the sums, gravity, rolling friction, and the stability
-/// number; then `kick`, if given. The sums read are cleared for the next evaluation.
+/// number. With `kick`, the particle's full step goes to the store (the second half kick
+/// of the half step the rows hold) and the next step's first half to its rows, so that the
+/// next step does not read the store again ([`Scratch::take_ahead`]); returns whether one
+/// of them then lies more than skin / 2 from where it was at the list build. The sums
+/// read are cleared for the next evaluation.
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn evaluate<L: ContactLaw>(
@@ -37,47 +44,157 @@ pub(super) fn evaluate<L: ContactLaw>(
     breakdown: Option<&mut Breakdown>,
     stats: &mut ForceStats,
     nl: &NeighborList,
-) {
+    owned: Range<usize>,
+    walls_in_reach: Range<usize>,
+) -> bool {
     let frozen_history = breakdown.is_some();
     if p.walls {
-        near_walls::<L::History>(law, p, store, scratch, nl, frozen_history);
-        walls(law, p, store, scratch, breakdown, stats);
+        walls(law, p, store, scratch, breakdown, stats, walls_in_reach);
     }
-    let n = store.n_owned;
+    if let Some(k) = kick {
+        return step_and_half(law, p, store, scratch, k, nl, stats, owned);
+    }
     // The stability numbers go to the store, or aside when the state must not change.
     let numbers = if frozen_history {
-        scratch.damp_number.resize(n, 0.0);
-        &mut scratch.damp_number[..n]
+        scratch.damp_number.resize(store.n_owned, 0.0);
+        &mut scratch.damp_number[owned.clone()]
     } else {
-        &mut store.damp_rate[..n]
+        &mut store.damp_rate[owned.clone()]
     };
-    let mut speeds = Speeds::default();
-    let rows = scratch.acc[..n]
+    let rows = scratch.acc[owned.clone()]
         .iter_mut()
-        .zip(&mut store.force[..n])
-        .zip(&mut store.torque[..n])
+        .zip(&scratch.hot_v[owned.clone()])
+        .zip(
+            store.force[owned.clone()]
+                .iter_mut()
+                .zip(&mut store.torque[owned.clone()]),
+        )
         .zip(numbers.iter_mut())
-        .zip(store.mass[..n].iter().zip(&store.inv_mass[..n]))
-        .zip(store.omega[..n].iter_mut().zip(&store.inv_inertia[..n]))
-        .zip(&mut store.v[..n]);
-    for ((((((sum, force), torque), s), (&m, &inv_m)), (omega, &inv_i)), v) in rows {
-        let a = &sum.0;
-        *force = Vec3::new(a[0], a[1], a[2]) + m * p.gravity;
-        let mut t = Vec3::new(a[4], a[5], a[6]);
-        if L::ROLLING && a[7] > 0.0 {
-            t -= law.rolling_torque(a[7], *omega, inv_i, p.dt);
-        }
-        *torque = t;
-        *s = p.dt * a[3] * inv_m;
+        .zip(
+            store.mass[owned.clone()]
+                .iter()
+                .zip(&store.inv_mass[owned.clone()]),
+        )
+        .zip(&store.inv_inertia[owned]);
+    for (((((sum, hv), (force, torque)), s), (&m, &inv_m)), &inv_i) in rows {
+        (*force, *torque, *s) = sums_to_force(law, p, sum, m, inv_m, inv_i, hv.omega());
         *sum = Acc::default();
-        if let Some(k) = kick {
-            let v_new = half_kick(v, omega, force, torque, k.half_dt, inv_m, inv_i);
-            speeds.add(&v_new, k.slow2);
+    }
+    stats.max_damp_number = largest(numbers, stats.max_damp_number);
+    false
+}
+
+/// A particle's force, torque and stability number from its sums (cleared after): gravity
+/// added, rolling friction from the sums' rolling load and ω.
+#[inline(always)]
+fn sums_to_force<L: ContactLaw>(
+    law: &L,
+    p: &ForceParams,
+    sum: &Acc,
+    m: f64,
+    inv_m: f64,
+    inv_i: f64,
+    omega: Vec3,
+) -> (Vec3, Vec3, f64) {
+    let a = &sum.0;
+    let force = Vec3::new(a[0], a[1], a[2]) + m * p.gravity;
+    let mut t = Vec3::new(a[4], a[5], a[6]);
+    if L::ROLLING && a[7] > 0.0 {
+        t -= law.rolling_torque(a[7], omega, inv_i, p.dt);
+    }
+    (force, t, p.dt * a[3] * inv_m)
+}
+
+/// The per-particle pass of a step: force, torque and stability number into the store,
+/// then the second half kick of the half step in the rows (the full step into the store's
+/// x, v, ω), then the next step's first half kick and drift into the rows, for the owned
+/// particles `owned`. Unless `kick.store_full_step`, only the stability number goes to
+/// the store. Returns whether one of them then lies more than skin / 2 from where
+/// it was at the list build.
+#[allow(clippy::too_many_arguments)]
+fn step_and_half<L: ContactLaw>(
+    law: &L,
+    p: &ForceParams,
+    store: &mut Store,
+    scratch: &mut Scratch,
+    kick: Kick,
+    nl: &NeighborList,
+    stats: &mut ForceStats,
+    owned: Range<usize>,
+) -> bool {
+    let (h, dt) = (kick.half_dt, p.dt);
+    let x_at_build = nl.positions_at_build();
+    let lim = moved_far_limit(p.skin);
+    // Before the first list build there is nothing to compare with: rebuild.
+    let mut moved = x_at_build.len() != store.n_owned;
+    let speeds = &mut stats.speeds;
+    // The largest stability number as `largest` finds it (NaN ignored; the numbers are
+    // >= +0, so the order does not matter), taken here rather than by reading the column
+    // again.
+    let mut damp_max = stats.max_damp_number;
+    let Store {
+        mass,
+        inv_mass,
+        inv_inertia,
+        x,
+        v,
+        omega,
+        force,
+        torque,
+        damp_rate,
+        ..
+    } = store;
+    let o = owned;
+    let rows = scratch.acc[o.clone()]
+        .iter_mut()
+        .zip(
+            scratch.hot_x[o.clone()]
+                .iter_mut()
+                .zip(&mut scratch.hot_v[o.clone()]),
+        )
+        .zip(force[o.clone()].iter_mut().zip(&mut torque[o.clone()]))
+        .zip(&mut damp_rate[o.clone()])
+        .zip(
+            mass[o.clone()]
+                .iter()
+                .zip(&inv_mass[o.clone()])
+                .zip(&inv_inertia[o.clone()]),
+        )
+        .zip(
+            x[o.clone()]
+                .iter_mut()
+                .zip(&mut v[o.clone()])
+                .zip(&mut omega[o.clone()]),
+        );
+    for (k, (((((sum, (hx, hv)), (f_out, t_out)), s_out), ((&m, &inv_m), &inv_i)), ((x, v), w))) in
+        o.zip(rows)
+    {
+        let (mut v_half, mut w_half, x_now) = (hv.v(), hv.omega(), hx.x());
+        let (f, t, s) = sums_to_force(law, p, sum, m, inv_m, inv_i, w_half);
+        *sum = Acc::default();
+        // The stability number always: the walls and a list build's rows read it.
+        *s_out = s;
+        if kick.store_full_step {
+            (*f_out, *t_out) = (f, t);
+        }
+        damp_max = if s > damp_max { s } else { damp_max };
+        // The full step: second half kick.
+        let v_new = half_kick(&mut v_half, &mut w_half, &f, &t, h, inv_m, inv_i);
+        speeds.add(&v_new, kick.slow2);
+        if kick.store_full_step {
+            (*x, *v, *w) = (x_now, v_new, w_half);
+        }
+        // The next step's first half, from the same values the store now holds.
+        let v_next = half_kick(&mut v_half, &mut w_half, &f, &t, h, inv_m, inv_i);
+        let x_next = drift(&x_now, &v_next, dt);
+        *hx = HotX::new(&x_next, hx.0[3]);
+        *hv = HotV::new(&v_next, inv_m, &w_half, s);
+        if let Some(x0) = x_at_build.get(k) {
+            moved |= moved_far(&x_next, x0, lim);
         }
     }
-    scratch.acc_clean = n;
-    stats.max_damp_number = largest(numbers, stats.max_damp_number);
-    stats.speeds = speeds;
+    stats.max_damp_number = damp_max;
+    moved
 }
 
 /// The largest of `start` and the numbers in `s`, NaN ignored as by `f64::max` (the
@@ -100,7 +217,7 @@ fn largest(s: &[f64], start: f64) -> f64 {
 /// `scratch.walls`. The histories of the others are reset: needed only for the contacts
 /// near the step before (a wall out of reach keeps a zero history), or for every wall
 /// after a list build (it reorders the particles).
-fn near_walls<H: History>(
+pub(super) fn near_walls<H: History>(
     law: &impl ContactLaw,
     p: &ForceParams,
     store: &mut Store,
@@ -131,7 +248,8 @@ fn near_walls<H: History>(
     near.clear();
     for &k in &scratch.wall_candidates {
         let k = k as usize;
-        let gaps = wall_gaps(&store.x[k], store.radius[k], &p.box_size);
+        let row = &scratch.hot_x[k];
+        let gaps = wall_gaps(&row.x(), row.0[3], &p.box_size);
         // Branch-free test first: many candidates are not within reach of any wall.
         if gaps.iter().fold(true, |far, &g| far & (g >= wall_cut)) {
             continue;
@@ -164,8 +282,8 @@ fn near_walls<H: History>(
     }
 }
 
-/// The law on the wall contacts, LANES at a time, added contact by contact in order (by
-/// particle, then wall x-, x+, y-, y+, z-, z+).
+/// The law on the wall contacts `in_reach` (entries of `scratch.walls`), LANES at a time,
+/// added contact by contact in order (by particle, then wall x-, x+, y-, y+, z-, z+).
 fn walls<L: ContactLaw>(
     law: &L,
     p: &ForceParams,
@@ -173,14 +291,19 @@ fn walls<L: ContactLaw>(
     scratch: &mut Scratch,
     mut breakdown: Option<&mut Breakdown>,
     stats: &mut ForceStats,
+    in_reach: Range<usize>,
 ) {
     let hw = L::History::WIDTH;
     let frozen_history = breakdown.is_some();
     let Scratch {
-        acc, walls: near, ..
+        acc,
+        walls: near,
+        hot_x,
+        hot_v,
+        ..
     } = scratch;
     let zero = F4::splat(0.0);
-    for chunk in near.chunks(LANES) {
+    for chunk in near[in_reach].chunks(LANES) {
         let m = chunk.len();
         // A short last chunk repeats its last contact in the spare lanes (results dropped).
         let c: [(usize, usize); LANES] = std::array::from_fn(|l| {
@@ -189,7 +312,7 @@ fn walls<L: ContactLaw>(
         });
         let lanes = |column: &[f64]| F4(c.map(|(k, _)| column[k]));
         let r = lanes(&store.radius);
-        let gap = F4(c.map(|(k, w)| wall_gaps(&store.x[k], store.radius[k], &p.box_size)[w]));
+        let gap = F4(c.map(|(k, w)| wall_gaps(&hot_x[k].x(), hot_x[k].0[3], &p.box_size)[w]));
         let mut nrm = V3::<F4>::zeros();
         for (l, &(_, w)) in c.iter().enumerate() {
             let mut n = Vec3::zeros();
@@ -204,8 +327,8 @@ fn walls<L: ContactLaw>(
         let mut v = V3::<F4>::zeros();
         let mut omega = V3::<F4>::zeros();
         for (l, &(k, _)) in c.iter().enumerate() {
-            v.set_lane(l, store.v[k].into());
-            omega.set_lane(l, store.omega[k].into());
+            v.set_lane(l, hot_v[k].v().into());
+            omega.set_lane(l, hot_v[k].omega().into());
         }
         let g = Geom {
             n: nrm,
