@@ -184,7 +184,8 @@ fn step_and_half<L: ContactLaw>(
         if kick.store_full_step {
             (*x, *v, *w) = (x_now, v_new, w_half);
         }
-        // The next step's first half, from the same values the store now holds.
+        // The next step's first half, from the full step (what the store holds when it
+        // is written).
         let v_next = half_kick(&mut v_half, &mut w_half, &f, &t, h, inv_m, inv_i);
         let x_next = drift(&x_now, &v_next, dt);
         *hx = HotX::new(&x_next, hx.0[3]);
