@@ -66,8 +66,8 @@ pub(super) fn in_reach<H: History>(
         .zip(&scratch.pairs.reach2[range.clone()]);
     let hw = H::WIDTH;
     let mut n = scratch.n_active;
-    // Partner j is anywhere in memory (ids are not spatial): its position is asked for
-    // PREFETCH_PAIRS pairs ahead, so that a large bed's cache misses overlap.
+    // Partner j may be anywhere in memory (with ids as placed, always): its position is
+    // asked for PREFETCH_PAIRS pairs ahead, so that a large bed's cache misses overlap.
     let ahead = |k: usize| {
         if let Some(&(_, j)) = nl.pairs.get(k + PREFETCH_PAIRS) {
             prefetch(&x[j as usize]);
