@@ -10,7 +10,7 @@
 #  present: granpack, present model (the paper's), 1 and 2 ranks, the whole run, against
 #           LIGGGHTS' Hertz-history rate of the same repetition.
 #  checkpoints: write and read times on 2 ranks, and the cost of a cadence.
-#  large (not in the default sections: ~20 minutes): 10^6 spheres (configs/large.toml)
+#  large (not in the default sections: ~25 minutes): 10^6 spheres (configs/large.toml)
 #           against the default scene, the first BENCH_LARGE_STEPS (default 3000) steps of
 #           pouring on 2 ranks, back to back in each repetition: cost per particle-step
 #           ratio, peak memory of every rank per particle, setup and analysis times; and
@@ -199,23 +199,37 @@ PY
   }
   echo
   echo "large beds: 2 ranks, the first $LSTEPS steps (pouring), present model, $RUNS repetitions"
-  for REP in $(seq "$RUNS"); do
-    # The 4500-sphere scene's 3000 steps take a third of a second, and one such run's rate
-    # scatters by ±25% on this machine: the median of five runs.
+  # The 4500-sphere scene in fives: its 3000 steps take a third of a second, and one such
+  # run's rate scatters by ±25% on this machine.
+  median() { python3 -c "import statistics, sys; print(statistics.median(map(float, sys.argv[1:])))" "$@"; }
+  small_runs() { # label -> the five rates in SMALL_RATES, a run's peak RSS in SMALL_RSS
     SMALL_RATES=()
-    for K in 1 2 3 4 5; do
-      read -r RS SS AS MS <<<"$(large_case "small$REP.$K" configs/default.toml 4500)"
-      SMALL_RATES+=("$RS")
+    local k rs
+    for k in 1 2 3 4 5; do
+      read -r rs _ _ SMALL_RSS <<<"$(large_case "small$1.$k" configs/default.toml 4500)"
+      SMALL_RATES+=("$rs")
     done
-    RS=$(python3 -c "import statistics, sys; print(statistics.median(map(float, sys.argv[1:])))" "${SMALL_RATES[@]}")
+  }
+  for REP in $(seq "$RUNS"); do
+    # Five small runs before the 1e6 run and five after it: this machine's speed drifts
+    # by up to 2x over minutes, and the 1e6 run lasts a minute or two, so its rate is
+    # compared with the median of the ten around it (the five before alone: cost_before).
+    small_runs "$REP.before"; BEFORE=("${SMALL_RATES[@]}")
     read -r RL SL AL ML <<<"$(large_case "large$REP" configs/large.toml 1000000)"
-    # The same bed numbered as placed (random ids in space), for the gain of the Z-order ids.
+    small_runs "$REP.after"; AFTER=("${SMALL_RATES[@]}")
+    MS=$SMALL_RSS
+    RS=$(median "${BEFORE[@]}" "${AFTER[@]}")
+    RS_BEFORE=$(median "${BEFORE[@]}")
+    RS_AFTER=$(median "${AFTER[@]}")
+    # The same bed numbered as placed (random ids in space), for the gain of the Z-order
+    # ids; its cost against the five small runs just before it.
     read -r RP _ _ _ <<<"$(large_case "placed$REP" configs/large.toml 1000000 --set particles.numbering=placement)"
-    echo "  repetition $REP: 4500: $RS particle-steps/s (median of ${SMALL_RATES[*]}); 1e6: $RL particle-steps/s," \
-      "setup $SL s, analysis $AL s, peak RSS of the ranks $((ML / 1024)) MB;" \
+    echo "  repetition $REP: 4500: $RS particle-steps/s (median of ${BEFORE[*]} before and ${AFTER[*]} after the 1e6 run);" \
+      "1e6: $RL particle-steps/s, setup $SL s, analysis $AL s, peak RSS of the ranks $((ML / 1024)) MB;" \
       "1e6 numbered as placed: $RP particle-steps/s"
     record large.cost "$(python3 -c "print($RS / $RL)")"
-    record large.cost_placed "$(python3 -c "print($RS / $RP)")"
+    record large.cost_before "$(python3 -c "print($RS_BEFORE / $RL)")"
+    record large.cost_placed "$(python3 -c "print($RS_AFTER / $RP)")"
     record large.numbering_gain "$(python3 -c "print($RL / $RP)")"
     record large.rss "$(python3 -c "print($ML * 1024 / 1e6)")"
     record large.setup "$SL"
@@ -232,6 +246,7 @@ def show(label, name, fmt):
     x = v[name]
     print(f"  {label:62s} {fmt(statistics.median(x))}" + (f"  [{fmt(min(x))}, {fmt(max(x))}]" if len(x) > 1 else ""))
 show("cost per particle-step, 1e6 / 4500 (target <= 1.2)", "large.cost", lambda x: f"{x:.3f}")
+show("  the same against the five 4500 runs before the 1e6 run only", "large.cost_before", lambda x: f"{x:.3f}")
 show("  the same with ids as placed (particles.numbering=placement)", "large.cost_placed", lambda x: f"{x:.3f}")
 show("  speed-up of Z-order ids at 1e6 (spatial / placement)", "large.numbering_gain", lambda x: f"{x:.3f}")
 show("peak RSS of all ranks / N at 1e6, bytes (target <= 1024)", "large.rss", lambda x: f"{x:.0f}")

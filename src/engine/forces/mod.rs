@@ -32,6 +32,7 @@
 
 mod pairs;
 mod particles;
+mod sums;
 
 use super::integrate::{self, Kick, Speeds};
 use super::timers::{Lap, Timers};
@@ -87,7 +88,7 @@ pub struct Scratch {
     /// stability number), and what it adds to them.
     hot_x: Vec<pairs::HotX>,
     hot_v: Vec<pairs::HotV>,
-    acc: Vec<pairs::Acc>,
+    sums: sums::Sums,
     /// The `NeighborList::generation` for which a first half step wrote the owned
     /// particles' rows since the last evaluation (None: copy them from the store).
     rows_of: Option<u64>,
@@ -95,10 +96,11 @@ pub struct Scratch {
     /// `NeighborList::generation`, and whether an owned particle then moved far enough
     /// from where it was at the list build to need a rebuild.
     ahead: Option<(u64, bool)>,
-    /// The blocks of the last evaluation (kept for their memory).
+    /// The blocks of the last evaluation, and the `NeighborList::generation` and block
+    /// size their particle and pair ranges were found for (those change only at a list
+    /// build; the wall ranges are found every evaluation).
     blocks: Vec<Block>,
-    /// Leading entries of `acc` known to be zero (the per-particle pass clears what it read).
-    acc_clean: usize,
+    blocks_for: (u64, usize),
     /// Per owned particle, the stability number dt·Σc/m of an evaluation that must not
     /// change the state (the store's `damp_rate` takes it otherwise).
     damp_number: Vec<f64>,
@@ -154,9 +156,10 @@ pub fn first_half(store: &mut Store, scratch: &mut Scratch, nl: &NeighborList, d
     scratch.ahead = None;
 }
 
-/// Put the half step the rows hold (position, velocity, angular velocity) into the store,
-/// for the owned particles `which` (all if None): a list build and a ghost update read the
-/// store. The per-particle pass later overwrites them with the full step.
+/// Put the half step the rows hold (position, velocity, angular velocity, and the last
+/// step's stability number) into the store, for the owned particles `which` (all if
+/// None): a list build and a ghost update read the store. The per-particle pass later
+/// overwrites them with the full step.
 pub fn commit_rows(store: &mut Store, scratch: &Scratch, which: Option<&[u32]>) {
     if scratch.rows_of.is_none() {
         return;
@@ -165,6 +168,7 @@ pub fn commit_rows(store: &mut Store, scratch: &Scratch, which: Option<&[u32]>) 
         store.x[k] = scratch.hot_x[k].x();
         store.v[k] = scratch.hot_v[k].v();
         store.omega[k] = scratch.hot_v[k].omega();
+        store.damp_rate[k] = scratch.hot_v[k].w_s[3];
     };
     match which {
         Some(list) => list.iter().for_each(|&k| put(k as usize)),
@@ -199,7 +203,7 @@ pub fn compute<L: ContactLaw>(
     let frozen_history = breakdown.is_some();
     // Whatever the rows held ahead is used up (or overwritten) by this evaluation.
     scratch.ahead = None;
-    scratch.pairs.update(nl, store, law.gap_cutoff());
+    scratch.pairs.update(nl, store);
     pairs::load_rows(store, scratch, nl.generation);
     if p.walls {
         particles::near_walls::<L::History>(law, p, store, scratch, nl, frozen_history);
@@ -209,13 +213,21 @@ pub fn compute<L: ContactLaw>(
     let mut moved = false;
     scratch.n_active = 0;
     let mut plan = std::mem::take(&mut scratch.blocks);
-    plan_blocks(&mut plan, store, nl, &scratch.walls, kick.is_some());
+    plan_blocks(
+        &mut plan,
+        &mut scratch.blocks_for,
+        store,
+        nl,
+        &scratch.walls,
+    );
+    scratch.sums.start(store.n_owned, plan.len() > 1);
     for b in &plan {
         let first_active = scratch.n_active;
         if plan.len() > 1 {
             pairs::prefetch_block(scratch, b.owned.clone());
         }
-        pairs::in_reach::<L::History>(nl, scratch, b.pairs.clone(), frozen_history);
+        let gap_cut = law.gap_cutoff();
+        pairs::in_reach::<L::History>(nl, scratch, b.pairs.clone(), gap_cut, frozen_history);
         lap.lap(&mut timers.pairs_reach);
         let active = first_active..scratch.n_active;
         let b_pairs = breakdown.as_deref_mut();
@@ -226,10 +238,10 @@ pub fn compute<L: ContactLaw>(
         moved |= particles::evaluate(
             law, p, store, scratch, kick, b_walls, &mut stats, nl, owned, walls,
         );
+        scratch.sums.advance(b.owned.end);
         lap.lap(&mut timers.particles);
     }
     scratch.blocks = plan;
-    scratch.acc_clean = store.n_owned;
     if kick.is_some() {
         scratch.rows_of = Some(nl.generation);
         scratch.ahead = Some((nl.generation, moved));
@@ -237,8 +249,8 @@ pub fn compute<L: ContactLaw>(
     stats
 }
 
-/// Owned particles per block of the kicked evaluation: their rows and sums (160 bytes
-/// each) then stay within a core's L2 cache between the three passes.
+/// Owned particles per block of the evaluation: their rows (96 bytes each) and sums then
+/// stay within a core's L2 cache between the three passes.
 const BLOCK: usize = 1024;
 
 /// A block of the evaluation: owned particles, and the listed pairs and wall contacts to
@@ -256,42 +268,52 @@ struct Block {
 /// lower id is below the next block's first id: every pair of its particles comes before
 /// their per-particle pass, and no later pair reads a particle of an earlier block, whose
 /// rows that pass has overwritten with the next half step. Pairs, walls and particles keep
-/// their order, so the sums are the same bits as in one block. One block unless `kick`,
-/// or if the owned particles are not in id order (the list build says). `walls`: the
-/// wall contacts in reach, by particle.
+/// their order, so the sums are the same bits as in one block. One block if the owned
+/// particles are not in id order (the list build says). `walls`: the wall contacts in
+/// reach, by particle. The particle and pair ranges are kept from the last plan if it was
+/// made for the same list (`made_for`: its generation and block size).
 fn plan_blocks(
     plan: &mut Vec<Block>,
+    made_for: &mut (u64, usize),
     store: &Store,
     nl: &NeighborList,
     walls: &[(u32, u32)],
-    kick: bool,
 ) {
     let n = store.n_owned;
-    let size = if kick && nl.owned_in_id_order {
+    let size = if nl.owned_in_id_order {
         BLOCK
     } else {
         n.max(1)
     };
-    plan.clear();
-    let (mut lo, mut pair_at, mut wall_at) = (0, 0, 0);
-    loop {
-        let hi = (lo + size).min(n);
-        let pair_end = if hi < n {
-            let id = store.id[hi];
-            partition_from(&nl.keys, pair_at, |k| k.0 < id)
-        } else {
-            nl.pairs.len()
-        };
-        let wall_end = partition_from(walls, wall_at, |w| (w.0 as usize) < hi);
-        plan.push(Block {
-            owned: lo..hi,
-            pairs: pair_at..pair_end,
-            walls: wall_at..wall_end,
-        });
-        if hi == n {
-            break;
+    if *made_for != (nl.generation, size) || plan.is_empty() {
+        *made_for = (nl.generation, size);
+        plan.clear();
+        let (mut lo, mut pair_at) = (0, 0);
+        loop {
+            let hi = (lo + size).min(n);
+            let pair_end = if hi < n {
+                let id = store.id[hi];
+                partition_from(&nl.keys, pair_at, |k| k.0 < id)
+            } else {
+                nl.pairs.len()
+            };
+            plan.push(Block {
+                owned: lo..hi,
+                pairs: pair_at..pair_end,
+                walls: 0..0,
+            });
+            if hi == n {
+                break;
+            }
+            (lo, pair_at) = (hi, pair_end);
         }
-        (lo, pair_at, wall_at) = (hi, pair_end, wall_end);
+    }
+    let mut wall_at = 0;
+    for b in plan.iter_mut() {
+        let hi = b.owned.end;
+        let wall_end = partition_from(walls, wall_at, |w| (w.0 as usize) < hi);
+        b.walls = wall_at..wall_end;
+        wall_at = wall_end;
     }
 }
 

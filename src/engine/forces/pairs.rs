@@ -7,34 +7,32 @@ use crate::physics::{ContactLaw, Dashpot, Geom, History, Real, Vec3, F4, LANES, 
 use crate::state::Store;
 use std::ops::Range;
 
-/// Per listed pair, from the radii and masses (fixed between list builds): the square of
-/// the law's reach R_i + R_j + gap cutoff, R* and m*. Computed with the operations the
-/// loop used per step, so the values are the same bits.
+/// Per listed pair, from the radii and masses (fixed between list builds): R* and m*.
+/// Computed with the operations the loop used per step, so the values are the same bits.
+/// (The reach R_i + R_j + gap cutoff is not kept: the reach scan has both radii in the
+/// position rows it reads, and a pair's stream of 8 bytes more would cost more than the
+/// two additions.)
 #[derive(Debug, Clone, Default)]
 pub(super) struct PairConstants {
     /// `NeighborList::generation` they were computed for.
     generation: u64,
-    reach2: Vec<f64>,
     r_eff: Vec<f64>,
     m_eff: Vec<f64>,
 }
 
 impl PairConstants {
     /// Recompute after a list build (or for another list).
-    pub(super) fn update(&mut self, nl: &NeighborList, store: &Store, gap_cut: f64) {
-        if self.generation == nl.generation && self.reach2.len() == nl.pairs.len() {
+    pub(super) fn update(&mut self, nl: &NeighborList, store: &Store) {
+        if self.generation == nl.generation && self.r_eff.len() == nl.pairs.len() {
             return;
         }
         self.generation = nl.generation;
-        self.reach2.clear();
         self.r_eff.clear();
         self.m_eff.clear();
         for &(i, j) in &nl.pairs {
             let (i, j) = (i as usize, j as usize);
             let (ri, rj) = (store.radius[i], store.radius[j]);
             let (mi, mj) = (store.mass[i], store.mass[j]);
-            let reach = ri + rj + gap_cut;
-            self.reach2.push(reach * reach);
             self.r_eff.push(ri * rj / (ri + rj));
             self.m_eff.push(mi * mj / (mi + mj));
         }
@@ -52,6 +50,7 @@ pub(super) fn in_reach<H: History>(
     nl: &mut NeighborList,
     scratch: &mut Scratch,
     range: Range<usize>,
+    gap_cut: f64,
     frozen_history: bool,
 ) {
     // The positions of this step: the rows (the store may still hold the last full step).
@@ -61,24 +60,28 @@ pub(super) fn in_reach<H: History>(
     // One spare entry: each pair is written at the count so far, then counted or not.
     active.resize(n_pairs + 1, 0);
     let first = range.start;
-    let pairs = nl.pairs[range.clone()]
-        .iter()
-        .zip(&scratch.pairs.reach2[range.clone()]);
+    let pairs = nl.pairs[range.clone()].iter();
+    // Whether a pair is within the law's reach R_i + R_j + gap cutoff (the radii are in
+    // the position rows).
+    let near = |i: u32, j: u32| {
+        let (xi, xj) = (&x[i as usize], &x[j as usize]);
+        let reach = xi.0[3] + xj.0[3] + gap_cut;
+        (xi.x() - xj.x()).norm_squared() < reach * reach
+    };
     let hw = H::WIDTH;
     let mut n = scratch.n_active;
     // Partner j may be anywhere in memory (with ids as placed, always): its position is
     // asked for PREFETCH_PAIRS pairs ahead, so that a large bed's cache misses overlap.
     let ahead = |k: usize| {
-        if let Some(&(_, j)) = nl.pairs.get(k + PREFETCH_PAIRS) {
+        if let Some(&(_, j)) = nl.pairs.get(k + PREFETCH_LISTED) {
             prefetch(&x[j as usize]);
         }
     };
     if hw == 0 || frozen_history {
-        for (k, (&(i, j), &reach2)) in (first..).zip(pairs) {
+        for (k, &(i, j)) in (first..).zip(pairs) {
             ahead(k);
-            let near = (x[i as usize].x() - x[j as usize].x()).norm_squared() < reach2;
             active[n] = k as u32;
-            n += near as usize;
+            n += near(i, j) as usize;
         }
         scratch.n_active = n;
         return;
@@ -91,9 +94,9 @@ pub(super) fn in_reach<H: History>(
         was_near.resize(n_pairs, 1);
     }
     let history = &mut nl.history;
-    for (k, ((&(i, j), &reach2), was)) in (first..).zip(pairs.zip(&mut was_near[range])) {
+    for (k, (&(i, j), was)) in (first..).zip(pairs.zip(&mut was_near[range])) {
         ahead(k);
-        let near = ((x[i as usize].x() - x[j as usize].x()).norm_squared() < reach2) as u8;
+        let near = near(i, j) as u8;
         active[n] = k as u32;
         n += near as usize;
         // As integers, so that the coin toss `near` is not compiled into a branch.
@@ -108,24 +111,24 @@ pub(super) fn in_reach<H: History>(
     scratch.n_active = n;
 }
 
-/// Ask for the rows and sums of the owned particles `owned` (a block): the per-particle
+/// Ask for the velocity rows of the owned particles `owned` (a block): the per-particle
 /// pass reads all of them after the pair passes, which reach them in no order the
 /// hardware prefetcher could follow. Streamed in first, they are in cache for both.
 pub(super) fn prefetch_block(scratch: &Scratch, owned: Range<usize>) {
     for k in owned {
         prefetch(&scratch.hot_v[k]);
-        prefetch(&scratch.acc[k]);
     }
 }
 
 /// How many pairs ahead the partner's data is prefetched: about a DRAM latency of loop
 /// iterations.
 const PREFETCH_PAIRS: usize = 16;
+const PREFETCH_LISTED: usize = 64;
 
 /// Ask for the cache line holding `v` before it is needed (a hint: the results do not
 /// change; without x86-64 it does nothing).
 #[inline(always)]
-fn prefetch<T>(v: &T) {
+pub(super) fn prefetch<T>(v: &T) {
     #[cfg(target_arch = "x86_64")]
     // SAFETY: a prefetch reads nothing and cannot fault; `v` is a valid reference.
     unsafe {
@@ -187,19 +190,11 @@ impl HotV {
 
 /// What the pairs add to a particle, in one cache line: force, dashpot coefficient,
 /// torque, rolling load. Subtractions are kept as additions of the negated value (the
-/// same IEEE result), so that a pair's share is one vector addition per particle.
+/// same IEEE result), so that a pair's share is one vector addition per particle
+/// ([`super::sums::Sums::add`]).
 #[derive(Debug, Clone, Copy, Default)]
 #[repr(C, align(64))]
 pub(super) struct Acc(pub(super) [f64; 8]);
-
-impl Acc {
-    #[inline(always)]
-    pub(super) fn add(&mut self, v: &[f64; 8]) {
-        for (a, b) in self.0.iter_mut().zip(v) {
-            *a += b;
-        }
-    }
-}
 
 /// Particle `k`'s rows as the store holds it.
 fn rows_of(store: &Store, k: usize) -> (HotX, HotV) {
@@ -214,11 +209,10 @@ fn rows_of(store: &Store, k: usize) -> (HotX, HotV) {
     )
 }
 
-/// Rows ([`HotX`], [`HotV`]) and zeroed accumulators for every particle held. The owned
-/// particles' rows are copied from the store only if no half step wrote them for this
-/// list (`scratch.rows_of`): the rows then hold the half step and the store may still
-/// hold the last full step. Accumulators are zeroed only where the last per-particle pass
-/// did not clear them (`scratch.acc_clean`).
+/// Rows ([`HotX`], [`HotV`]) for every particle held. The owned particles' rows are
+/// copied from the store only if no half step wrote them for this list
+/// (`scratch.rows_of`): the rows then hold the half step and the store may still hold the
+/// last full step.
 pub(super) fn load_rows(store: &Store, scratch: &mut Scratch, generation: u64) {
     let n = store.len();
     let fresh = scratch.rows_of == Some(generation)
@@ -233,10 +227,6 @@ pub(super) fn load_rows(store: &Store, scratch: &mut Scratch, generation: u64) {
         scratch.hot_x.push(hx);
         scratch.hot_v.push(hv);
     }
-    let acc = &mut scratch.acc;
-    acc.truncate(scratch.acc_clean.min(n));
-    acc.resize(n, Acc::default());
-    scratch.acc_clean = 0;
 }
 
 /// A group of four rows as lanes: a vector and a number (a 4×4 transpose).
@@ -270,7 +260,7 @@ pub(super) fn evaluate<L: ContactLaw>(
         pairs: consts,
         hot_x,
         hot_v,
-        acc,
+        sums,
         ..
     } = scratch;
     let zero = F4::splat(0.0);
@@ -284,7 +274,7 @@ pub(super) fn evaluate<L: ContactLaw>(
             for p in [i as usize, j as usize] {
                 prefetch(&hot_x[p]);
                 prefetch(&hot_v[p]);
-                prefetch(&acc[p]);
+                sums.prefetch(p);
             }
         }
         let m = chunk.len();
@@ -362,8 +352,8 @@ pub(super) fn evaluate<L: ContactLaw>(
             } else {
                 (0.0, 0.0)
             };
-            acc[i].add(&[f.x, f.y, f.z, c, ti[0], ti[1], ti[2], rli]);
-            acc[j].add(&[-f.x, -f.y, -f.z, c, tj[0], tj[1], tj[2], rlj]);
+            sums.add(i, &[f.x, f.y, f.z, c, ti[0], ti[1], ti[2], rli]);
+            sums.add(j, &[-f.x, -f.y, -f.z, c, tj[0], tj[1], tj[2], rlj]);
             let touching = gap.0[l] < 0.0 && i < owned;
             // Counted without a branch: with a gap cutoff, touching is a coin toss.
             stats.contacts += touching as u64;

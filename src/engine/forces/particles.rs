@@ -32,7 +32,8 @@ fn wall_gaps(x: &Vec3, r: f64, size: &Vec3) -> [f64; N_WALLS] {
 /// of the half step the rows hold) and the next step's first half to its rows, so that the
 /// next step does not read the store again ([`Scratch::take_ahead`]); returns whether one
 /// of them then lies more than skin / 2 from where it was at the list build. The sums
-/// read are cleared for the next evaluation.
+/// read are cleared for the next evaluation (the ring slots they held then serve the
+/// particles the window reaches next).
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn evaluate<L: ContactLaw>(
@@ -61,7 +62,9 @@ pub(super) fn evaluate<L: ContactLaw>(
     } else {
         &mut store.damp_rate[owned.clone()]
     };
-    let rows = scratch.acc[owned.clone()]
+    let rows = scratch
+        .sums
+        .block(owned.clone())
         .iter_mut()
         .zip(&scratch.hot_v[owned.clone()])
         .zip(
@@ -108,9 +111,9 @@ fn sums_to_force<L: ContactLaw>(
 /// The per-particle pass of a step: force, torque and stability number into the store,
 /// then the second half kick of the half step in the rows (the full step into the store's
 /// x, v, ω), then the next step's first half kick and drift into the rows, for the owned
-/// particles `owned`. Unless `kick.store_full_step`, only the stability number goes to
-/// the store. Returns whether one of them then lies more than skin / 2 from where
-/// it was at the list build.
+/// particles `owned`. Unless `kick.store_full_step`, nothing goes to the store (the rows
+/// hold the stability number too, for [`super::commit_rows`]). Returns whether one of
+/// them then lies more than skin / 2 from where it was at the list build.
 #[allow(clippy::too_many_arguments)]
 fn step_and_half<L: ContactLaw>(
     law: &L,
@@ -134,7 +137,6 @@ fn step_and_half<L: ContactLaw>(
     let mut damp_max = stats.max_damp_number;
     let Store {
         mass,
-        inv_mass,
         inv_inertia,
         x,
         v,
@@ -145,7 +147,9 @@ fn step_and_half<L: ContactLaw>(
         ..
     } = store;
     let o = owned;
-    let rows = scratch.acc[o.clone()]
+    let rows = scratch
+        .sums
+        .block(o.clone())
         .iter_mut()
         .zip(
             scratch.hot_x[o.clone()]
@@ -154,28 +158,25 @@ fn step_and_half<L: ContactLaw>(
         )
         .zip(force[o.clone()].iter_mut().zip(&mut torque[o.clone()]))
         .zip(&mut damp_rate[o.clone()])
-        .zip(
-            mass[o.clone()]
-                .iter()
-                .zip(&inv_mass[o.clone()])
-                .zip(&inv_inertia[o.clone()]),
-        )
+        .zip(mass[o.clone()].iter().zip(&inv_inertia[o.clone()]))
         .zip(
             x[o.clone()]
                 .iter_mut()
                 .zip(&mut v[o.clone()])
                 .zip(&mut omega[o.clone()]),
         );
-    for (k, (((((sum, (hx, hv)), (f_out, t_out)), s_out), ((&m, &inv_m), &inv_i)), ((x, v), w))) in
+    for (k, (((((sum, (hx, hv)), (f_out, t_out)), s_out), (&m, &inv_i)), ((x, v), w))) in
         o.zip(rows)
     {
+        // 1/m from the row (the store's column holds the same bits), one stream less.
+        let inv_m = hv.v_im[3];
         let (mut v_half, mut w_half, x_now) = (hv.v(), hv.omega(), hx.x());
         let (f, t, s) = sums_to_force(law, p, sum, m, inv_m, inv_i, w_half);
         *sum = Acc::default();
-        // The stability number always: the walls and a list build's rows read it.
-        *s_out = s;
+        // The stability number, like the state, goes to the store only when a step reads
+        // it there; until then the rows hold it (the walls and the pairs read it there).
         if kick.store_full_step {
-            (*f_out, *t_out) = (f, t);
+            (*f_out, *t_out, *s_out) = (f, t, s);
         }
         damp_max = if s > damp_max { s } else { damp_max };
         // The full step: second half kick.
@@ -297,7 +298,7 @@ fn walls<L: ContactLaw>(
     let hw = L::History::WIDTH;
     let frozen_history = breakdown.is_some();
     let Scratch {
-        acc,
+        sums,
         walls: near,
         hot_x,
         hot_v,
@@ -340,9 +341,11 @@ fn walls<L: ContactLaw>(
             m_eff: lanes(&store.mass),
             v_rel: v - omega.cross(&nrm).scale(lever),
         };
+        // The stability number of the last step from the rows: the store holds it only
+        // after the steps that write it there.
         let dashpot = Dashpot {
             stabilise: p.stabilise,
-            s: lanes(&store.damp_rate),
+            s: F4(c.map(|(k, _)| hot_v[k].w_s[3])),
             dt_inv_m: F4::splat(p.dt) * lanes(&store.inv_mass),
         };
         let slot = |k: usize, w: usize| (k * N_WALLS + w) * hw..(k * N_WALLS + w + 1) * hw;
@@ -372,7 +375,7 @@ fn walls<L: ContactLaw>(
                 [0.0; 3]
             };
             let roll = if L::ROLLING { roll.0[l] } else { 0.0 };
-            acc[k].add(&[f.x, f.y, f.z, cf.damping.0[l], t[0], t[1], t[2], roll]);
+            sums.add(k, &[f.x, f.y, f.z, cf.damping.0[l], t[0], t[1], t[2], roll]);
             if gap.0[l] < 0.0 {
                 stats.wall_contacts += 1;
             }
