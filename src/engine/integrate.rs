@@ -87,7 +87,8 @@ pub fn first_half_into<T>(
 
 /// The second half kick as the force loop applies it: half of dt, the speed above which
 /// a particle counts as moving (squared), and whether the full step goes into the store
-/// (positions, velocities, forces, torques), or only into the rows of the next step.
+/// (positions, velocities, forces, torques, stability numbers), or only into the rows of
+/// the next step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Kick {
     pub half_dt: f64,

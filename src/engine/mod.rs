@@ -74,8 +74,9 @@ pub struct Simulation {
     /// the full step only after the steps something reads (each `report_every`-th, the
     /// last of a `run`, one a signal ends, one that may reach equilibrium); in between,
     /// the force loop keeps the state in its rows only and writes no positions,
-    /// velocities, forces or torques to the store (at a million spheres that cut the
-    /// per-particle pass by a quarter to a half). False: the store holds every step.
+    /// velocities, forces, torques or stability numbers to the store (at a million spheres
+    /// that cut the per-particle pass by a quarter to a half). False: the store holds
+    /// every step.
     pub reports_only: bool,
     /// Where this rank's step-loop time went.
     pub timers: Timers,

@@ -21,14 +21,17 @@
 //! pair in list order, [`particles::evaluate`] adds walls, gravity and rolling friction
 //! per owned particle, and there applies the integrator's second half kick and, right
 //! after it, the next step's first half (kick and drift) into the rows the next step's
-//! pair passes read: the per-particle state is then read once per step, not twice.
+//! pair passes read: the per-particle state is then read once per step, not twice. The
+//! passes run block by block of owned particles ([`plan_blocks`]), and what the pairs and
+//! walls add to a particle is summed in a window that follows the blocks ([`sums`]), so
+//! that at a million spheres a step streams the rows once and little else.
 //!
 //! Between steps the store holds the full step (what checkpoints, reports and the analysis
 //! read), unless the kick says no step reads it (`Kick::store_full_step`: positions,
-//! velocities, forces and torques then stay in the rows only); within a step the half step
-//! lives in the rows ([`Scratch`]). Whoever needs the
-//! half step in the store (a list build, which migrates particles; a ghost update, which
-//! sends them) takes it with [`commit_rows`] first.
+//! velocities, forces, torques and stability numbers then stay in the rows only); within a
+//! step the half step lives in the rows ([`Scratch`]). Whoever needs the half step in the
+//! store (a list build, which migrates particles; a ghost update, which sends them) takes
+//! it with [`commit_rows`] first.
 
 mod pairs;
 mod particles;
@@ -96,11 +99,11 @@ pub struct Scratch {
     /// `NeighborList::generation`, and whether an owned particle then moved far enough
     /// from where it was at the list build to need a rebuild.
     ahead: Option<(u64, bool)>,
-    /// The blocks of the last evaluation, and the `NeighborList::generation` and block
-    /// size their particle and pair ranges were found for (those change only at a list
-    /// build; the wall ranges are found every evaluation).
+    /// The blocks of the last evaluation, and the `NeighborList::generation`, owned count
+    /// and block size their particle and pair ranges were found for (those change only at
+    /// a list build; the wall ranges are found every evaluation).
     blocks: Vec<Block>,
-    blocks_for: (u64, usize),
+    blocks_for: (u64, usize, usize),
     /// Per owned particle, the stability number dt·Σc/m of an evaluation that must not
     /// change the state (the store's `damp_rate` takes it otherwise).
     damp_number: Vec<f64>,
@@ -221,12 +224,12 @@ pub fn compute<L: ContactLaw>(
         &scratch.walls,
     );
     scratch.sums.start(store.n_owned, plan.len() > 1);
+    let gap_cut = law.gap_cutoff();
     for b in &plan {
         let first_active = scratch.n_active;
         if plan.len() > 1 {
             pairs::prefetch_block(scratch, b.owned.clone());
         }
-        let gap_cut = law.gap_cutoff();
         pairs::in_reach::<L::History>(nl, scratch, b.pairs.clone(), gap_cut, frozen_history);
         lap.lap(&mut timers.pairs_reach);
         let active = first_active..scratch.n_active;
@@ -271,10 +274,10 @@ struct Block {
 /// their order, so the sums are the same bits as in one block. One block if the owned
 /// particles are not in id order (the list build says). `walls`: the wall contacts in
 /// reach, by particle. The particle and pair ranges are kept from the last plan if it was
-/// made for the same list (`made_for`: its generation and block size).
+/// made for the same list (`made_for`: its generation, owned count and block size).
 fn plan_blocks(
     plan: &mut Vec<Block>,
-    made_for: &mut (u64, usize),
+    made_for: &mut (u64, usize, usize),
     store: &Store,
     nl: &NeighborList,
     walls: &[(u32, u32)],
@@ -285,8 +288,8 @@ fn plan_blocks(
     } else {
         n.max(1)
     };
-    if *made_for != (nl.generation, size) || plan.is_empty() {
-        *made_for = (nl.generation, size);
+    if *made_for != (nl.generation, n, size) || plan.is_empty() {
+        *made_for = (nl.generation, n, size);
         plan.clear();
         let (mut lo, mut pair_at) = (0, 0);
         loop {

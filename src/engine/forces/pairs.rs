@@ -70,9 +70,14 @@ pub(super) fn in_reach<H: History>(
     };
     let hw = H::WIDTH;
     let mut n = scratch.n_active;
-    // Partner j may be anywhere in memory (with ids as placed, always): its position is
-    // asked for PREFETCH_PAIRS pairs ahead, so that a large bed's cache misses overlap.
+    // Partner j may be anywhere in memory (with ids as placed, always): in a bed beyond
+    // the caches its position is asked for PREFETCH_LISTED pairs ahead, so that the cache
+    // misses overlap.
+    let ask_ahead = scratch.sums.beyond_cache();
     let ahead = |k: usize| {
+        if !ask_ahead {
+            return;
+        }
         if let Some(&(_, j)) = nl.pairs.get(k + PREFETCH_LISTED) {
             prefetch(&x[j as usize]);
         }
@@ -266,11 +271,23 @@ pub(super) fn evaluate<L: ContactLaw>(
     let zero = F4::splat(0.0);
     let up = V3::new(zero, zero, F4::splat(1.0));
     let active = &all_active[active];
+    let ask_ahead = sums.beyond_cache();
     for (c, chunk) in active.chunks(LANES).enumerate() {
-        // The rows of both particles PREFETCH_PAIRS pairs ahead: j is anywhere, and the
-        // pairs in reach are too sparse in i for the hardware prefetcher to follow.
-        for &k in active.iter().skip(c * LANES + PREFETCH_PAIRS).take(LANES) {
-            let (i, j) = nl.pairs[k as usize];
+        // The rows of both particles PREFETCH_PAIRS pairs ahead, and the pair's history:
+        // j is anywhere, and the pairs in reach are too sparse in the list for the
+        // hardware prefetcher to follow. (Where everything is in cache, the asking only
+        // costs.)
+        let ahead = if ask_ahead {
+            PREFETCH_PAIRS
+        } else {
+            active.len()
+        };
+        for &k in active.iter().skip(c * LANES + ahead).take(LANES) {
+            let k = k as usize;
+            if hw > 0 {
+                prefetch(&nl.history[k * hw]);
+            }
+            let (i, j) = nl.pairs[k];
             for p in [i as usize, j as usize] {
                 prefetch(&hot_x[p]);
                 prefetch(&hot_v[p]);

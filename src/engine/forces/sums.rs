@@ -83,6 +83,13 @@ impl Sums {
         }
     }
 
+    /// Whether the owned particles outnumber the ring: their rows and sums then do not
+    /// all fit in a core's cache, and the pair passes ask for them ahead.
+    #[inline(always)]
+    pub(super) fn beyond_cache(&self) -> bool {
+        self.mask + 1 < self.n_owned
+    }
+
     /// Ask for particle `k`'s sum ahead of [`Sums::add`]: one in the side store is far
     /// away in memory (the ring is in cache).
     #[inline(always)]
