@@ -10,8 +10,8 @@ use std::ops::Range;
 /// Per listed pair, from the radii and masses (fixed between list builds): R* and m*.
 /// Computed with the operations the loop used per step, so the values are the same bits.
 /// (The reach R_i + R_j + gap cutoff is not kept: the reach scan has both radii in the
-/// position rows it reads, and a pair's stream of 8 bytes more would cost more than the
-/// two additions.)
+/// position rows it reads, and a stream of 8 bytes more per pair would cost more than
+/// the two additions and one multiplication.)
 #[derive(Debug, Clone, Default)]
 pub(super) struct PairConstants {
     /// `NeighborList::generation` they were computed for.
@@ -125,8 +125,9 @@ pub(super) fn prefetch_block(scratch: &Scratch, owned: Range<usize>) {
     }
 }
 
-/// How many pairs ahead the partner's data is prefetched: about a DRAM latency of loop
-/// iterations.
+/// How many pairs ahead the partner's data is prefetched, about a DRAM latency of loop
+/// iterations: pairs in reach in the law (each takes tens of ns), listed pairs in the
+/// reach scan (a few ns each; 16 left the scan waiting on memory at 10⁶).
 const PREFETCH_PAIRS: usize = 16;
 const PREFETCH_LISTED: usize = 64;
 

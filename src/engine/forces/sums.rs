@@ -39,8 +39,8 @@ pub(super) struct Sums {
 }
 
 impl Sums {
-    /// Start an evaluation of `n_owned` particles, in blocks of `block` (the window then
-    /// spans RING particles) or in one (it spans them all). Every sum starts at zero: the
+    /// Start an evaluation of `n_owned` particles, `blocked` (the window then spans RING
+    /// particles) or in one block (it spans them all). Every sum starts at zero: the
     /// last evaluation's per-particle passes cleared the ring slots they read and the
     /// window's advance emptied the side store.
     pub(super) fn start(&mut self, n_owned: usize, blocked: bool) {
