@@ -288,7 +288,7 @@ fn plan_blocks(
     } else {
         n.max(1)
     };
-    if *made_for != (nl.generation, n, size) || plan.is_empty() {
+    if *made_for != (nl.generation, n, size) {
         *made_for = (nl.generation, n, size);
         plan.clear();
         let (mut lo, mut pair_at) = (0, 0);

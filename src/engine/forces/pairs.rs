@@ -278,12 +278,8 @@ pub(super) fn evaluate<L: ContactLaw>(
         // j is anywhere, and the pairs in reach are too sparse in the list for the
         // hardware prefetcher to follow. (Where everything is in cache, the asking only
         // costs.)
-        let ahead = if ask_ahead {
-            PREFETCH_PAIRS
-        } else {
-            active.len()
-        };
-        for &k in active.iter().skip(c * LANES + ahead).take(LANES) {
+        let ahead = active.iter().skip(c * LANES + PREFETCH_PAIRS).take(LANES);
+        for &k in ahead.filter(|_| ask_ahead) {
             let k = k as usize;
             if hw > 0 {
                 prefetch(&nl.history[k * hw]);
