@@ -9,7 +9,7 @@ pub const USAGE: &str = "usage:
   granpack check CONFIG.toml [--set key.path=value ...]
   granpack restart CHECKPOINT.h5 [--out DIR] [--overwrite] [--set run.max_steps=N ...]
   granpack collide CONFIG.toml [--speed V] [--angle DEG] [--spin W] [--wall] [--diameter D]
-                   [--max-steps N] [--trace FILE.csv] [--set key.path=value ...]
+                   [--max-steps N] [--trace FILE.csv [--overwrite]] [--set key.path=value ...]
   granpack analyse CONFIG.toml PARTICLES [--set key.path=value ...]
   granpack --version
 
@@ -69,18 +69,42 @@ pub struct CollideArgs {
     pub diameter: Option<f64>,
     pub max_steps: Option<u64>,
     pub trace: Option<String>,
+    /// `--overwrite`: the trace may replace an existing file.
+    pub overwrite: bool,
 }
 
 fn number<T: std::str::FromStr>(opt: &str, v: Option<&String>) -> Result<T> {
     let v = v.ok_or_else(|| Error::input(format!("{opt} needs a value")))?;
+    if v.starts_with("--") {
+        return Err(Error::input(format!(
+            "{opt} needs a value, got the option `{v}`"
+        )));
+    }
     v.parse()
         .map_err(|_| Error::input(format!("{opt}: `{v}` is not a valid number")))
+}
+
+/// The value of an option that names a file or folder (`--out`, `--trace`): present, and
+/// not another option (`--out --overwrite` would make a folder named `--overwrite`).
+fn path_value(opt: &str, what: &str, v: Option<&String>) -> Result<String> {
+    match v {
+        None => Err(Error::input(format!("{opt} needs {what}"))),
+        Some(v) if v.starts_with('-') => Err(Error::input(format!(
+            "{opt} needs {what}, got the option `{v}` (a name that starts with - is written ./{v})"
+        ))),
+        Some(v) => Ok(v.clone()),
+    }
 }
 
 pub fn parse(args: &[String]) -> Result<Command> {
     let mut it = args.iter();
     let cmd = match it.next().map(|s| s.as_str()) {
-        None | Some("-h") | Some("--help") | Some("help") => return Ok(Command::Help),
+        None => {
+            return Err(Error::input(
+                "no command given (allowed: run, check, restart, collide, analyse; see granpack --help)",
+            ))
+        }
+        Some("-h") | Some("--help") | Some("help") => return Ok(Command::Help),
         Some("-V") | Some("--version") => return Ok(Command::Version),
         Some(c) => c.to_string(),
     };
@@ -105,14 +129,9 @@ pub fn parse(args: &[String]) -> Result<Command> {
                     .ok_or_else(|| Error::input("--set needs key.path=value"))?
                     .clone(),
             ),
-            "--out" if writes => {
-                out = Some(
-                    it.next()
-                        .ok_or_else(|| Error::input("--out needs a folder"))?
-                        .clone(),
-                )
-            }
+            "--out" if writes => out = Some(path_value("--out", "a folder", it.next())?),
             "--overwrite" if writes => overwrite = true,
+            "--overwrite" if collide => impact.overwrite = true,
             "--speed" if collide => impact.speed = Some(number("--speed", it.next())?),
             "--angle" if collide => impact.angle_deg = Some(number("--angle", it.next())?),
             "--spin" if collide => impact.spin = Some(number("--spin", it.next())?),
@@ -120,11 +139,7 @@ pub fn parse(args: &[String]) -> Result<Command> {
             "--max-steps" if collide => impact.max_steps = Some(number("--max-steps", it.next())?),
             "--wall" if collide => impact.wall = true,
             "--trace" if collide => {
-                impact.trace = Some(
-                    it.next()
-                        .ok_or_else(|| Error::input("--trace needs a file"))?
-                        .clone(),
-                )
+                impact.trace = Some(path_value("--trace", "a file", it.next())?)
             }
             s if s.starts_with("--set=") => sets.push(s["--set=".len()..].to_string()),
             s if s.starts_with('-') => {

@@ -71,6 +71,17 @@ pub type Result<T> = std::result::Result<T, Error>;
 /// (75 = EX_TEMPFAIL, "try again": restart from the checkpoint).
 pub const STOPPED_EXIT_CODE: i32 = 75;
 
+/// A number as messages show it: the shortest text that reads back as the same value,
+/// in exponent form outside 1e-4 to 1e16 (`{}` alone spells 1e308 with 309 digits and
+/// 5e-324 with 324 decimals).
+pub fn num(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-4..1e16).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// Print `line` and a newline to stderr in one write: under `mpirun` a line written in
 /// pieces can be split by the launcher's own messages (a rank that exits with an error
 /// makes OpenMPI print a banner), and the user would get half a line.

@@ -14,17 +14,9 @@ fn main() {
         let comm = Comm::new(universe.world());
         init_logging(comm.rank);
         let result = cli::parse(&args).and_then(|cmd| match cmd {
-            Command::Help => {
-                if comm.is_root() {
-                    println!("{}", cli::USAGE);
-                }
-                Ok(())
-            }
+            Command::Help => root_prints(&comm, &format!("{}\n", cli::USAGE)),
             Command::Version => {
-                if comm.is_root() {
-                    println!("granpack {}", env!("CARGO_PKG_VERSION"));
-                }
-                Ok(())
+                root_prints(&comm, &format!("granpack {}\n", env!("CARGO_PKG_VERSION")))
             }
             Command::Check { config, sets } => runner::check(&comm, &config, &sets),
             Command::Analyse {
@@ -76,6 +68,15 @@ fn main() {
         // `universe` drops here: MPI_Finalize on every rank, also on errors.
     };
     std::process::exit(code);
+}
+
+/// Rank 0 prints `text` on stdout; every rank learns whether it could.
+fn root_prints(comm: &Comm, text: &str) -> granpack::error::Result<()> {
+    comm.agree(if comm.is_root() {
+        granpack::io::print_stdout(text)
+    } else {
+        Ok(())
+    })
 }
 
 fn init_logging(rank: i32) {

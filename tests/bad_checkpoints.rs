@@ -321,7 +321,10 @@ fn every_damaged_checkpoint_is_refused_with_its_dataset_and_touches_nothing() {
         text,
         "not a readable HDF5 file: H5Fopen(): unable to open file: file signature not found".into(),
     ));
-    cases.push((work.join("missing.h5"), "no such checkpoint file".into()));
+    cases.push((
+        work.join("missing.h5"),
+        "cannot read checkpoint: no such file".into(),
+    ));
 
     let before = snapshot(&good_dir);
     let g = good_dir.to_string_lossy().to_string();

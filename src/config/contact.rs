@@ -107,7 +107,7 @@ pub fn law(source: &str, c: &ContactCfg, m: &Material) -> Result<(LawSpec, Strin
             "contact.linear_stiffness",
             format!(
                 "the linear normal part needs a stiffness > 0 (N/m), got {}",
-                c.linear_stiffness
+                crate::error::num(c.linear_stiffness)
             ),
         ));
     }
@@ -136,7 +136,8 @@ fn switches(
                 Cohesion::KEY,
                 format!(
                     "`hamaker` needs contact.van_der_waals = true and material.hamaker > 0 (got {} and {}); allowed with them: none",
-                    c.van_der_waals, m.hamaker
+                    c.van_der_waals,
+                    crate::error::num(m.hamaker)
                 ),
             ));
         }
@@ -149,7 +150,8 @@ fn switches(
                 Rolling::KEY,
                 format!(
                     "`constant_torque` needs contact.rolling_friction = true and material.rolling_friction > 0 (got {} and {}); allowed with them: none",
-                    c.rolling_friction, m.mu_r
+                    c.rolling_friction,
+                    crate::error::num(m.mu_r)
                 ),
             ));
         }

@@ -30,6 +30,23 @@ pub const MAX_CHECKPOINT_TIMEOUT: f64 = 3.2e7;
 /// The length unit L must lie within this factor of the mean diameter: the RDF is
 /// binned and forces are scaled in it.
 pub const UNIT_LENGTH_FACTOR: f64 = 1e3;
+/// The force unit E/L must lie within this factor of the weight of a mean particle under
+/// standard gravity: forces are divided by it, and 1e30 leaves SI units (1 N) open to
+/// spheres down to 10 nm while every force of a bed stays finite in it.
+pub const UNIT_FORCE_FACTOR: f64 = 1e30;
+/// Largest overlap, as a fraction of the mean radius, that the contact loads a scene can
+/// know before it starts may press a contact to. Hertz and the linear law hold for
+/// overlaps small against the radius; at a fifth of it the contact law no longer
+/// describes the spheres, and near a whole radius they pass through each other and the
+/// walls (a run then fails as "unstable" with a time step that is not the cause).
+pub const MAX_OVERLAP_FRACTION: f64 = 0.2;
+/// Shortest checkpoint timeout: a second, and the time to write a checkpoint of the scene
+/// at this rate (a slow network file system), so that the first checkpoint cannot be
+/// certain to time out after all the steps before it.
+pub const MIN_CHECKPOINT_TIMEOUT_S: f64 = 1.0;
+pub const SLOW_WRITE_BYTES_PER_S: f64 = 20e6;
+/// Standard gravity (m/s²), the force scale of [`UNIT_FORCE_FACTOR`].
+const STANDARD_GRAVITY: f64 = 9.80665;
 
 fn bad(s: &Scene, key: &str, what: impl std::fmt::Display) -> Error {
     Error::input(format!("{}: {key}: {what}", s.source))
@@ -42,7 +59,10 @@ fn finite_non_negative(s: &Scene, key: &str, v: f64, meaning: &str) -> Result<()
         Err(bad(
             s,
             key,
-            format!("must be a number >= 0 ({meaning}), got {v}"),
+            format!(
+                "must be a number >= 0 ({meaning}), got {}",
+                crate::error::num(v)
+            ),
         ))
     }
 }
@@ -61,6 +81,9 @@ pub fn size_classes(source: &str, half: f64, step: f64) -> Result<()> {
 
 /// Every bound above, and the run settings' allowed values.
 pub fn check(s: &Scene) -> Result<()> {
+    // First: a load beyond the material names the cause that the unit checks below would
+    // otherwise report (a density of 1e308 also makes the force unit look small).
+    contact_loads(s)?;
     let cells: f64 = (0..3)
         .map(|k| (s.box_size[k] / s.max_diameter).floor().max(1.0))
         .product();
@@ -130,11 +153,15 @@ pub fn check(s: &Scene) -> Result<()> {
         ));
     }
     let unit_force = a.unit_energy / a.unit_length;
-    if !(unit_force.is_finite() && unit_force > 0.0) {
+    let weight = s.material.mass(s.mean_diameter / 2.0) * STANDARD_GRAVITY;
+    let (lo, hi) = (weight / UNIT_FORCE_FACTOR, weight * UNIT_FORCE_FACTOR);
+    if !(unit_force >= lo && unit_force <= hi) {
         return Err(bad(
             s,
             "analysis.unit_energy",
-            format!("the force unit E/L = {unit_force:e} N is not a positive finite number"),
+            format!(
+                "the force unit E/L = {unit_force:e} N is not within a factor {UNIT_FORCE_FACTOR:e} of a mean particle's weight {weight:.3e} N (allowed {lo:.3e} to {hi:.3e} N): every force of the bed is divided by it"
+            ),
         ));
     }
     if a.contact_factor > MAX_CONTACT_FACTOR {
@@ -166,6 +193,18 @@ pub fn check(s: &Scene) -> Result<()> {
         r.checkpoint_timeout,
         "s; 0: no limit",
     )?;
+    let floor = min_checkpoint_timeout(s);
+    if r.checkpoint_timeout > 0.0 && r.checkpoint_timeout < floor {
+        return Err(bad(
+            s,
+            "run.checkpoint_timeout",
+            format!(
+                "{} s is less than a checkpoint of this scene (about {}) can be trusted to take: the first checkpoint would time out after every step before it (allowed: 0 for no limit, or at least {floor:.3} s)",
+                crate::error::num(r.checkpoint_timeout),
+                crate::io::space::human(checkpoint_bytes(s))
+            ),
+        ));
+    }
     if r.checkpoint_timeout > MAX_CHECKPOINT_TIMEOUT {
         return Err(bad(
             s,
@@ -187,4 +226,88 @@ pub fn check(s: &Scene) -> Result<()> {
         ));
     }
     Ok(())
+}
+
+/// Size of a checkpoint of the scene with about three pair histories per particle (a
+/// settled bed's contacts).
+pub fn checkpoint_bytes(s: &Scene) -> u64 {
+    let n = s.count as u64;
+    crate::io::checkpoint::estimated_bytes(n, 3 * n, s.history_width(), s.config_text.len())
+}
+
+/// The shortest `run.checkpoint_timeout` the scene allows (0, no limit, aside).
+pub fn min_checkpoint_timeout(s: &Scene) -> f64 {
+    MIN_CHECKPOINT_TIMEOUT_S.max(checkpoint_bytes(s) as f64 / SLOW_WRITE_BYTES_PER_S)
+}
+
+/// The contact loads a scene can know before it starts must leave a mean sphere's
+/// overlaps small against its radius ([`MAX_OVERLAP_FRACTION`]): the weight of the
+/// settled bed and the vdW pull at contact (the load of a bottom contact), and the
+/// impact of a sphere falling from the top of the box at the speed of the fastest
+/// explicit row, on the floor (walls on) or on another sphere. Too soft a material, or
+/// too large a density, gravity or Hamaker constant, is named here instead of failing
+/// later as an unstable run.
+fn contact_loads(s: &Scene) -> Result<()> {
+    let r = s.mean_diameter / 2.0;
+    let m = s.material.mass(r);
+    let normal = s.law.normal_info(&s.parts);
+    let (weight, vdw) = s.bottom_bed_load(s.expected_bed_height());
+    let row_speed = s
+        .explicit
+        .iter()
+        .map(|row| row[4].hypot(row[5]).hypot(row[6]))
+        .fold(0.0, f64::max);
+    // Norms by hypot: a gravity of 1e308 must give a finite speed to name, not inf.
+    let g = s.gravity.x.hypot(s.gravity.y).hypot(s.gravity.z);
+    let fall = 2.0 * (g * s.box_size.z);
+    let speed = row_speed.hypot(fall.sqrt());
+    // The floor (a wall of the same material: R* = R, m* = m) takes a harder impact than
+    // another sphere (R/2, m/2).
+    let (m_eff, r_eff, target) = if s.components.walls {
+        (m, r, "into the floor")
+    } else {
+        (0.5 * m, 0.5 * r, "into another sphere")
+    };
+    let impact = normal.impact_overlap(m_eff, speed, r_eff);
+    let resting = normal.overlap_under(weight + vdw, 0.5 * r);
+    let (overlap, cause) = if impact >= resting {
+        let source = match (row_speed > 0.0, fall > 0.0) {
+            (true, true) => "the fastest explicit row falling from the top of the box",
+            (true, false) => "the fastest explicit row",
+            _ => "free fall from the top of the box",
+        };
+        (
+            impact,
+            format!("an impact at {speed:.3e} m/s ({source}) presses a mean sphere {target}"),
+        )
+    } else {
+        let what = if vdw > weight {
+            format!(
+                "the van der Waals pull at contact.vdw_h_min ({vdw:.3e} N, material.hamaker = {} J)",
+                crate::error::num(s.material.hamaker)
+            )
+        } else {
+            format!("the weight of the settled bed ({weight:.3e} N on a bottom contact)")
+        };
+        (resting, format!("{what} presses two mean spheres together"))
+    };
+    let limit = MAX_OVERLAP_FRACTION * r;
+    if overlap <= limit {
+        return Ok(());
+    }
+    let ratio = overlap / r;
+    let depth = if ratio < 10.0 {
+        format!("{:.0}% of its radius", 100.0 * ratio)
+    } else {
+        format!("{ratio:.1e} times its radius")
+    };
+    Err(bad(
+        s,
+        "material.youngs_modulus",
+        format!(
+            "{:e} Pa is too soft for this scene's contact loads: {cause} by {overlap:.3e} m, {depth} (at most {:.0}%: the contact law holds for small overlaps, and near a radius spheres pass through each other and the walls); use a stiffer material or smaller loads (particles.density, run.gravity, material.hamaker, particle speeds)",
+            s.material.youngs,
+            100.0 * MAX_OVERLAP_FRACTION
+        ),
+    ))
 }

@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use toml::Value;
 
+pub use limits::checkpoint_bytes;
 pub use scene::Scene;
 
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
@@ -380,8 +381,8 @@ fn parse(text: &str, source: &str) -> Result<Value> {
 /// One file and its chain of bases, merged; each file's keys are checked in its own name.
 fn read_tree(path: &Path, chain: &mut Vec<PathBuf>) -> Result<Value> {
     let source = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Error::input(format!("{source}: cannot read config file: {e}")))?;
+    let text =
+        crate::io::input::read_text(path, "config file", crate::io::input::MAX_CONFIG_BYTES)?;
     let mut value = parse(&text, &source)?;
     let base = value.as_table_mut().and_then(|t| t.remove("base"));
     check_keys(&mut value, &schema(), "", &source)?;
@@ -543,6 +544,7 @@ fn shown(v: &Value) -> String {
         Value::Datetime(d) => format!("a date ({d})"),
         Value::Table(_) => "a table".to_string(),
         Value::Array(_) => "an array".to_string(),
+        Value::Float(f) => format!("a number ({})", crate::error::num(*f)),
         other => format!("{} ({other})", kind(other)),
     }
 }

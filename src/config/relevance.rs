@@ -98,7 +98,7 @@ impl Scene {
                 format!(
                     "force {}: μ_s = {} (sets the packing: frictionless spheres settle denser); {}",
                     verdict(mat.mu_s, 1e-3, 1e-2),
-                    mat.mu_s,
+                    crate::error::num(mat.mu_s),
                     measured::TANGENTIAL
                 ),
             ));

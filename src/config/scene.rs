@@ -4,7 +4,7 @@
 //! every check on user input lives here and produces one line naming the key.
 
 use super::{Config, Loaded};
-use crate::error::{Error, Result};
+use crate::error::{num, Error, Result};
 use crate::physics::material::Material;
 use crate::physics::registry::{Cohesion, LawSpec};
 use crate::physics::{vdw, PartContext, Vec3};
@@ -104,7 +104,7 @@ fn positive(source: &str, key: &str, v: f64) -> Result<f64> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(bad(source, key, format!("must be > 0, got {v}")))
+        Err(bad(source, key, format!("must be > 0, got {}", num(v))))
     }
 }
 
@@ -112,7 +112,7 @@ fn non_negative(source: &str, key: &str, v: f64) -> Result<f64> {
     if v.is_finite() && v >= 0.0 {
         Ok(v)
     } else {
-        Err(bad(source, key, format!("must be >= 0, got {v}")))
+        Err(bad(source, key, format!("must be >= 0, got {}", num(v))))
     }
 }
 
@@ -153,7 +153,11 @@ impl Scene {
             return Err(bad(
                 s,
                 "contact.vdw_cutoff",
-                format!("must exceed contact.vdw_h_min ({vdw_cutoff} <= {vdw_h_min})"),
+                format!(
+                    "must exceed contact.vdw_h_min ({} <= {})",
+                    num(vdw_cutoff),
+                    num(vdw_h_min)
+                ),
             ));
         }
         let dt = positive(s, "run.dt", c.run.dt)?;
@@ -189,7 +193,7 @@ impl Scene {
             return Err(bad(
                 s,
                 "equilibrium.moving_fraction",
-                format!("must be in [0, 1), got {f}"),
+                format!("must be in [0, 1), got {}", num(f)),
             ));
         }
         let spatial_ids = match c.particles.numbering.as_str() {
@@ -355,7 +359,7 @@ impl Scene {
         let weight = m_mean * g;
         let bed_area = self.box_size.x * self.box_size.y;
         let solid = self.count as f64 * mean_particle_volume(self.distribution, self.mean_diameter);
-        let bed_height = solid / (bed_area * (1.0 - 0.4));
+        let bed_height = self.expected_bed_height();
         let mut out = vec![
             ("model".into(), self.model_name.clone()),
             (
@@ -454,18 +458,39 @@ impl Scene {
         out
     }
 
+    /// Height of the settled bed at porosity 0.4.
+    pub fn expected_bed_height(&self) -> f64 {
+        let solid = self.count as f64 * mean_particle_volume(self.distribution, self.mean_diameter);
+        solid / (self.box_size.x * self.box_size.y * (1.0 - 0.4))
+    }
+
+    /// The load on one contact of a mean particle at the bottom of the settled bed: the
+    /// weight of the column above it shared over 3 lower contacts (`weight`), and the vdW
+    /// pull at h_min (`vdw`, 0 without vdW).
+    pub fn bottom_bed_load(&self, bed_height: f64) -> (f64, f64) {
+        let mat = &self.material;
+        let r = self.mean_diameter / 2.0;
+        let layers = (bed_height / self.mean_diameter).max(1.0);
+        // hypot: a gravity of 1e308 gives a finite weight to name, not inf.
+        let g = self.gravity.x.hypot(self.gravity.y).hypot(self.gravity.z);
+        let weight = mat.mass(r) * g * layers / 3.0;
+        let vdw = if self.has_vdw() {
+            vdw::sphere_sphere(self.parts.vdw_h_min, r, r, mat.hamaker)
+        } else {
+            0.0
+        };
+        (weight, vdw)
+    }
+
     /// Estimate of the explicit damping stability number `dt Σ c_k / m` for a particle at the
-    /// bottom of the settled bed with 6 contacts, each loaded by the vdW pull at h_min plus
-    /// the weight of the column above it shared over 3 lower contacts. Returns (number, overlap).
+    /// bottom of the settled bed with 6 contacts, each loaded by [`Scene::bottom_bed_load`].
+    /// Returns (number, overlap).
     pub fn dense_bed_stability_number(&self, bed_height: f64) -> (f64, f64) {
         let mat = &self.material;
         let r = self.mean_diameter / 2.0;
         let m = mat.mass(r);
-        let layers = (bed_height / self.mean_diameter).max(1.0);
-        let mut load = m * self.gravity.norm() * layers / 3.0;
-        if self.has_vdw() {
-            load += vdw::sphere_sphere(self.parts.vdw_h_min, r, r, mat.hamaker);
-        }
+        let (weight, vdw) = self.bottom_bed_load(bed_height);
+        let load = weight + vdw;
         let r_eff = r / 2.0;
         let normal = self.law.normal_info(&self.parts);
         let overlap = normal.overlap_under(load, r_eff);
@@ -483,6 +508,17 @@ fn particle_sizes(s: &str, p: &super::ParticlesCfg) -> Result<Sizes> {
     let mean_d = positive(s, "particles.mean_diameter", p.mean_diameter)?;
     let density = positive(s, "particles.density", p.density)?;
     let distribution = distribution(s, p, mean_d)?;
+    if distribution != Distribution::Explicit && !p.explicit.is_empty() {
+        return Err(bad(
+            s,
+            "particles.explicit",
+            format!(
+                "{} rows are given but particles.distribution = \"{}\" places its own spheres; set particles.distribution = \"explicit\" to use the rows, or remove them",
+                p.explicit.len(),
+                p.distribution
+            ),
+        ));
+    }
     let explicit: Vec<[f64; 10]> = if distribution == Distribution::Explicit {
         p.explicit
             .iter()
@@ -491,6 +527,7 @@ fn particle_sizes(s: &str, p: &super::ParticlesCfg) -> Result<Sizes> {
     } else {
         Vec::new()
     };
+    explicit_energies(s, &explicit, density)?;
     let (count, mean_d) = if explicit.is_empty() {
         (count, mean_d)
     } else {
@@ -521,6 +558,33 @@ fn particle_sizes(s: &str, p: &super::ParticlesCfg) -> Result<Sizes> {
     })
 }
 
+/// Every explicit row's kinetic energy, and their sum, must be finite: a row spinning at
+/// 1e300 rad/s would make the bed's kinetic energy infinite from the first step.
+fn explicit_energies(s: &str, rows: &[[f64; 10]], density: f64) -> Result<()> {
+    let mut total = 0.0;
+    for (i, r) in rows.iter().enumerate() {
+        let m = density * PI / 6.0 * r[0].powi(3);
+        let inertia = 0.1 * m * r[0] * r[0];
+        let (v, w) = (r[4].hypot(r[5]).hypot(r[6]), r[7].hypot(r[8]).hypot(r[9]));
+        let ke = 0.5 * m * v * v + 0.5 * inertia * w * w;
+        total += ke;
+        if !ke.is_finite() || !total.is_finite() {
+            return Err(bad(
+                s,
+                "particles.explicit",
+                format!(
+                    "row {i}: a kinetic energy that is not a finite number (speed {} m/s, spin {} rad/s, mass {} kg){}",
+                    num(v),
+                    num(w),
+                    num(m),
+                    if ke.is_finite() { " summed with the rows before it" } else { "" }
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// `particles.distribution` and the keys it uses.
 fn distribution(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distribution> {
     Ok(match p.distribution.as_str() {
@@ -532,7 +596,22 @@ fn distribution(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distrib
                 return Err(bad(
                     s,
                     "particles.spread",
-                    format!("uniform sizes need spread < mean_diameter ({half} >= {mean_d})"),
+                    format!(
+                        "uniform sizes need spread < mean_diameter ({} >= {})",
+                        num(half),
+                        num(mean_d)
+                    ),
+                ));
+            }
+            if half > 0.0 && step > half {
+                return Err(bad(
+                    s,
+                    "particles.diameter_step",
+                    format!(
+                        "{} m is larger than particles.spread = {} m: the uniform sizes mean ± k·step would be the mean alone; use diameter_step <= spread (or spread = 0 for one size)",
+                        num(step),
+                        num(half)
+                    ),
                 ));
             }
             super::limits::size_classes(s, half, step)?;
@@ -546,7 +625,8 @@ fn distribution(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distrib
                     s,
                     "particles.truncation_sigmas",
                     format!(
-                        "mean - {trunc}·sigma = {:.3e} m must be > 0 (diameters must stay positive)",
+                        "mean - {}·sigma = {:.3e} m must be > 0 (diameters must stay positive)",
+                        num(trunc),
                         mean_d - trunc * sigma
                     ),
                 ));
@@ -596,7 +676,7 @@ fn material(s: &str, m: &super::MaterialCfg, density: f64) -> Result<Material> {
         return Err(bad(
             s,
             "material.poisson_ratio",
-            format!("must be in [0, 0.5), got {nu}"),
+            format!("must be in [0, 0.5), got {}", num(nu)),
         ));
     }
     let e = m.restitution;
@@ -604,7 +684,7 @@ fn material(s: &str, m: &super::MaterialCfg, density: f64) -> Result<Material> {
         return Err(bad(
             s,
             "material.restitution",
-            format!("must be in (0, 1], got {e}"),
+            format!("must be in (0, 1], got {}", num(e)),
         ));
     }
     Ok(Material::new(

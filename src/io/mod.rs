@@ -7,6 +7,7 @@
 pub mod checkpoint;
 pub mod collective;
 pub mod hdf5_out;
+pub mod input;
 pub mod particles;
 pub mod series;
 pub mod space;
@@ -72,6 +73,11 @@ pub fn prepare_out_dir(
             "--out: an empty folder name (it would write into the current folder); give a folder, e.g. --out out/run1",
         ));
     }
+    if dir.canonicalize().is_ok_and(|d| d.parent().is_none()) {
+        return Err(Error::input(format!(
+            "--out {shown}: the root of the file system is not a results folder; give a folder, e.g. --out out/run1"
+        )));
+    }
     if !overwrite {
         let found = outputs_in(dir);
         let blocking: Vec<&String> = match usage {
@@ -100,6 +106,16 @@ pub fn prepare_out_dir(
             "--out {shown}: no room for a checkpoint of this run: {m} (free some space or choose another --out)"
         ))
     })
+}
+
+/// Write `text` to stdout in one call and flush it: a stdout that cannot take it (a full
+/// disk, a pipe whose reader has gone) is an error of the command (exit 1), not a panic.
+pub fn print_stdout(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .map_err(|e| Error::run(format!("stdout: cannot write: {e}")))
 }
 
 /// A temporary sibling of `path`, renamed over it by [`commit`].

@@ -30,12 +30,18 @@ fn vec3s(flat: &[f64]) -> Vec<Vec3> {
 
 /// Read `path`: HDF5 by its signature, text otherwise. Particles come out in id order.
 pub fn read(path: &Path) -> Result<ReadBed> {
-    let head =
-        std::fs::read(path).map_err(|e| bad(path, format!("cannot read particle file: {e}")))?;
-    let mut bed = if head.starts_with(b"\x89HDF\r\n\x1a\n") {
+    use super::input;
+    input::regular_file(path, "particle file", None)?;
+    let mut signature = [0u8; 8];
+    let is_hdf5 = std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut signature))
+        .is_ok()
+        && &signature == b"\x89HDF\r\n\x1a\n";
+    let mut bed = if is_hdf5 {
         read_hdf5(path)?
     } else {
-        read_text(path, &String::from_utf8_lossy(&head))?
+        let text = input::read_bytes(path, "particle file", input::MAX_DUMP_BYTES)?;
+        read_text(path, &String::from_utf8_lossy(&text))?
     };
     if bed.id.is_empty() {
         return Err(bad(path, "no particles in the file"));

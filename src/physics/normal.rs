@@ -32,6 +32,9 @@ pub struct NormalForce<F> {
 pub trait NormalInfo {
     /// Overlap at which the elastic force carries `load` (N).
     fn overlap_under(&self, load: f64, r_eff: f64) -> f64;
+    /// Largest overlap of an undamped impact at normal speed `v`: where the elastic
+    /// energy equals ½ m* v² (the dashpot only shortens it).
+    fn impact_overlap(&self, m_eff: f64, v: f64, r_eff: f64) -> f64;
     /// Nominal dashpot coefficient at `overlap` (0 with the dashpot off).
     fn damping_at(&self, r_eff: f64, m_eff: f64, overlap: f64) -> f64;
     /// Damping ratio ζ of a contact at `overlap`, and what it follows from.
@@ -52,6 +55,12 @@ pub trait NormalPart: NormalInfo + Copy + Send + Sync + 'static {
 /// Overlap of a Hertz contact under `load`: load = 4/3 Y* sqrt(R*) δ^{3/2}.
 fn hertz_overlap(load: f64, y_eff: f64, r_eff: f64) -> f64 {
     (load / (4.0 / 3.0 * y_eff * r_eff.sqrt())).powf(2.0 / 3.0)
+}
+
+/// Peak overlap of an elastic Hertz impact: (8/15) Y* sqrt(R*) δ^{5/2} = ½ m* v²
+/// (Johnson, Contact Mechanics, 1985, §11.4).
+fn hertz_impact_overlap(m_eff: f64, v: f64, y_eff: f64, r_eff: f64) -> f64 {
+    (15.0 * m_eff * v * v / (16.0 * y_eff * r_eff.sqrt())).powf(0.4)
 }
 
 /// The Rayleigh-time rows and check shared by the Hertz parts.
@@ -122,6 +131,9 @@ impl NormalInfo for HertzViscoelastic {
     fn overlap_under(&self, load: f64, r_eff: f64) -> f64 {
         hertz_overlap(load, self.y_eff, r_eff)
     }
+    fn impact_overlap(&self, m_eff: f64, v: f64, r_eff: f64) -> f64 {
+        hertz_impact_overlap(m_eff, v, self.y_eff, r_eff)
+    }
     fn damping_at(&self, r_eff: f64, _m_eff: f64, overlap: f64) -> f64 {
         self.gamma15 * 4.0 / 3.0 * self.y_eff * (r_eff * overlap).sqrt()
     }
@@ -179,6 +191,9 @@ impl NormalPart for HertzRestitution {
 impl NormalInfo for HertzRestitution {
     fn overlap_under(&self, load: f64, r_eff: f64) -> f64 {
         hertz_overlap(load, self.y_eff, r_eff)
+    }
+    fn impact_overlap(&self, m_eff: f64, v: f64, r_eff: f64) -> f64 {
+        hertz_impact_overlap(m_eff, v, self.y_eff, r_eff)
     }
     fn damping_at(&self, r_eff: f64, m_eff: f64, overlap: f64) -> f64 {
         let s_n = 2.0 * self.y_eff * (r_eff * overlap).sqrt();
@@ -246,6 +261,9 @@ impl NormalPart for LinearSpringDashpot {
 impl NormalInfo for LinearSpringDashpot {
     fn overlap_under(&self, load: f64, _r_eff: f64) -> f64 {
         load / self.k
+    }
+    fn impact_overlap(&self, m_eff: f64, v: f64, _r_eff: f64) -> f64 {
+        v * (m_eff / self.k).sqrt()
     }
     fn damping_at(&self, _r_eff: f64, m_eff: f64, _overlap: f64) -> f64 {
         self.two_zeta * (self.k * m_eff).sqrt()

@@ -19,7 +19,7 @@ use crate::engine::Simulation;
 use crate::error::{Error, Result};
 use crate::io::series::{self, Series};
 use crate::io::trace::{self, Tracer};
-use crate::io::{checkpoint, FolderUse};
+use crate::io::{self, checkpoint, FolderUse};
 use crate::parallel::Comm;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -33,23 +33,32 @@ pub fn load_scene(path: &str, sets: &[String]) -> Result<Scene> {
 
 pub fn check(comm: &Comm, path: &str, sets: &[String]) -> Result<()> {
     let scene = load_scene(path, sets)?;
-    if comm.is_root() {
-        println!("{path}: valid scene");
+    comm.agree(if comm.is_root() {
+        let mut text = format!("{path}: valid scene\n");
         let rows = scene.derived_report();
         let w = rows.iter().map(|(k, _)| k.len()).max().unwrap_or(0);
         for (k, v) in rows {
-            println!("  {k:<w$}  {v}");
+            text += &format!("  {k:<w$}  {v}\n");
         }
-    }
-    Ok(())
+        io::print_stdout(&text)
+    } else {
+        Ok(())
+    })
 }
 
-fn default_out(path: &str) -> PathBuf {
+/// `out/<config name>`: refused where the name would not make a folder of its own
+/// (`...toml` gives the stem `..`, and `out/..` is the current folder).
+fn default_out(path: &str) -> Result<PathBuf> {
     let stem = Path::new(path)
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "run".into());
-    Path::new("out").join(stem)
+        .unwrap_or_default();
+    if stem.is_empty() || stem.chars().all(|c| c == '.') {
+        return Err(Error::input(format!(
+            "{path}: the config's name gives no results folder (out/{stem}); give one with --out DIR"
+        )));
+    }
+    Ok(Path::new("out").join(stem))
 }
 
 fn check_ranks(comm: &Comm, scene: &Scene, source: &str) -> Result<()> {
@@ -64,11 +73,9 @@ fn check_ranks(comm: &Comm, scene: &Scene, source: &str) -> Result<()> {
     Ok(())
 }
 
-/// Disk a run needs before its first checkpoint: one checkpoint of the scene with about
-/// three pair histories per particle (a settled bed's contacts).
+/// Disk a run needs before its first checkpoint: one checkpoint of the scene.
 fn checkpoint_need(scene: &Scene) -> u64 {
-    let n = scene.count as u64;
-    checkpoint::estimated_bytes(n, 3 * n, scene.history_width(), scene.config_text.len())
+    config::checkpoint_bytes(scene)
 }
 
 pub fn run(
@@ -80,7 +87,10 @@ pub fn run(
 ) -> Result<()> {
     let scene = load_scene(path, sets)?;
     check_ranks(comm, &scene, path)?;
-    let out_dir = out.map(PathBuf::from).unwrap_or_else(|| default_out(path));
+    let out_dir = match out {
+        Some(o) => PathBuf::from(o),
+        None => default_out(path)?,
+    };
     let need = checkpoint_need(&scene);
     results::prepare(comm, &out_dir, overwrite, FolderUse::Fresh, need)?;
     let t0 = Instant::now();

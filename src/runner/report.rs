@@ -271,29 +271,46 @@ fn size_report(comm: &Comm, distribution: &str, radius: &[f64]) -> stats::SizeRe
     }
 }
 
+/// The summary on stdout. The run's results and exit code do not depend on it: a stdout
+/// that cannot take it gets one warning line on stderr.
 fn print_summary(r: &stats::RunStats, out: &Path) {
-    println!(
+    if let Err(e) = io::print_stdout(&summary(r, out)) {
+        crate::error::print_line(&format!(
+            "granpack: warning: {e}; the summary is not shown, the results are in {}",
+            out.display()
+        ));
+    }
+}
+
+fn summary(r: &stats::RunStats, out: &Path) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
         "granpack {} — {} ({}), {} particles",
         r.granpack_version, r.config, r.model, r.particles.count
     );
-    println!(
+    let _ = writeln!(
+        s,
         "  steps {}  simulated {:.4e} s  wall {:.1} s  {:.3e} particle-steps/s  ranks {}",
         r.steps, r.simulated_time_s, r.wall_time_s, r.particle_steps_per_second, r.ranks
     );
-    println!(
+    let _ = writeln!(
+        s,
         "  equilibrium {}  ({})",
         match r.equilibrium.step {
-            Some(s) => format!("reached at step {s}"),
+            Some(step) => format!("reached at step {step}"),
             None => "not reached".into(),
         },
         r.equilibrium.criterion
     );
-    println!(
+    let _ = writeln!(
+        s,
         "  diameters: mean {:.4e} m  std {:.4e} m",
         r.particles.mean_diameter_m, r.particles.std_diameter_m
     );
     let b = &r.bed;
-    println!("  bed height {:.4e} m", b.bed_height);
+    let _ = writeln!(s, "  bed height {:.4e} m", b.bed_height);
     // An undefined measure (an empty bed or core window) is said in words, never NaN.
     let value = |v: f64, digits: usize, none: &str| {
         if v.is_finite() {
@@ -302,12 +319,14 @@ fn print_summary(r: &stats::RunStats, out: &Path) {
             none.to_string()
         }
     };
-    println!(
+    let _ = writeln!(
+        s,
         "  porosity: bed {}  core {}",
         value(b.porosity_bed, 4, "undefined (no bed)"),
         value(b.porosity_core, 4, "undefined (empty core window)")
     );
-    println!(
+    let _ = writeln!(
+        s,
         "  coordination number: all {}  core {} ({} particles)",
         value(b.coordination_number, 3, "undefined (no particles)"),
         value(b.coordination_number_core, 3, "undefined"),
@@ -315,14 +334,19 @@ fn print_summary(r: &stats::RunStats, out: &Path) {
     );
     let peak = b.rdf.g.iter().enumerate().filter(|(_, g)| g.is_finite());
     if let Some((k, g)) = peak.max_by(|a, b| a.1.total_cmp(b.1)) {
-        println!("  RDF first peak g = {:.3} at r = {:.3} L", g, b.rdf.r[k]);
+        let _ = writeln!(
+            s,
+            "  RDF first peak g = {:.3} at r = {:.3} L",
+            g, b.rdf.r[k]
+        );
     }
     let f = &b.forces;
     let h = |h: &crate::analysis::Histogram| match h.count {
         0 => "none".to_string(),
         _ => format!("mean {:.3} std {:.3}", h.mean, h.std),
     };
-    println!(
+    let _ = writeln!(
+        s,
         "  forces (E/L): vdW {}; contact {}; resultant {}",
         h(&f.vdw),
         h(&f.contact),
@@ -330,19 +354,27 @@ fn print_summary(r: &stats::RunStats, out: &Path) {
     );
     let pc = &r.normal_force_per_contact;
     match pc.count {
-        0 => println!("  normal force per contact: no contacts"),
-        _ => println!(
-            "  normal force per contact (E/L): mean {:.3} std {:.3}",
-            pc.mean, pc.std
-        ),
+        0 => {
+            let _ = writeln!(s, "  normal force per contact: no contacts");
+        }
+        _ => {
+            let _ = writeln!(
+                s,
+                "  normal force per contact (E/L): mean {:.3} std {:.3}",
+                pc.mean, pc.std
+            );
+        }
     }
-    println!(
+    let _ = writeln!(
+        s,
         "  max damping stability number {:.3} ({})",
         r.damping.max_stability_number, r.damping.integration
     );
-    println!(
+    let _ = writeln!(
+        s,
         "  wrote {}/final.h5 and {}/stats.json",
         out.display(),
         out.display()
     );
+    s
 }

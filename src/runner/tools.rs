@@ -4,7 +4,7 @@
 use super::load_scene;
 use crate::analysis::{self, AnalysisParams, BedInput};
 use crate::cli;
-use crate::error::{Error, Result};
+use crate::error::{num, Error, Result};
 use crate::io;
 use crate::parallel::Comm;
 use std::path::Path;
@@ -61,11 +61,10 @@ pub fn analyse(comm: &Comm, path: &str, particles: &str, sets: &[String]) -> Res
             )
         }),
     };
-    println!(
-        "{}",
+    io::print_stdout(&format!(
+        "{}\n",
         serde_json::to_string_pretty(&report).expect("analysis serialises")
-    );
-    Ok(())
+    ))
 }
 
 /// `granpack collide`: one impact on rank 0, its measures as JSON on stdout.
@@ -82,13 +81,13 @@ pub fn collide(comm: &Comm, path: &str, sets: &[String], a: &cli::CollideArgs) -
     if !(spec.speed.is_finite() && spec.speed > 0.0) {
         return Err(Error::input(format!(
             "--speed: must be > 0 m/s, got {}",
-            spec.speed
+            num(spec.speed)
         )));
     }
     if !(spec.angle_deg.is_finite() && (0.0..90.0).contains(&spec.angle_deg)) {
         return Err(Error::input(format!(
             "--angle: must be in [0, 90) degrees from the normal, got {}",
-            spec.angle_deg
+            num(spec.angle_deg)
         )));
     }
     if !spec.spin.is_finite() {
@@ -98,16 +97,14 @@ pub fn collide(comm: &Comm, path: &str, sets: &[String], a: &cli::CollideArgs) -
     if !(spec.diameter > 0.0 && spec.diameter < d_max) {
         return Err(Error::input(format!(
             "--diameter: must be in (0, {d_max:.3e}) m (a quarter of the box), got {}",
-            spec.diameter
+            num(spec.diameter)
         )));
     }
     if !comm.is_root() {
         return Ok(());
     }
     let mut file = match &a.trace {
-        Some(t) => Some(std::io::BufWriter::new(std::fs::File::create(t).map_err(
-            |e| Error::input(format!("--trace {t}: cannot create: {e}")),
-        )?)),
+        Some(t) => Some(std::io::BufWriter::new(open_trace(t, a.overwrite)?)),
         None => None,
     };
     let result = crate::collide::collide(
@@ -115,9 +112,37 @@ pub fn collide(comm: &Comm, path: &str, sets: &[String], a: &cli::CollideArgs) -
         &spec,
         file.as_mut().map(|f| f as &mut dyn std::io::Write),
     )?;
-    println!(
-        "{}",
+    io::print_stdout(&format!(
+        "{}\n",
         serde_json::to_string_pretty(&result).expect("impact results serialise")
-    );
-    Ok(())
+    ))
+}
+
+/// The file of `collide --trace`: a new file, or with `--overwrite` an existing regular
+/// file replaced (never a config or anything else by accident).
+fn open_trace(t: &str, overwrite: bool) -> Result<std::fs::File> {
+    let path = Path::new(t);
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if !overwrite => {
+            let what = if m.is_dir() { "a folder" } else { "a file" };
+            return Err(Error::input(format!(
+                "--trace {t}: {what} of that name exists; choose another name or pass --overwrite"
+            )));
+        }
+        Ok(m) if !m.is_file() => {
+            return Err(Error::input(format!(
+                "--trace {t}: exists and is not a regular file; choose another name"
+            )))
+        }
+        _ => {}
+    }
+    let mut o = std::fs::OpenOptions::new();
+    o.write(true);
+    if overwrite {
+        o.create(true).truncate(true);
+    } else {
+        o.create_new(true);
+    }
+    o.open(path)
+        .map_err(|e| Error::input(format!("--trace {t}: cannot create: {e}")))
 }

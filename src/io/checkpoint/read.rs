@@ -63,7 +63,10 @@ impl Reader<'_> {
         if !v.is_finite() {
             return Err(bad(
                 self.path,
-                format!("attribute `{n}` is {v}, must be finite"),
+                format!(
+                    "attribute `{n}` is {}, must be finite",
+                    crate::error::num(v)
+                ),
             ));
         }
         Ok(v)
@@ -127,9 +130,7 @@ const NON_NEGATIVE: [&str; 1] = ["damp_rate"];
 /// Read a checkpoint and check everything it says about itself (every rank reads the
 /// whole file). Bad files are input errors naming the dataset.
 pub fn read(path: &Path) -> Result<Snapshot> {
-    if !path.exists() {
-        return Err(bad(path, "no such checkpoint file"));
-    }
+    crate::io::input::regular_file(path, "checkpoint", None)?;
     let file = hdf5::File::open(path).map_err(|e| {
         // HDF5's own reason tells a truncated file from a locked or unreadable one.
         let reason = e.to_string();
