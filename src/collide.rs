@@ -13,7 +13,7 @@
 
 use crate::config::Scene;
 use crate::engine::{Simulation, Store};
-use crate::error::{Error, Result};
+use crate::error::{num, Error, Result};
 use crate::parallel::Comm;
 use crate::physics::Vec3;
 use serde::Serialize;
@@ -32,13 +32,27 @@ pub struct ImpactSpec {
     pub wall: bool,
     /// Sphere diameter (m).
     pub diameter: f64,
-    /// Give up after this many steps (the spheres may stick).
+    /// Give up after this many steps (the spheres may stay in contact).
     pub max_steps: u64,
 }
 
+/// How an impact ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// The surfaces parted beyond every force's range.
+    Separated,
+    /// The rebound did not carry the spheres out of range (they came back), or the
+    /// normal motion came to rest in contact: a sticking impact. The probe stops there,
+    /// before a captured sphere rolls anywhere else.
+    Captured,
+    /// Still in contact after `max_steps`.
+    InContactAtMaxSteps,
+}
+
 /// What one impact measured. Velocities are of sphere 1 relative to sphere 2 (or the
-/// wall), split along the normal at the start of the impact (z) and along x, the
-/// tangential direction of the impact.
+/// wall), split along the normal of the impact (z) and along x, the tangential
+/// direction of the impact, when the probe ended.
 #[derive(Debug, Clone, Serialize)]
 pub struct ImpactResult {
     pub model: String,
@@ -48,9 +62,10 @@ pub struct ImpactResult {
     pub angle_deg: f64,
     pub wall: bool,
     pub diameter_m: f64,
-    /// The surfaces parted again (false: the spheres stuck within `max_steps`).
+    /// The surfaces parted again (false: captured, or in contact at `max_steps`).
     pub separated: bool,
-    /// -v_n(after) / v_n(before) of the centres.
+    pub outcome: Outcome,
+    /// -v_n(after) / v_n(before) of the centres (about 0 for a captured impact).
     pub normal_restitution: f64,
     /// v_t(after) / v_t(before) of the centres (NaN for a head-on impact).
     pub tangential_ratio: f64,
@@ -63,7 +78,8 @@ pub struct ImpactResult {
     pub rebound_angle_deg: f64,
     /// Sphere 1's angular velocity about y after the impact (rad/s).
     pub spin_after: f64,
-    /// From first touch to separation, interpolated within the step (s).
+    /// From first touch to separation, interpolated within the step, or to the end of
+    /// the probe when the spheres did not separate (s).
     pub contact_time_s: f64,
     pub contact_steps: u64,
     pub max_overlap_m: f64,
@@ -100,6 +116,76 @@ fn impact_scene(scene: &Scene, spec: &ImpactSpec) -> Scene {
     s
 }
 
+/// Surface gap at the start: outside every force's range, so that the impact speed is
+/// the speed at the edge of the interaction (vdW accelerates the approach from there).
+fn start_gap(sc: &Scene) -> f64 {
+    sc.gap_cutoff() + 0.2e-6
+}
+
+impl ImpactSpec {
+    /// Check the impact against `scene` before it runs (exit 2 on a bad one): the
+    /// options' ranges, the scene's time step for this sphere, and enough steps for the
+    /// surfaces to meet.
+    pub fn validate(&self, scene: &Scene) -> Result<()> {
+        let bad = |m: String| Err(Error::input(m));
+        if !(self.speed.is_finite() && self.speed > 0.0) {
+            return bad(format!("--speed: must be > 0 m/s, got {}", num(self.speed)));
+        }
+        if !(self.angle_deg.is_finite() && (0.0..90.0).contains(&self.angle_deg)) {
+            return bad(format!(
+                "--angle: must be in [0, 90) degrees from the normal, got {}",
+                num(self.angle_deg)
+            ));
+        }
+        if !self.spin.is_finite() {
+            return bad("--spin: must be finite".into());
+        }
+        let d_max = scene.box_size.min() / 4.0;
+        if !(self.diameter > 0.0 && self.diameter < d_max) {
+            return bad(format!(
+                "--diameter: must be in (0, {d_max:.3e}) m (a quarter of the box), got {}",
+                num(self.diameter)
+            ));
+        }
+        let sc = impact_scene(scene, self);
+        let r = 0.5 * self.diameter;
+        if let Some(why) =
+            sc.law
+                .normal_info(&sc.parts)
+                .time_step_error(sc.dt, r, sc.material.mass(r))
+        {
+            return bad(format!("--diameter {}: run.dt {why}", num(self.diameter)));
+        }
+        // Along x the sphere (wall) or each sphere of the pair (from its offset start)
+        // travels gap0·tanθ, or half of it, from the middle of the box to the touch.
+        let travel = start_gap(&sc) * self.angle_deg.to_radians().tan();
+        let reach = if self.wall { travel } else { 0.5 * travel };
+        if reach + r + sc.gap_cutoff() >= 0.5 * sc.box_size.x {
+            return bad(format!(
+                "--angle {}: the spheres would travel {reach:.3e} m along x from the middle of the box before they touch, more than the box ({:.3e} m wide) leaves them; use a smaller angle or a wider box.size",
+                num(self.angle_deg),
+                sc.box_size.x
+            ));
+        }
+        let approach = self.steps_to_touch(&sc);
+        if (self.max_steps as f64) <= approach {
+            return bad(format!(
+                "--max-steps {}: the surfaces start {:.3e} m apart and meet only after about {:.0} steps at {:.3e} m/s along the normal; allowed: more than that (default 200000)",
+                self.max_steps,
+                start_gap(&sc),
+                approach.ceil(),
+                self.speed * self.angle_deg.to_radians().cos()
+            ));
+        }
+        Ok(())
+    }
+
+    /// Steps until the surfaces meet on a straight approach (attraction only shortens it).
+    fn steps_to_touch(&self, sc: &Scene) -> f64 {
+        start_gap(sc) / (self.speed * self.angle_deg.to_radians().cos()) / sc.dt
+    }
+}
+
 /// Relative state of sphere 1 against sphere 2 (or the wall): gap, normal, and the
 /// relative centre velocity.
 fn relative(store: &Store, wall: bool) -> (f64, Vec3, Vec3) {
@@ -120,7 +206,76 @@ fn kinetic_energy(store: &Store) -> f64 {
     store.kinetic_energy()
 }
 
-/// Run one impact. `trace`, if given, receives one CSV line per step.
+/// The two spheres (or the sphere over the floor) at the start, moving at the impact
+/// velocity. A pair starts offset along x so that, flying straight, its line of centres
+/// is along z when the surfaces meet: the impact has the angle asked for, at any angle
+/// (started one above the other, a grazing pair would pass without touching).
+fn start(sc: &Scene, spec: &ImpactSpec, r: f64, mass: f64) -> Store {
+    let gap0 = start_gap(sc);
+    let theta = spec.angle_deg.to_radians();
+    let b = sc.box_size;
+    let c = Vec3::new(0.5 * b.x, 0.5 * b.y, 0.5 * b.z);
+    let v = spec.speed;
+    let mut store = Store::default();
+    if spec.wall {
+        let dir = Vec3::new(theta.sin(), 0.0, -theta.cos());
+        store.push_owned(0, r, mass, Vec3::new(c.x, c.y, r + gap0));
+        store.v[0] = v * dir;
+    } else {
+        // Sphere 1 below, moving up: it approaches sphere 2 along -n (n from 2 to 1, -z).
+        let shift = Vec3::new(0.5 * gap0 * theta.tan(), 0.0, 0.0);
+        store.push_owned(
+            0,
+            r,
+            mass,
+            c + Vec3::new(0.0, 0.0, -(r + 0.5 * gap0)) - shift,
+        );
+        store.push_owned(1, r, mass, c + Vec3::new(0.0, 0.0, r + 0.5 * gap0) + shift);
+        let half = 0.5 * v * Vec3::new(theta.sin(), 0.0, theta.cos());
+        store.v[0] = half;
+        store.v[1] = -half;
+    }
+    store.omega[0] = Vec3::new(0.0, spec.spin, 0.0);
+    store
+}
+
+/// A normal speed below this fraction of the approach speed is rest (1e-6: too slow to
+/// escape any cohesion from contact at the speeds a probe is asked for).
+const REST_FRACTION: f64 = 1e-6;
+/// Shortest rest (in steps) that ends a probe.
+const MIN_REST_STEPS: usize = 10;
+
+/// Whether the samples since first touch (`after`, the first of them the touch) show a
+/// captured impact: the normal velocity turned outward (beyond rest) and came back, or it
+/// has been at rest for as long as the impact took to reach rest (and 10 steps at
+/// least). At the turning point of a rebound the normal velocity only passes through
+/// zero, for a small fraction of the contact. Asked only of a law with an attraction
+/// (cohesion): without one nothing holds spheres in contact or pulls them back (with
+/// gravity off), and an overdamped contact that creeps apart must be followed to its end.
+fn captured(after: &[Sample], approach: f64) -> bool {
+    let rest = REST_FRACTION * approach.abs();
+    let mut rebounding = false;
+    let mut rest_since = None;
+    for (k, s) in after.iter().enumerate() {
+        if s.v_n > rest {
+            rebounding = true;
+        } else if rebounding && s.v_n <= 0.0 {
+            return true;
+        }
+        if s.v_n.abs() <= rest {
+            let since = *rest_since.get_or_insert(k);
+            if k + 1 - since >= MIN_REST_STEPS.max(since) {
+                return true;
+            }
+        } else {
+            rest_since = None;
+        }
+    }
+    false
+}
+
+/// Run one impact. `trace`, if given, receives one CSV line per step. The spec must be
+/// valid for the scene ([`ImpactSpec::validate`]).
 pub fn collide(
     scene: &Scene,
     spec: &ImpactSpec,
@@ -129,30 +284,11 @@ pub fn collide(
     let sc = impact_scene(scene, spec);
     let r = 0.5 * spec.diameter;
     let mass = sc.material.mass(r);
-    let theta = spec.angle_deg.to_radians();
-    // Start outside every force's range, so that the impact speed is the speed at the
-    // edge of the interaction (vdW accelerates the approach from there).
-    let vdw_range = sc.gap_cutoff();
-    let gap0 = vdw_range + 0.2e-6;
-    let b = sc.box_size;
-    let c = Vec3::new(0.5 * b.x, 0.5 * b.y, 0.5 * b.z);
-    let v = spec.speed;
-    let dir = Vec3::new(theta.sin(), 0.0, -theta.cos());
-    let mut store = Store::default();
-    if spec.wall {
-        store.push_owned(0, r, mass, Vec3::new(c.x, c.y, r + gap0));
-        store.v[0] = v * dir;
-    } else {
-        // Sphere 1 below, moving up: its velocity relative to sphere 2 is -v·dir mirrored
-        // so that it approaches along -n (n points from 2 to 1, i.e. -z).
-        store.push_owned(0, r, mass, c + Vec3::new(0.0, 0.0, -(r + 0.5 * gap0)));
-        store.push_owned(1, r, mass, c + Vec3::new(0.0, 0.0, r + 0.5 * gap0));
-        let half = 0.5 * v * Vec3::new(theta.sin(), 0.0, theta.cos());
-        store.v[0] = half;
-        store.v[1] = -half;
-    }
-    store.omega[0] = Vec3::new(0.0, spec.spin, 0.0);
-    let (_, n0, v_rel0) = relative(&store, spec.wall);
+    let gap0 = start_gap(&sc);
+    let store = start(&sc, spec, r, mass);
+    // The normal of the impact is z (a pair meets with its line of centres along z).
+    let n0 = if spec.wall { Vec3::z() } else { -Vec3::z() };
+    let (_, _, v_rel0) = relative(&store, spec.wall);
     let vn0 = v_rel0.dot(&n0);
     let vt0 = v_rel0.x;
     let contact_point_t = |s: &Store, n: Vec3, v_rel: Vec3| -> f64 {
@@ -168,13 +304,14 @@ pub fn collide(
 
     let dt = sc.dt;
     let t_r = sc.material.rayleigh_time(r);
+    // After separation, fly on until every force is out of range (the vdW cutoff; contact
+    // forces end at touch) and a few more steps.
+    let clear = sc.gap_cutoff();
     let mut sim = Simulation::from_store(sc, store);
     let comm = Comm::serial();
     let mut samples: Vec<Sample> = Vec::new();
     let mut done_at: Option<u64> = None;
-    // After separation, fly on until every force is out of range (the vdW cutoff; contact
-    // forces end at touch) and a few more steps.
-    let clear = vdw_range;
+    let mut outcome = Outcome::InContactAtMaxSteps;
     while sim.step < spec.max_steps && done_at.is_none_or(|d| sim.step < d + 10) {
         let chunk = 100.min(spec.max_steps - sim.step);
         sim.run(&comm, chunk, |s| {
@@ -192,11 +329,23 @@ pub fn collide(
             });
         })?;
         if done_at.is_none() {
-            let touched = samples.iter().any(|s| s.gap < 0.0);
-            if touched && samples.last().is_some_and(|s| s.gap > clear) {
+            let Some(touch) = samples.iter().position(|s| s.gap < 0.0) else {
+                continue;
+            };
+            if samples.last().is_some_and(|s| s.gap > clear) {
                 done_at = Some(sim.step);
+                outcome = Outcome::Separated;
+            } else if clear > 0.0 && captured(&samples[touch..], vn0) {
+                outcome = Outcome::Captured;
+                break;
             }
         }
+    }
+    if !samples.iter().any(|s| s.gap < 0.0) {
+        return Err(Error::run(format!(
+            "collide: the surfaces did not meet within --max-steps {} (they started {gap0:.3e} m apart)",
+            spec.max_steps
+        )));
     }
     if let Some(out) = trace {
         let io = |e: std::io::Error| Error::run(format!("collide trace: {e}"));
@@ -220,6 +369,7 @@ pub fn collide(
             )
             .map_err(io)?;
         }
+        out.flush().map_err(io)?;
     }
 
     // Contact interval, interpolated linearly in the gap between the steps around it.
@@ -233,9 +383,10 @@ pub fn collide(
         let (a, b) = (gaps[k - 1], gaps[k]);
         (k - 1) as f64 + a / (a - b)
     };
+    let separated = outcome == Outcome::Separated;
     let (contact_time, contact_steps) = match (first, last) {
-        (Some(f), Some(l)) => ((cross(l) - cross(f)) * dt, (l - f) as u64),
-        (Some(f), None) => ((gaps.len() - f) as f64 * dt, (gaps.len() - f) as u64),
+        (Some(f), Some(l)) if separated => ((cross(l) - cross(f)) * dt, (l - f) as u64),
+        (Some(f), _) => ((gaps.len() - f) as f64 * dt, (gaps.len() - f) as u64),
         _ => (0.0, 0),
     };
     let max_overlap = peak(&gaps.iter().map(|g| -g).collect::<Vec<f64>>()).max(0.0);
@@ -246,17 +397,17 @@ pub fn collide(
     let vn1 = v_rel1.dot(&n0);
     let vt1 = v_rel1.x;
     let cpt1 = contact_point_t(st, n0, v_rel1);
-    let separated = last.is_some();
     let nan_if_zero = |a: f64, b: f64| if b != 0.0 { a / b } else { f64::NAN };
     Ok(ImpactResult {
         model: scene.model_name.clone(),
         dt_s: dt,
         dt_over_rayleigh: dt / t_r,
-        speed_m_s: v,
+        speed_m_s: spec.speed,
         angle_deg: spec.angle_deg,
         wall: spec.wall,
         diameter_m: spec.diameter,
         separated,
+        outcome,
         normal_restitution: -vn1 / vn0,
         tangential_ratio: nan_if_zero(vt1, vt0),
         tangential_velocity_after_m_s: vt1,

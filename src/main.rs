@@ -6,6 +6,7 @@ use granpack::runner;
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    avoid_lockedfile_component();
     let code = {
         let Some(universe) = mpi::initialize() else {
             eprintln!("granpack: MPI could not be initialised");
@@ -68,6 +69,19 @@ fn main() {
         // `universe` drops here: MPI_Finalize on every rank, also on errors.
     };
     std::process::exit(code);
+}
+
+/// OpenMPI queries every `sharedfp` component at each MPI_File_open (HDF5 opens every
+/// file so, though granpack never uses a shared file pointer), and `lockedfile` formats
+/// the file's path into a fixed-size buffer: a results folder of about 216 characters or
+/// more aborts the process at its first checkpoint ("buffer overflow detected", after
+/// every step). The component is left out unless the user chose the components (read
+/// by MPI_Init from the environment, so set before it).
+fn avoid_lockedfile_component() {
+    const KEY: &str = "OMPI_MCA_sharedfp";
+    if std::env::var_os(KEY).is_none() {
+        std::env::set_var(KEY, "^lockedfile");
+    }
 }
 
 /// Rank 0 prints `text` on stdout; every rank learns whether it could.

@@ -401,12 +401,17 @@ fn log_every(scene: &Scene) -> u64 {
     }
 }
 
-/// SIGTERM and SIGUSR1 set the flag the step loop stops at.
+/// SIGTERM, SIGUSR1 and SIGINT (Ctrl-C without mpirun, which forwards it as TERM) set
+/// the flag the step loop stops at. A second Ctrl-C while the step and checkpoint finish
+/// ends the process at once (exit 130), as a user pressing it twice expects.
 fn stop_on_signals() -> Result<Arc<AtomicBool>> {
+    use signal_hook::consts::{SIGINT, SIGTERM, SIGUSR1};
     let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGUSR1] {
-        signal_hook::flag::register(sig, stop.clone())
-            .map_err(|e| Error::run(format!("cannot install the signal handler: {e}")))?;
+    let cannot = |e: std::io::Error| Error::run(format!("cannot install the signal handler: {e}"));
+    // Registered first, so that it sees the flag before this signal sets it.
+    signal_hook::flag::register_conditional_shutdown(SIGINT, 130, stop.clone()).map_err(cannot)?;
+    for sig in [SIGTERM, SIGUSR1, SIGINT] {
+        signal_hook::flag::register(sig, stop.clone()).map_err(cannot)?;
     }
     Ok(stop)
 }
@@ -496,20 +501,24 @@ impl Progress {
         });
         if comm.is_root() {
             let dt_wall = self.last.1.elapsed().as_secs_f64().max(1e-9);
-            let done = s.step.saturating_sub(self.last.0) as f64;
-            let rate = done * self.n_total as f64 / dt_wall;
-            let left =
-                self.max_steps.saturating_sub(s.step) as f64 * self.n_total as f64 / rate.max(1e-9);
+            let done = s.step.saturating_sub(self.last.0);
+            // No step since the last line (a restart that runs none): no rate to tell.
+            let pace = if done == 0 {
+                "no step since the last line".to_string()
+            } else {
+                let rate = done as f64 * self.n_total as f64 / dt_wall;
+                let left =
+                    self.max_steps.saturating_sub(s.step) as f64 * self.n_total as f64 / rate;
+                format!("{rate:.3e} particle-steps/s  left {left:.0} s")
+            };
             log::info!(
-                "step {:>9}  t {:.4e} s  KE {:.3e} J  vmax {:.3e} m/s  moving {:>6}  contacts {:>7}  {:.3e} particle-steps/s  left {:.0} s",
+                "step {:>9}  t {:.4e} s  KE {:.3e} J  vmax {:.3e} m/s  moving {:>6}  contacts {:>7}  {pace}",
                 s.step,
                 s.time,
                 ke,
                 s.totals.max_speed,
                 s.totals.moving,
                 contacts,
-                rate,
-                left
             );
         }
         self.last = (s.step, Instant::now());

@@ -4,7 +4,7 @@
 use super::load_scene;
 use crate::analysis::{self, AnalysisParams, BedInput};
 use crate::cli;
-use crate::error::{num, Error, Result};
+use crate::error::{Error, Result};
 use crate::io;
 use crate::parallel::Comm;
 use std::path::Path;
@@ -78,28 +78,7 @@ pub fn collide(comm: &Comm, path: &str, sets: &[String], a: &cli::CollideArgs) -
         diameter: a.diameter.unwrap_or(scene.mean_diameter),
         max_steps: a.max_steps.unwrap_or(200_000),
     };
-    if !(spec.speed.is_finite() && spec.speed > 0.0) {
-        return Err(Error::input(format!(
-            "--speed: must be > 0 m/s, got {}",
-            num(spec.speed)
-        )));
-    }
-    if !(spec.angle_deg.is_finite() && (0.0..90.0).contains(&spec.angle_deg)) {
-        return Err(Error::input(format!(
-            "--angle: must be in [0, 90) degrees from the normal, got {}",
-            num(spec.angle_deg)
-        )));
-    }
-    if !spec.spin.is_finite() {
-        return Err(Error::input("--spin: must be finite"));
-    }
-    let d_max = scene.box_size.min() / 4.0;
-    if !(spec.diameter > 0.0 && spec.diameter < d_max) {
-        return Err(Error::input(format!(
-            "--diameter: must be in (0, {d_max:.3e}) m (a quarter of the box), got {}",
-            num(spec.diameter)
-        )));
-    }
+    spec.validate(&scene)?;
     if !comm.is_root() {
         return Ok(());
     }
