@@ -27,6 +27,7 @@ struct AnalysisReport {
 pub fn analyse(comm: &Comm, path: &str, particles: &str, sets: &[String]) -> Result<()> {
     let scene = load_scene(path, sets)?;
     let bed = io::particles::read(Path::new(particles))?;
+    io::particles::check_in_box(&bed, Path::new(particles), scene.box_size, path)?;
     if !comm.is_root() {
         return Ok(());
     }
