@@ -75,15 +75,53 @@ fn interrupted_folder(name: &str) -> PathBuf {
 fn a_folder_with_only_checkpoints_is_refused_and_kept() {
     let dir = interrupted_folder("only-ck");
     let before = snapshot(&dir);
+    // The first command into it finds the killed job's lock and the checkpoint it was
+    // writing, says so and removes that file, then refuses: the rest is results.
+    let out = run_into(&dir, &["run.max_steps=500"], &[], &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("the last job in this folder, granpack run (pid ")
+            && err.contains("did not end (killed?)")
+            && err.contains("removed what killed jobs left: checkpoint_0000002000.h5.tmp")
+            && err.contains("already holds results of an earlier run (checkpoint_0000001000.h5"),
+        "{err}"
+    );
+    let kept: Vec<_> = before
+        .iter()
+        .filter(|(p, _)| {
+            let name = p.file_name().unwrap().to_string_lossy();
+            name != "checkpoint_0000002000.h5.tmp" && name != ".granpack.lock"
+        })
+        .cloned()
+        .collect();
+    assert_eq!(
+        kept.len() + 2,
+        before.len(),
+        "the killed job's lock and temporary file"
+    );
+    assert!(snapshot(&dir) == kept, "nothing else changed");
     let out = run_into(&dir, &["run.max_steps=500"], &[], &[]);
     assert_refused(
         &out,
         "already holds results of an earlier run (checkpoint_0000001000.h5",
         "rerun into an interrupted run's folder",
     );
-    assert!(snapshot(&dir) == before, "nothing changed");
+    assert!(snapshot(&dir) == kept, "nothing changed");
+    // A dead job's temporary file alone is not a result: removed, and the run goes on.
+    let d = out_dir("only-tmp");
+    std::fs::create_dir_all(&d).unwrap();
+    std::fs::write(d.join("stats.json.tmp"), "cut short").unwrap();
+    let out = run_into(&d, &["run.max_steps=100"], &[], &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("removed what killed jobs left: stats.json.tmp"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(d);
     // Any other granpack output alone is a result too.
-    for file in ["series.csv", "trace.txt", "latest.h5", "stats.json.tmp"] {
+    for file in ["series.csv", "trace.txt", "latest.h5", "series.csv.pending"] {
         let d = out_dir(&format!("only-{file}"));
         std::fs::create_dir_all(&d).unwrap();
         std::fs::write(d.join(file), "earlier").unwrap();

@@ -208,7 +208,18 @@ fn impact_or_stick(v: f64) -> f64 {
 /// overlap to opposite sides of zero, so the contact starts one step apart and the spin
 /// after differs by 8% (1705 against 1857 rad/s); at 0.999 and 1.001 m/s they agree to
 /// 1e-14.
-const LIGGGHTS_OBLIQUE: [(bool, f64, f64, f64, f64, f64, f64); 16] = [
+const LIGGGHTS_OBLIQUE: [(bool, f64, f64, f64, f64, f64, f64); 17] = [
+    // A grazing pair: started one above the other, it met with its line of centres
+    // 1.3° off z, an impact of another angle.
+    (
+        false,
+        0.1,
+        80.0,
+        0.0,
+        0.0892748205164724,
+        0.0145333186962684,
+        -476.774467759747,
+    ),
     (
         false,
         0.1,

@@ -36,10 +36,11 @@ pub const UNIT_LENGTH_FACTOR: f64 = 1e3;
 pub const UNIT_FORCE_FACTOR: f64 = 1e30;
 /// Largest overlap, as a fraction of the mean radius, that the contact loads a scene can
 /// know before it starts may press a contact to. Hertz and the linear law hold for
-/// overlaps small against the radius; at a fifth of it the contact law no longer
-/// describes the spheres, and near a whole radius they pass through each other and the
-/// walls (a run then fails as "unstable" with a time step that is not the cause).
-pub const MAX_OVERLAP_FRACTION: f64 = 0.2;
+/// overlaps small against the radius (`check` shows the estimate); at half a radius the
+/// contact law describes nothing real, and a little beyond the spheres pass through each
+/// other and the walls (a run then fails as "unstable" with a time step that is not the
+/// cause).
+pub const MAX_OVERLAP_FRACTION: f64 = 0.5;
 /// Shortest checkpoint timeout: a second, and the time to write a checkpoint of the scene
 /// at this rate (a slow network file system), so that the first checkpoint cannot be
 /// certain to time out after all the steps before it.
@@ -240,14 +241,13 @@ pub fn min_checkpoint_timeout(s: &Scene) -> f64 {
     MIN_CHECKPOINT_TIMEOUT_S.max(checkpoint_bytes(s) as f64 / SLOW_WRITE_BYTES_PER_S)
 }
 
-/// The contact loads a scene can know before it starts must leave a mean sphere's
-/// overlaps small against its radius ([`MAX_OVERLAP_FRACTION`]): the weight of the
-/// settled bed and the vdW pull at contact (the load of a bottom contact), and the
-/// impact of a sphere falling from the top of the box at the speed of the fastest
-/// explicit row, on the floor (walls on) or on another sphere. Too soft a material, or
-/// too large a density, gravity or Hamaker constant, is named here instead of failing
-/// later as an unstable run.
-fn contact_loads(s: &Scene) -> Result<()> {
+/// The largest contact overlap a scene can know before it starts, and its cause: the
+/// weight of the settled bed and the vdW pull at contact (the load of a bottom contact),
+/// or the impact of a sphere falling from the top of the box at the speed of the fastest
+/// explicit row, on the floor (walls on) or on another sphere. Returns (overlap, mean
+/// radius, what presses the contact: "an impact at ... presses a mean sphere into the
+/// floor").
+pub fn largest_overlap(s: &Scene) -> (f64, f64, String) {
     let r = s.mean_diameter / 2.0;
     let m = s.material.mass(r);
     let normal = s.law.normal_info(&s.parts);
@@ -270,16 +270,15 @@ fn contact_loads(s: &Scene) -> Result<()> {
     };
     let impact = normal.impact_overlap(m_eff, speed, r_eff);
     let resting = normal.overlap_under(weight + vdw, 0.5 * r);
-    let (overlap, cause) = if impact >= resting {
+    if impact >= resting {
         let source = match (row_speed > 0.0, fall > 0.0) {
             (true, true) => "the fastest explicit row falling from the top of the box",
             (true, false) => "the fastest explicit row",
             _ => "free fall from the top of the box",
         };
-        (
-            impact,
-            format!("an impact at {speed:.3e} m/s ({source}) presses a mean sphere {target}"),
-        )
+        let cause =
+            format!("an impact at {speed:.3e} m/s ({source}) presses a mean sphere {target}");
+        (impact, r, cause)
     } else {
         let what = if vdw > weight {
             format!(
@@ -289,24 +288,40 @@ fn contact_loads(s: &Scene) -> Result<()> {
         } else {
             format!("the weight of the settled bed ({weight:.3e} N on a bottom contact)")
         };
-        (resting, format!("{what} presses two mean spheres together"))
-    };
-    let limit = MAX_OVERLAP_FRACTION * r;
-    if overlap <= limit {
-        return Ok(());
+        (
+            resting,
+            r,
+            format!("{what} presses two mean spheres together"),
+        )
     }
+}
+
+/// An overlap as a share of the radius: "26% of its radius", "1.6e199 times its radius".
+pub fn overlap_share(overlap: f64, r: f64) -> String {
     let ratio = overlap / r;
-    let depth = if ratio < 10.0 {
+    if ratio < 10.0 {
         format!("{:.0}% of its radius", 100.0 * ratio)
     } else {
         format!("{ratio:.1e} times its radius")
-    };
+    }
+}
+
+/// The contact loads a scene can know before it starts must leave a mean sphere's
+/// overlaps below [`MAX_OVERLAP_FRACTION`] of its radius ([`largest_overlap`]). Too soft
+/// a material, or too large a density, gravity or Hamaker constant, is named here
+/// instead of failing later as an unstable run.
+fn contact_loads(s: &Scene) -> Result<()> {
+    let (overlap, r, cause) = largest_overlap(s);
+    if overlap <= MAX_OVERLAP_FRACTION * r {
+        return Ok(());
+    }
     Err(bad(
         s,
         "material.youngs_modulus",
         format!(
-            "{:e} Pa is too soft for this scene's contact loads: {cause} by {overlap:.3e} m, {depth} (at most {:.0}%: the contact law holds for small overlaps, and near a radius spheres pass through each other and the walls); use a stiffer material or smaller loads (particles.density, run.gravity, material.hamaker, particle speeds)",
+            "{:e} Pa is too soft for this scene's contact loads: {cause} by {overlap:.3e} m, {} (at most {:.0}%: the contact law holds for overlaps small against the radius, and beyond half of it spheres pass through each other and the walls); use a stiffer material or smaller loads (particles.density, run.gravity, material.hamaker, particle speeds)",
             s.material.youngs,
+            overlap_share(overlap, r),
             100.0 * MAX_OVERLAP_FRACTION
         ),
     ))

@@ -431,6 +431,15 @@ impl Scene {
                 ),
             ));
         }
+        let (largest, r, cause) = super::limits::largest_overlap(self);
+        out.push((
+            "largest contact overlap (estimate)".into(),
+            format!(
+                "{largest:.3e} m, {} (refused above {:.0}%): {cause}",
+                super::limits::overlap_share(largest, r),
+                100.0 * super::limits::MAX_OVERLAP_FRACTION
+            ),
+        ));
         let (number, overlap) = self.dense_bed_stability_number(bed_height);
         out.push((
             "damping stability number dt·Σc/m (dense bed, 6 contacts)".into(),

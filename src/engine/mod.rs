@@ -218,6 +218,7 @@ impl Simulation {
                 ],
                 max_damp_number: self.totals.max_damp_number,
                 physics: self.scene.physics_figures(),
+                side_outputs_pending: false,
             },
             store: st,
             pairs,

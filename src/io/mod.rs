@@ -1,34 +1,40 @@
 //! Output files and the results folder: final.h5 (HDF5), stats.json, checkpoints, the
 //! side outputs series.csv and trace.txt, and the rules that keep a user's earlier
-//! results: a folder holding granpack output is refused unless `--overwrite`, files are
-//! written under temporary names and renamed, and the pair final.h5 + stats.json is
-//! replaced together or not at all.
+//! results: one job at a time in a folder ([`lock`]), a folder holding granpack output
+//! refused unless `--overwrite`, files written under temporary names and renamed, the
+//! results and the side outputs they replace renamed together or not at all, also
+//! against kill -9 ([`commit`], [`side`]). Input files are read as untrusted ([`input`]).
 
 pub mod checkpoint;
 pub mod collective;
+pub mod commit;
 pub mod hdf5_out;
 pub mod input;
+pub mod lock;
 pub mod particles;
 pub mod series;
+pub mod side;
 pub mod space;
 pub mod stats;
 pub mod trace;
 pub mod xdmf;
 
 use crate::error::{Error, Result};
+use lock::FolderLock;
 use std::path::{Path, PathBuf};
 
-/// The final results of a run: replaced together ([`commit_all`]).
+/// The final results of a run: replaced together ([`commit::commit`]).
 pub const RESULT_FILES: [&str; 2] = ["final.h5", "stats.json"];
 
 /// Side outputs a run writes besides its results and checkpoints.
-const SIDE_FILES: [&str; 4] = ["final.xmf", "series.csv", "trace.txt", checkpoint::LATEST];
+const SIDE_FILES: [&str; 4] = ["final.xmf", side::SERIES, side::TRACE, checkpoint::LATEST];
 
 /// Whether `file_name` is something granpack writes into a results folder (its temporary
-/// files included).
+/// and pending files included).
 pub fn is_output_name(file_name: &str) -> bool {
     let base = file_name.strip_suffix(".tmp").unwrap_or(file_name);
     let base = base.strip_suffix(".prev").unwrap_or(base);
+    let base = base.strip_suffix(side::PENDING).unwrap_or(base);
     RESULT_FILES.contains(&base)
         || SIDE_FILES.contains(&base)
         || checkpoint::is_checkpoint_name(base)
@@ -58,15 +64,17 @@ pub enum FolderUse {
     Continue,
 }
 
-/// Make sure `dir` can take a run's outputs without destroying earlier results (unless
-/// `overwrite`), creating it if needed, and that it can be written and holds `need_bytes`.
-/// Input errors (exit 2), before any step is taken.
+/// Make sure `dir` can take a job's outputs without destroying earlier results (unless
+/// `overwrite`): create it if needed, take its lock for `command` (held until the job
+/// ends), put right what a killed job left there, and check that it can be written and
+/// holds `need_bytes`. Input errors (exit 2), before any step is taken.
 pub fn prepare_out_dir(
     dir: &Path,
     overwrite: bool,
     usage: FolderUse,
     need_bytes: u64,
-) -> Result<()> {
+    command: &str,
+) -> Result<FolderLock> {
     let shown = dir.display();
     if dir.as_os_str().is_empty() {
         return Err(Error::input(
@@ -78,6 +86,33 @@ pub fn prepare_out_dir(
             "--out {shown}: the root of the file system is not a results folder; give a folder, e.g. --out out/run1"
         )));
     }
+    if std::fs::metadata(dir).is_ok_and(|m| !m.is_dir()) {
+        return Err(Error::input(format!(
+            "--out {shown}: exists and is not a folder; give a folder"
+        )));
+    }
+    std::fs::create_dir_all(dir)
+        .map_err(|e| Error::input(format!("--out {shown}: cannot create folder: {e}")))?;
+    space::probe_writable(dir)
+        .map_err(|e| Error::input(format!("--out {shown}: cannot write into the folder: {e}")))?;
+    let lock = FolderLock::acquire(dir, command)?;
+    if let Some(dead) = lock.describe_dead() {
+        log::warn!("--out {shown}: the last job in this folder, {dead}, did not end (killed?)");
+    }
+    let recovered = commit::recover(dir)?;
+    if let Some((how, names)) = &recovered.replacement {
+        log::warn!(
+            "--out {shown}: {how} the replacement of {} that a killed job left half done",
+            names.join(", ")
+        );
+    }
+    if !recovered.removed.is_empty() {
+        log::warn!(
+            "--out {shown}: removed what killed jobs left: {}",
+            recovered.removed.join(", ")
+        );
+    }
+    not_folders(dir)?;
     if !overwrite {
         let found = outputs_in(dir);
         let blocking: Vec<&String> = match usage {
@@ -97,15 +132,40 @@ pub fn prepare_out_dir(
             )));
         }
     }
-    std::fs::create_dir_all(dir)
-        .map_err(|e| Error::input(format!("--out {shown}: cannot create folder: {e}")))?;
-    space::probe_writable(dir)
-        .map_err(|e| Error::input(format!("--out {shown}: cannot write into the folder: {e}")))?;
     space::ensure_room(dir, need_bytes, |m| {
         Error::input(format!(
             "--out {shown}: no room for a checkpoint of this run: {m} (free some space or choose another --out)"
         ))
-    })
+    })?;
+    Ok(lock)
+}
+
+/// The names a job writes must not be folders (or anything but files and granpack's
+/// link): the renames at the end would fail after every step.
+fn not_folders(dir: &Path) -> Result<()> {
+    let names = RESULT_FILES
+        .iter()
+        .chain(&SIDE_FILES)
+        .flat_map(|n| [n.to_string(), format!("{n}{}", side::PENDING)]);
+    for name in names {
+        let path = dir.join(&name);
+        let Ok(m) = std::fs::symlink_metadata(&path) else {
+            continue;
+        };
+        if !(m.is_file() || m.file_type().is_symlink() && name == checkpoint::LATEST) {
+            let what = if m.is_dir() {
+                "a folder"
+            } else {
+                "not a regular file"
+            };
+            return Err(Error::input(format!(
+                "--out {}: {} is {what}, and a run writes a file of that name; move it away or choose another --out",
+                dir.display(),
+                path.display()
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// Write `text` to stdout in one call and flush it: a stdout that cannot take it (a full
@@ -118,7 +178,7 @@ pub fn print_stdout(text: &str) -> Result<()> {
         .map_err(|e| Error::run(format!("stdout: cannot write: {e}")))
 }
 
-/// A temporary sibling of `path`, renamed over it by [`commit`].
+/// A temporary sibling of `path`, renamed over it by [`rename_into_place`] or [`commit::commit`].
 pub fn temp_path(path: &Path) -> PathBuf {
     let mut name = path.file_name().unwrap_or_default().to_os_string();
     name.push(".tmp");
@@ -126,79 +186,7 @@ pub fn temp_path(path: &Path) -> PathBuf {
 }
 
 /// Rename a finished temporary file onto its final name.
-pub fn commit(tmp: &Path, path: &Path) -> Result<()> {
+pub fn rename_into_place(tmp: &Path, path: &Path) -> Result<()> {
     std::fs::rename(tmp, path)
         .map_err(|e| Error::run(format!("{}: cannot rename into place: {e}", path.display())))
-}
-
-/// Rename several finished temporary files onto their final names, all or none: the
-/// files they replace are kept under a second name until every rename succeeded, and put
-/// back if one fails. The temporary files are gone afterwards in every case.
-pub fn commit_all(files: &[(PathBuf, PathBuf)]) -> Result<()> {
-    // `final.h5.prev.tmp`: a granpack output name, never a user's file.
-    let backup = |p: &Path| {
-        let mut name = p.file_name().unwrap_or_default().to_os_string();
-        name.push(".prev");
-        temp_path(&p.with_file_name(name))
-    };
-    let mut kept = Vec::new();
-    let mut result = Ok(());
-    for (_, path) in files {
-        if path.exists() {
-            let old = backup(path);
-            space::remove_if_present(&old);
-            // A hard link costs nothing; a file system without them gets a copy.
-            let kept_copy =
-                std::fs::hard_link(path, &old).or_else(|_| std::fs::copy(path, &old).map(|_| ()));
-            if let Err(e) = kept_copy {
-                result = Err(Error::run(format!(
-                    "{}: cannot keep the earlier file: {e}",
-                    path.display()
-                )));
-                break;
-            }
-            kept.push((old, path.clone()));
-        }
-    }
-    let mut done = Vec::new();
-    if result.is_ok() {
-        for (tmp, path) in files {
-            if let Err(e) = commit(tmp, path) {
-                result = Err(e);
-                break;
-            }
-            done.push(path.clone());
-        }
-    }
-    if result.is_err() {
-        // Undo: the earlier files back, the new ones that had no earlier file away.
-        for path in &done {
-            if !kept.iter().any(|(_, p)| p == path) {
-                space::remove_if_present(path);
-            }
-        }
-        for (old, path) in &kept {
-            if let Err(e) = std::fs::rename(old, path) {
-                // Keep the only copy under its second name, and say where it is.
-                let shown = result
-                    .as_ref()
-                    .err()
-                    .map(|r| r.to_string())
-                    .unwrap_or_default();
-                result = Err(Error::run(format!(
-                    "{shown}; the earlier {} could not be put back ({e}) and is kept as {}",
-                    path.display(),
-                    old.display()
-                )));
-            }
-        }
-        for (tmp, _) in files {
-            space::remove_if_present(tmp);
-        }
-        return result;
-    }
-    for (old, _) in &kept {
-        space::remove_if_present(old);
-    }
-    result
 }

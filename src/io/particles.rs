@@ -214,7 +214,10 @@ fn read_text(path: &Path, text: &str) -> Result<ReadBed> {
                 snap.declared = Some(line.parse().map_err(|_| {
                     bad(
                         path,
-                        format!("line {}: ITEM: NUMBER OF ATOMS is followed by `{line}`, not a count", no + 1),
+                        format!(
+                            "line {}: ITEM: NUMBER OF ATOMS is followed by `{line}`, not a count",
+                            no + 1
+                        ),
                     )
                 })?);
                 continue;
@@ -282,7 +285,9 @@ impl Snapshot {
         if self.line > 0 && !self.atoms {
             return Err(bad(
                 path,
-                format!("{which} has no ITEM: ATOMS section (a dump cut short); give a complete dump"),
+                format!(
+                    "{which} has no ITEM: ATOMS section (a dump cut short); give a complete dump"
+                ),
             ));
         }
         let Some(n) = self.declared else {
@@ -350,7 +355,9 @@ mod tests {
     #[test]
     fn a_snapshot_whose_count_disagrees_with_its_rows_is_refused() {
         let head = |t: u32, n: u32| {
-            format!("ITEM: TIMESTEP\n{t}\nITEM: NUMBER OF ATOMS\n{n}\nITEM: ATOMS id radius x y z\n")
+            format!(
+                "ITEM: TIMESTEP\n{t}\nITEM: NUMBER OF ATOMS\n{n}\nITEM: ATOMS id radius x y z\n"
+            )
         };
         let rows = "1 0.5 1 1 1\n2 0.5 2 2 2\n3 0.5 3 3 3\n";
         let whole = format!("{}{rows}{}{rows}", head(0, 3), head(10, 3));
@@ -363,13 +370,29 @@ mod tests {
             "{e}"
         );
         // Cut inside its header, and a count that is too large for an earlier snapshot.
-        let e = read_text(Path::new("d"), &format!("{}{rows}ITEM: TIMESTEP\n10\n", head(0, 3)));
+        let e = read_text(
+            Path::new("d"),
+            &format!("{}{rows}ITEM: TIMESTEP\n10\n", head(0, 3)),
+        );
         let e = e.unwrap_err().to_string();
-        assert!(e.contains("timestep 10 (line 9) has no ITEM: ATOMS section"), "{e}");
-        let cut = format!("{}{rows}ITEM: TIMESTEP\n10\nITEM: NUMBER OF ATOMS\n3\n", head(0, 3));
+        assert!(
+            e.contains("timestep 10 (line 9) has no ITEM: ATOMS section"),
+            "{e}"
+        );
+        let cut = format!(
+            "{}{rows}ITEM: TIMESTEP\n10\nITEM: NUMBER OF ATOMS\n3\n",
+            head(0, 3)
+        );
         let e = read_text(Path::new("d"), &cut).unwrap_err().to_string();
-        assert!(e.contains("timestep 10") && e.contains("no ITEM: ATOMS section"), "{e}");
+        assert!(
+            e.contains("timestep 10") && e.contains("no ITEM: ATOMS section"),
+            "{e}"
+        );
         let e = read_text(Path::new("d"), &format!("{}{rows}", head(0, 200))).unwrap_err();
-        assert!(e.to_string().contains("says 200, its ATOMS section holds 3 rows"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("says 200, its ATOMS section holds 3 rows"),
+            "{e}"
+        );
     }
 }

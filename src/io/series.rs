@@ -1,10 +1,12 @@
 //! DIR/series.csv: a run's progress as a time series, one line per progress report and
-//! one at the end, written by rank 0. A restart appends to it.
+//! one at the end, written by rank 0. A restart continues it after its checkpoint's step
+//! (where and how: [`crate::io::side`]).
 
+use super::side::{self, Start};
 use crate::error::{Error, Result};
 use crate::parallel::Comm;
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// One line of series.csv: the state of the whole bed at `step`.
 pub struct Row {
@@ -30,23 +32,18 @@ impl Series {
     const HEADER: &'static str =
         "step,time_s,kinetic_energy_j,max_speed_m_s,moving_particles,contacts";
 
-    /// A restart (`fresh` false) appends to the series of the run it continues.
-    pub fn open(comm: &Comm, dir: &Path, fresh: bool) -> Result<Series> {
-        if !comm.is_root() {
+    /// Rank 0 opens `at` as its plan says (a new series, or one continued after the
+    /// checkpoint's step); the other ranks write nothing.
+    pub fn open(comm: &Comm, at: Option<&(PathBuf, Start)>) -> Result<Series> {
+        let Some((path, start)) = at.filter(|_| comm.is_root()) else {
             return Ok(Series {
                 out: None,
                 last_step: None,
             });
-        }
-        let path = dir.join("series.csv");
+        };
+        let path = path.clone();
         let err = |e: std::io::Error| Error::run(format!("{}: cannot write: {e}", path.display()));
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .append(!fresh)
-            .write(true)
-            .truncate(fresh)
-            .open(&path)
-            .map_err(err)?;
+        let file = side::open(&path, start).map_err(err)?;
         let empty = file.metadata().map(|m| m.len() == 0).unwrap_or(true);
         let mut out = std::io::BufWriter::new(file);
         if empty {

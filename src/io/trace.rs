@@ -2,11 +2,12 @@
 //! next traced id of each traced particle, every step, as exact f64 bit patterns; rank 0
 //! writes what every rank's particles give.
 
+use super::side::{self, Start};
 use crate::error::{Error, Result};
 use crate::parallel::Comm;
 use crate::physics::Vec3;
 use std::io::Write;
-use std::path::Path;
+use std::path::PathBuf;
 
 /// This rank's particles as the tracer reads them: `id` holds the owned ones only; the
 /// other slices are indexed alike (they may be longer).
@@ -31,25 +32,31 @@ pub struct Tracer {
 const TRACE_ROW: usize = 12;
 
 impl Tracer {
-    /// A restart (`fresh` false) appends to the trace of the run it continues.
-    pub fn new(comm: &Comm, ids: &[u64], dir: &Path, fresh: bool) -> Result<Tracer> {
+    /// Rank 0 opens `at` as its plan says if any id is traced (a new trace, or one
+    /// continued after the checkpoint's step).
+    pub fn new(comm: &Comm, ids: &[u64], at: Option<&(PathBuf, Start)>) -> Result<Tracer> {
         let mut ids = ids.to_vec();
         ids.sort_unstable();
         ids.dedup();
-        let out = if comm.is_root() && !ids.is_empty() {
-            let path = dir.join("trace.txt");
-            let f = std::fs::OpenOptions::new()
-                .create(true)
-                .write(true)
-                .append(!fresh)
-                .truncate(fresh)
-                .open(&path)
-                .map_err(|e| Error::run(format!("{}: cannot write: {e}", path.display())))?;
-            Some(std::io::BufWriter::new(f))
-        } else {
-            None
+        let out = match at {
+            Some((path, start)) if comm.is_root() && !ids.is_empty() => {
+                let f = side::open(path, start)
+                    .map_err(|e| Error::run(format!("{}: cannot write: {e}", path.display())))?;
+                Some(std::io::BufWriter::new(f))
+            }
+            _ => None,
         };
         Ok(Tracer { ids, out })
+    }
+
+    /// Write out what is buffered (rank 0), before the trace is renamed into place.
+    pub fn finish(&mut self) -> Result<()> {
+        match self.out.as_mut() {
+            Some(out) => out
+                .flush()
+                .map_err(|e| Error::run(format!("trace.txt: cannot write: {e}"))),
+            None => Ok(()),
+        }
     }
 
     /// Whether `record` reads the particles (some ids are traced).

@@ -6,11 +6,18 @@ use std::path::Path;
 
 /// Write `<h5 stem>.xmf` beside `h5` for `n` particles stored under `/<group>/`.
 pub fn write_sidecar(h5: &Path, n: usize, group: &str) -> Result<()> {
+    let xmf = h5.with_extension("xmf");
+    let tmp = super::temp_path(&xmf);
+    write_sidecar_at(&tmp, h5, n, group)?;
+    super::rename_into_place(&tmp, &xmf)
+}
+
+/// The sidecar of `h5` written at `xmf` (a temporary name the caller renames).
+pub fn write_sidecar_at(xmf: &Path, h5: &Path, n: usize, group: &str) -> Result<()> {
     let file = h5
         .file_name()
         .map(|f| f.to_string_lossy().to_string())
         .unwrap_or_default();
-    let xmf = h5.with_extension("xmf");
     let text = format!(
         r#"<?xml version="1.0" ?>
 <!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>
@@ -38,6 +45,6 @@ pub fn write_sidecar(h5: &Path, n: usize, group: &str) -> Result<()> {
 </Xdmf>
 "#
     );
-    std::fs::write(&xmf, text)
+    std::fs::write(xmf, text)
         .map_err(|e| Error::run(format!("{}: cannot write: {e}", xmf.display())))
 }

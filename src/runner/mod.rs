@@ -11,7 +11,7 @@ mod report;
 mod results;
 mod tools;
 
-use results::Checkpoints;
+use results::{Checkpoints, Folder, SideStart};
 pub use tools::{analyse, collide};
 
 use crate::config::{self, Scene};
@@ -92,10 +92,24 @@ pub fn run(
         None => default_out(path)?,
     };
     let need = checkpoint_need(&scene);
-    results::prepare(comm, &out_dir, overwrite, FolderUse::Fresh, need)?;
+    let folder = results::prepare(
+        comm,
+        &out_dir,
+        overwrite,
+        FolderUse::Fresh,
+        need,
+        "run",
+        SideStart::Fresh,
+    )?;
     let t0 = Instant::now();
     let sim = Simulation::new(scene, comm)?;
-    settle(comm, sim, path, &out_dir, overwrite, t0)
+    let job = Job {
+        path,
+        out_dir: &out_dir,
+        replaces: overwrite,
+        input: None,
+    };
+    settle(comm, sim, job, folder, t0)
 }
 
 /// Settings a restart may change: they do not touch the physics of the trajectory.
@@ -160,7 +174,15 @@ pub fn restart(
     } else {
         FolderUse::Fresh
     };
-    results::prepare(comm, &out_dir, overwrite, usage, checkpoint_need(&scene))?;
+    let start = match usage {
+        FolderUse::Continue => SideStart::Continue {
+            step: ck.header.step,
+            pending: ck.header.side_outputs_pending,
+        },
+        FolderUse::Fresh => SideStart::Fresh,
+    };
+    let need = checkpoint_need(&scene);
+    let folder = results::prepare(comm, &out_dir, overwrite, usage, need, "restart", start)?;
     if comm.is_root() {
         // Logged only once the file is known to be good: bad input gets one line.
         log::info!("{checkpoint}: read in {read_time:.3} s");
@@ -171,33 +193,35 @@ pub fn restart(
         );
     }
     let sim = Simulation::restore(scene, comm, ck);
-    settle(
-        comm,
-        sim,
-        checkpoint,
-        &out_dir,
-        overwrite && usage == FolderUse::Fresh,
-        t0,
-    )
+    let job = Job {
+        path: checkpoint,
+        out_dir: &out_dir,
+        replaces: overwrite && usage == FolderUse::Fresh,
+        input: results::file_id(path),
+    };
+    settle(comm, sim, job, folder, t0)
+}
+
+/// What a settling job is: its input (a config or a checkpoint) and its folder.
+struct Job<'a> {
+    path: &'a str,
+    out_dir: &'a Path,
+    /// A fresh run with --overwrite: once its results are in place, the earlier run's
+    /// checkpoints are removed.
+    replaces: bool,
+    /// A restart's input file (device, inode), never replaced or removed.
+    input: Option<(u64, u64)>,
 }
 
 /// Steps between wall-clock checks for `run.checkpoint_interval`.
 const CLOCK_CHECK_STEPS: u64 = 100;
 
 /// Run `sim` to equilibrium or `run.max_steps`, with checkpoints, then measure and write.
-/// `replaces` (a fresh run with --overwrite): once this run's results are in place, the
-/// earlier run's checkpoints are removed.
-fn settle(
-    comm: &Comm,
-    sim: Simulation,
-    path: &str,
-    out_dir: &Path,
-    replaces: bool,
-    t0: Instant,
-) -> Result<()> {
-    let mut settling = Settling::start(comm, sim, path, out_dir, t0)?;
+/// The folder stays the job's (locked) until it returns.
+fn settle(comm: &Comm, sim: Simulation, job: Job, folder: Folder, t0: Instant) -> Result<()> {
+    let mut settling = Settling::start(comm, sim, &job, folder, t0)?;
     settling.step_to_end()?;
-    settling.finish(replaces)
+    settling.finish(job.replaces)
 }
 
 /// A run being settled: the simulation, its checkpoints and outputs, and its clocks.
@@ -213,6 +237,7 @@ struct Settling<'a> {
     progress: Progress,
     tracer: Tracer,
     series: Series,
+    folder: Folder,
     /// When the command started; the first step and the wall clock of the stepping.
     t0: Instant,
     first_step: u64,
@@ -225,10 +250,11 @@ impl<'a> Settling<'a> {
     fn start(
         comm: &'a Comm,
         mut sim: Simulation,
-        path: &'a str,
-        out_dir: &'a Path,
+        job: &Job<'a>,
+        folder: Folder,
         t0: Instant,
     ) -> Result<Settling<'a>> {
+        let (path, out_dir) = (job.path, job.out_dir);
         let scene = sim.scene.clone();
         let n_total = comm.sum_u64(sim.store.n_owned as u64);
         let log_every = log_every(&scene);
@@ -240,12 +266,14 @@ impl<'a> Settling<'a> {
             out_dir,
             run.checkpoint_keep as usize,
             run.checkpoint_timeout,
+            folder.pending,
+            job.input,
         );
         let t_run = Instant::now();
         let first_step = sim.step;
         let progress = Progress::new(n_total, scene.max_steps, sim.step);
         let last_checkpoint = Instant::now();
-        let (tracer, series) = open_side_outputs(comm, &scene, out_dir, sim.step == 0)?;
+        let (tracer, series) = open_side_outputs(comm, &scene, &folder)?;
         // The steps between reports read the state only to trace particles.
         sim.reports_only = !tracer.is_active();
         Ok(Settling {
@@ -259,6 +287,7 @@ impl<'a> Settling<'a> {
             progress,
             tracer,
             series,
+            folder,
             t0,
             first_step,
             t_run,
@@ -310,11 +339,16 @@ impl<'a> Settling<'a> {
     /// (it says how to go on).
     fn checkpoint_on_signal(&mut self) -> Result<Error> {
         let ck = self.checkpoints.save(self.comm, &self.sim)?;
+        // latest.h5, if it names this checkpoint (a restart's input kept as a regular
+        // file of that name does not).
+        let latest = self.out_dir.join(checkpoint::LATEST);
+        let named = latest.canonicalize().ok() == ck.canonicalize().ok();
+        let hint = if named { &latest } else { &ck };
         Ok(Error::Stopped(format!(
             "signal received: finished step {}, wrote {}; continue with `granpack restart {}`",
             self.sim.step,
             ck.display(),
-            self.out_dir.join(checkpoint::LATEST).display()
+            hint.display()
         )))
     }
 
@@ -345,7 +379,7 @@ impl<'a> Settling<'a> {
         let final_checkpoint = self.checkpoints.save(comm, &self.sim).map(|_| ());
         // The last progress line and series.csv row are the state stats.json reports.
         self.progress.report(comm, &self.sim, &mut self.series);
-        let series_written = comm.agree(self.series.finish());
+        let series_written = comm.agree(self.series.finish().and(self.tracer.finish()));
         self.log_equilibrium();
         let info = report::RunInfo {
             config: self.path,
@@ -354,6 +388,11 @@ impl<'a> Settling<'a> {
             steps_run: self.sim.step - self.first_step,
             run_wall: self.t_run.elapsed().as_secs_f64(),
             setup: (self.t_run - self.t0).as_secs_f64(),
+            // A side output that could not be written is not renamed over the earlier one.
+            side: match (&self.folder.side, &series_written) {
+                (Some(plan), Ok(())) => plan.changes(self.out_dir, self.tracer.is_active()),
+                _ => Vec::new(),
+            },
         };
         let results = report::finish(comm, &mut self.sim, &info);
         let verdict = verdict([final_checkpoint, series_written], results);
@@ -416,16 +455,12 @@ fn stop_on_signals() -> Result<Arc<AtomicBool>> {
     Ok(stop)
 }
 
-/// trace.txt and series.csv, appended to by a restart (`fresh` false).
-fn open_side_outputs(
-    comm: &Comm,
-    scene: &Scene,
-    out_dir: &Path,
-    fresh: bool,
-) -> Result<(Tracer, Series)> {
+/// trace.txt and series.csv where the folder's plan puts them.
+fn open_side_outputs(comm: &Comm, scene: &Scene, folder: &Folder) -> Result<(Tracer, Series)> {
     // Rank 0 alone opens these: every rank learns whether it could.
-    let tracer = Tracer::new(comm, &scene.trace_ids, out_dir, fresh);
-    let series = Series::open(comm, out_dir, fresh);
+    let plan = folder.side.as_ref();
+    let tracer = Tracer::new(comm, &scene.trace_ids, plan.map(|p| &p.trace));
+    let series = Series::open(comm, plan.map(|p| &p.series));
     let both = tracer.as_ref().map(|_| ()).and(series.as_ref().map(|_| ()));
     comm.agree(both.map_err(Clone::clone))?;
     Ok((tracer?, series?))

@@ -22,6 +22,8 @@ pub(super) struct RunInfo<'a> {
     pub run_wall: f64,
     /// Seconds from `t0` to the first step.
     pub setup: f64,
+    /// The side outputs replaced together with the results (rank 0).
+    pub side: Vec<crate::io::commit::Change>,
 }
 
 /// Every rank's traffic per step (collective; the same report on every rank).
@@ -238,9 +240,9 @@ fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
         stats::check_finite(&report)?;
         stats::write(tmp, &report)
     };
-    results::write_pair(comm, out, write_final, write_stats)?;
+    let side = info.side.clone();
+    results::write_results(comm, out, particles.total, side, write_final, write_stats)?;
     if comm.is_root() {
-        io::xdmf::write_sidecar(&out.join("final.h5"), particles.total, "particles")?;
         print_summary(&report, out);
     }
     Ok(())

@@ -1,51 +1,139 @@
-//! The results folder of a run: checking it before step 0, the run's own checkpoints
-//! (written, pruned, never another run's), and the final pair final.h5 + stats.json.
+//! The results folder of a job: taking and checking it before step 0 (its lock, what a
+//! killed job left, where the side outputs go), the job's own checkpoints (written,
+//! pruned, never another run's nor the restart's input), and the final replacement of
+//! final.h5, stats.json, final.xmf and the side outputs they replace.
 
 use crate::engine::Simulation;
 use crate::error::{Error, Result};
+use crate::io::commit::{self, Change};
+use crate::io::lock::FolderLock;
+use crate::io::side::SidePlan;
 use crate::io::{self, checkpoint, space, FolderUse};
 use crate::parallel::Comm;
 use crate::physics::Vec3;
+use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 
-/// Rank 0 checks (and creates) the output folder; every rank learns the same verdict.
+/// Where a job's side outputs start from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum SideStart {
+    /// A run, or a restart into another folder.
+    Fresh,
+    /// A restart at `step` into its own folder, from a checkpoint whose run wrote pending
+    /// side outputs (`pending`) or not.
+    Continue { step: u64, pending: bool },
+}
+
+/// The folder a job writes into, taken for the job's life.
+pub(super) struct Folder {
+    /// Rank 0's lock of the folder (released when the job ends).
+    _lock: Option<FolderLock>,
+    /// Rank 0: where series.csv and trace.txt go.
+    pub side: Option<SidePlan>,
+    /// Every rank: the side outputs are pending (the checkpoints say so).
+    pub pending: bool,
+}
+
+/// Rank 0 takes, checks (and creates) the output folder for `command` and plans the side
+/// outputs; every rank learns the same verdict.
 pub(super) fn prepare(
     comm: &Comm,
     out_dir: &Path,
     overwrite: bool,
     usage: FolderUse,
     need_bytes: u64,
-) -> Result<()> {
-    comm.agree(if comm.is_root() {
-        io::prepare_out_dir(out_dir, overwrite, usage, need_bytes)
+    command: &str,
+    start: SideStart,
+) -> Result<Folder> {
+    let local = if comm.is_root() {
+        io::prepare_out_dir(out_dir, overwrite, usage, need_bytes, command).and_then(|lock| {
+            let plan = match start {
+                SideStart::Fresh => Ok(SidePlan::fresh(out_dir)),
+                SideStart::Continue { step, pending } => {
+                    SidePlan::continued(out_dir, step, pending).map_err(|e| {
+                        Error::input(format!(
+                            "--out {}: cannot read the run's series.csv or trace.txt: {e}",
+                            out_dir.display()
+                        ))
+                    })
+                }
+            };
+            plan.map(|p| (Some(lock), Some(p)))
+        })
     } else {
-        Ok(())
+        Ok((None, None))
+    };
+    comm.agree_on(&local)?;
+    let (lock, side) = local?;
+    let pending = comm.max(side.as_ref().is_some_and(|p| p.pending) as u8 as f64) > 0.0;
+    Ok(Folder {
+        _lock: lock,
+        side,
+        pending,
     })
+}
+
+/// Device and inode of the file at `path` (symlinks followed).
+pub(super) fn file_id(path: &Path) -> Option<(u64, u64)> {
+    std::fs::metadata(path).ok().map(|m| (m.dev(), m.ino()))
 }
 
 /// The checkpoints this run writes. Pruning keeps the newest `keep` of them and touches
 /// nothing this run did not write: an earlier run's checkpoints in the folder are
-/// results.
+/// results, and a restart's input is never replaced or removed.
 pub(super) struct Checkpoints {
     dir: PathBuf,
     keep: usize,
     timeout_s: f64,
     own: Vec<PathBuf>,
+    /// The run's side outputs are pending (written into every checkpoint).
+    pending: bool,
+    /// The restart's input file (device, inode).
+    input: Option<(u64, u64)>,
 }
 
 impl Checkpoints {
-    pub(super) fn new(dir: &Path, keep: usize, timeout_s: f64) -> Checkpoints {
+    pub(super) fn new(
+        dir: &Path,
+        keep: usize,
+        timeout_s: f64,
+        pending: bool,
+        input: Option<(u64, u64)>,
+    ) -> Checkpoints {
         Checkpoints {
             dir: dir.to_path_buf(),
             keep: keep.max(1),
             timeout_s,
             own: Vec::new(),
+            pending,
+            input,
         }
     }
 
-    /// Write a checkpoint of `sim` (collective), then prune this run's older ones.
+    fn is_input(&self, path: &Path) -> bool {
+        self.input.is_some() && file_id(path) == self.input
+    }
+
+    /// Write a checkpoint of `sim` (collective), then prune this run's older ones. The
+    /// checkpoint of the restart's own input (a restart that ran no step) is that file.
     pub(super) fn save(&mut self, comm: &Comm, sim: &Simulation) -> Result<PathBuf> {
-        let path = checkpoint::write(comm, &sim.snapshot(), &self.dir, self.timeout_s)?;
+        let path = checkpoint::name(&self.dir, sim.step);
+        // Every rank decides alike: rank 0's view of the file.
+        let ours = comm.max((comm.is_root() && self.is_input(&path)) as u8 as f64) > 0.0;
+        if ours {
+            if comm.is_root() {
+                log::info!(
+                    "{}: this restart's input, the state of step {}, kept as it is",
+                    path.display(),
+                    sim.step
+                );
+            }
+            return Ok(path);
+        }
+        let mut snap = sim.snapshot();
+        snap.header.side_outputs_pending = self.pending;
+        let protect = self.input;
+        let path = checkpoint::write(comm, &snap, &self.dir, self.timeout_s, protect)?;
         if !self.own.contains(&path) {
             self.own.push(path.clone());
         }
@@ -71,40 +159,52 @@ impl Checkpoints {
                 .own
                 .iter()
                 .any(|p| *p == path || p.with_extension("xmf") == path);
-            if checkpoint::is_checkpoint_name(&name) && !own {
+            if checkpoint::is_checkpoint_name(&name) && !own && !self.is_input(&path) {
                 space::remove_if_present(&path);
             }
         }
     }
 }
 
-/// Write final.h5 (every rank, `write_final(tmp, path)`) and stats.json (rank 0) under
-/// temporary names, and rename them together (rank 0). On any failure both temporary
-/// files are removed and the earlier pair is untouched; every rank returns the same
+/// Write final.h5 (every rank, `write_final(tmp, path)`), stats.json and final.xmf (for
+/// `particles` rows; rank 0) under temporary names, and replace them together with the
+/// side outputs of `side` (rank 0, [`commit::commit`]). On any failure the temporary
+/// files are removed and the earlier files are untouched; every rank returns the same
 /// verdict.
-pub(super) fn write_pair(
+pub(super) fn write_results(
     comm: &Comm,
     dir: &Path,
+    particles: usize,
+    side: Vec<Change>,
     write_final: impl FnOnce(&Path, &Path) -> Result<()>,
     write_stats: impl FnOnce(&Path) -> Result<()>,
 ) -> Result<()> {
-    let files: Vec<(PathBuf, PathBuf)> = io::RESULT_FILES
-        .iter()
-        .map(|f| {
-            let path = dir.join(f);
-            (io::temp_path(&path), path)
-        })
-        .collect();
-    let written = write_final(&files[0].0, &files[0].1);
+    let final_h5 = dir.join(io::RESULT_FILES[0]);
+    let stats = dir.join(io::RESULT_FILES[1]);
+    let xmf = final_h5.with_extension("xmf");
+    let tmps = [&final_h5, &stats, &xmf].map(|p| io::temp_path(p));
+    let written = write_final(&tmps[0], &final_h5);
     let result = written.and_then(|()| {
         comm.agree(if comm.is_root() {
-            write_stats(&files[1].0).and_then(|()| io::commit_all(&files))
+            write_stats(&tmps[1])
+                .and_then(|()| {
+                    io::xdmf::write_sidecar_at(&tmps[2], &final_h5, particles, "particles")
+                })
+                .and_then(|()| {
+                    let mut changes: Vec<Change> = tmps
+                        .iter()
+                        .zip([&final_h5, &stats, &xmf])
+                        .map(|(t, p)| Change::rename(t.clone(), p.to_path_buf()))
+                        .collect();
+                    changes.extend(side);
+                    commit::commit(dir, &changes)
+                })
         } else {
             Ok(())
         })
     });
     if result.is_err() && comm.is_root() {
-        for (tmp, _) in &files {
+        for tmp in &tmps {
             space::remove_if_present(tmp);
         }
     }

@@ -96,6 +96,9 @@ pub struct Header {
     /// `name = value` lines, checked against the stored config on restart. Empty in files
     /// written before it was kept.
     pub physics: String,
+    /// The run that wrote it writes its side outputs under their pending names
+    /// (`crate::io::side`): set by the runner, not by the simulation.
+    pub side_outputs_pending: bool,
 }
 
 /// A run's state read from a file: header, all particles, all pair histories.

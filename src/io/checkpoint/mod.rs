@@ -28,6 +28,11 @@ pub const FORMAT_VERSION: u64 = 1;
 /// The link in a run's folder to its newest complete checkpoint.
 pub const LATEST: &str = "latest.h5";
 
+/// Attribute of a checkpoint whose run writes its side outputs under their pending
+/// names (value [`PENDING`]); absent otherwise.
+pub const SIDE_OUTPUTS: &str = "side_outputs";
+pub const PENDING: &str = "pending";
+
 /// Environment switch for the fault-injection tests, a comma-separated list of
 /// - `abort-during-checkpoint[:STEP]`: every rank aborts after writing the particle rows
 ///   of the checkpoint (of STEP), before the file is closed and renamed;

@@ -10,7 +10,7 @@
 //! axis and bounds. The particle datasets read are the checkpointed columns of the
 //! store's column table.
 
-use super::{particle_set, FORMAT_VERSION};
+use super::{particle_set, FORMAT_VERSION, PENDING, SIDE_OUTPUTS};
 use crate::config::scene::Distribution;
 use crate::config::Scene;
 use crate::error::{Error, Result};
@@ -315,6 +315,8 @@ fn read_header(r: &Reader) -> Result<Header> {
         } else {
             String::new()
         },
+        // Written only by a run whose side outputs are pending.
+        side_outputs_pending: r.file.attr(SIDE_OUTPUTS).is_ok() && r.text(SIDE_OUTPUTS)? == PENDING,
     };
     if h.dt <= 0.0 {
         return Err(bad(

@@ -76,10 +76,18 @@ impl Layout {
     }
 }
 
-/// Write a checkpoint of `snap` into `dir` (collective) and point `DIR/latest.h5` at it.
-/// On failure no rank has left early, the temporary file is gone and the previous
-/// checkpoint is untouched; every rank returns the same error.
-pub fn write(comm: &Comm, snap: &SnapshotView, dir: &Path, timeout_s: f64) -> Result<PathBuf> {
+/// Write a checkpoint of `snap` into `dir` (collective) and point `DIR/latest.h5` at it,
+/// unless `latest.h5` is the file `keep` (device, inode: a restart's input kept as a
+/// regular file of that name, which is never replaced). On failure no rank has left
+/// early, the temporary file is gone and the previous checkpoint is untouched; every
+/// rank returns the same error.
+pub fn write(
+    comm: &Comm,
+    snap: &SnapshotView,
+    dir: &Path,
+    timeout_s: f64,
+    keep: Option<(u64, u64)>,
+) -> Result<PathBuf> {
     let started = Instant::now();
     let path = name(dir, snap.header.step);
     let tmp = temp_path(&path);
@@ -89,7 +97,7 @@ pub fn write(comm: &Comm, snap: &SnapshotView, dir: &Path, timeout_s: f64) -> Re
     let watchdog = Watchdog::arm(timeout_s, &tmp, &path, comm.is_root());
     let result = write_file(comm, snap, &layout, &tmp, &path).and_then(|()| {
         comm.agree(if comm.is_root() {
-            publish(&tmp, &path, layout.total)
+            publish(&tmp, &path, layout.total, keep)
         } else {
             Ok(())
         })
@@ -128,12 +136,23 @@ fn check_room(comm: &Comm, dir: &Path, path: &Path, bytes: u64, kept: &str) -> R
 }
 
 /// Rank 0, once every rank has closed the file: rename it into place, write its sidecar,
-/// move `latest.h5` onto it.
-fn publish(tmp: &Path, path: &Path, particles: usize) -> Result<()> {
-    crate::io::commit(tmp, path)?;
+/// move `latest.h5` onto it (unless it is the file `keep`).
+fn publish(tmp: &Path, path: &Path, particles: usize, keep: Option<(u64, u64)>) -> Result<()> {
+    use std::os::unix::fs::MetadataExt;
+    crate::io::rename_into_place(tmp, path)?;
     crate::io::xdmf::write_sidecar(path, particles, "particles")?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let link = dir.join(LATEST);
+    let kept = std::fs::symlink_metadata(&link)
+        .is_ok_and(|m| m.is_file() && keep == Some((m.dev(), m.ino())));
+    if kept {
+        log::warn!(
+            "{}: a regular file and this restart's input, kept as it is (not moved onto {})",
+            link.display(),
+            path.display()
+        );
+        return Ok(());
+    }
     let link_tmp = temp_path(&link);
     space::remove_if_present(&link_tmp);
     let target = path.file_name().unwrap_or_default();
@@ -210,6 +229,11 @@ fn write_attributes(file: &hdf5::File, snap: &SnapshotView, l: &Layout) -> hdf5:
         file.new_attr::<VarLenUnicode>()
             .create(name)?
             .write_scalar(&text(v))?;
+    }
+    if h.side_outputs_pending {
+        file.new_attr::<VarLenUnicode>()
+            .create(super::SIDE_OUTPUTS)?
+            .write_scalar(&text(super::PENDING))?;
     }
     for (name, v) in [
         ("format_version", FORMAT_VERSION),
