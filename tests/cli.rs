@@ -3,39 +3,9 @@
 
 mod common;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
-const BIN: &str = env!("CARGO_BIN_EXE_granpack");
-const ROOT: &str = env!("CARGO_MANIFEST_DIR");
-
-/// Bounded: a scene that used to hang `check` (endless size classes or redraws) must
-/// fail the test, not stall the suite.
-fn granpack(args: &[&str]) -> Output {
-    let mut c = Command::new(BIN);
-    c.args(args).current_dir(ROOT);
-    common::output_within(c, 120, &args.join(" "))
-}
-
-fn assert_one_line_error(out: &Output, expect: &str, what: &str) {
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(
-        out.status.code(),
-        Some(2),
-        "{what}: exit code, stderr: {stderr}"
-    );
-    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
-    assert_eq!(lines.len(), 1, "{what}: one line, got {stderr}");
-    assert!(
-        lines[0].starts_with("granpack: error: "),
-        "{what}: {stderr}"
-    );
-    assert!(
-        lines[0].contains(expect),
-        "{what}: expected `{expect}` in `{}`",
-        lines[0]
-    );
-    assert!(!stderr.contains("panicked"), "{what}: no panic");
-}
+use common::{assert_one_line_error, granpack, BIN, ROOT};
 
 #[test]
 fn every_bad_config_gets_its_message() {

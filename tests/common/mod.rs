@@ -228,6 +228,37 @@ fn wait_deadline(
     }
 }
 
+/// `granpack ARGS` on one process in the repository, bounded: a case that used to hang
+/// (endless size classes, a device read as a config) must fail its test, not stall the
+/// suite.
+pub fn granpack(args: &[&str]) -> Output {
+    let mut c = Command::new(BIN);
+    c.args(args).current_dir(ROOT);
+    output_within(c, 120, &args.join(" "))
+}
+
+/// Exit 2 and exactly one line on stderr, `granpack: error: ...` containing `expect`.
+pub fn assert_one_line_error(out: &Output, expect: &str, what: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{what}: exit code, stderr: {stderr}"
+    );
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "{what}: one line, got {stderr}");
+    assert!(
+        lines[0].starts_with("granpack: error: "),
+        "{what}: {stderr}"
+    );
+    assert!(
+        lines[0].contains(expect),
+        "{what}: expected `{expect}` in `{}`",
+        lines[0]
+    );
+    assert!(!stderr.contains("panicked"), "{what}: no panic");
+}
+
 /// The lines granpack itself wrote to stderr (mpirun adds its own banner to a failed job).
 pub fn granpack_lines(out: &Output) -> Vec<String> {
     String::from_utf8_lossy(&out.stderr)
