@@ -5,7 +5,8 @@
 
 mod common;
 use common::{
-    file_names, granpack_lines, mpirun_command, out_dir, output_within, snapshot, stats, BIN, ROOT,
+    file_names, granpack_lines, mpirun_command, out_dir, output_within, snapshot, stats, step_attr,
+    BIN, ROOT,
 };
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -33,15 +34,6 @@ fn run_into(dir: &Path, sets: &[&str], extra: &[&str], env: &[(&str, &str)]) -> 
         c.env(k, v);
     }
     output_within(c, 300, &format!("run into {}", dir.display()))
-}
-
-fn checkpoint_step(path: &Path) -> u64 {
-    hdf5::File::open(path)
-        .unwrap()
-        .attr("step")
-        .unwrap()
-        .read_scalar()
-        .unwrap()
 }
 
 fn assert_refused(out: &Output, expect: &str, what: &str) {
@@ -199,7 +191,7 @@ fn a_restart_continues_in_its_own_folder_and_prunes_only_its_own_checkpoints() {
         "not this run's: untouched"
     );
     assert_eq!(
-        checkpoint_step(&dir.join("latest.h5")),
+        step_attr(&dir.join("latest.h5")),
         5000,
         "latest.h5 is the newest"
     );
@@ -279,7 +271,7 @@ fn overwrite_replaces_the_whole_earlier_run_only_once_its_results_are_in() {
         "{n:?}"
     );
     assert_eq!(stats(&dir)["steps"], 1000);
-    assert_eq!(checkpoint_step(&dir.join("latest.h5")), 1000);
+    assert_eq!(step_attr(&dir.join("latest.h5")), 1000);
     let _ = std::fs::remove_dir_all(dir);
 }
 

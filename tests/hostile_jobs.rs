@@ -4,7 +4,9 @@
 //! succeeds and cut where a restart takes over, and a restart's input never replaced.
 
 mod common;
-use common::{file_names, finish_within, out_dir, output_within, start_logging, stats, BIN, ROOT};
+use common::{
+    file_names, finish_within, out_dir, output_within, start_logging, stats, step_attr, BIN, ROOT,
+};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -44,16 +46,6 @@ fn ok(out: &Output, what: &str) {
 
 fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-/// The step attribute of a granpack HDF5 file.
-fn step_of(path: &Path) -> u64 {
-    hdf5::File::open(path)
-        .unwrap()
-        .attr("step")
-        .unwrap()
-        .read_scalar()
-        .unwrap()
 }
 
 /// The step of the last line of a series.csv or trace.txt.
@@ -131,7 +123,7 @@ fn a_second_job_is_refused_while_a_folder_is_in_use_and_a_killed_one_leaves_no_s
     first.0.kill().unwrap();
     first.0.wait().unwrap();
     drain.join().unwrap();
-    let ck = step_of(&latest);
+    let ck = step_attr(&latest);
     let n = format!("run.max_steps={}", ck + 200);
     let out = output_within(
         command(&["restart", &l], &[&n], &[]),
@@ -188,7 +180,7 @@ fn a_kill_at_each_step_of_the_replacement_is_finished_or_rolled_back_by_the_next
             );
         }
         assert_eq!(
-            step_of(&dir.join("final.h5")),
+            step_attr(&dir.join("final.h5")),
             want,
             "stage {stage}: final.h5"
         );
@@ -253,7 +245,7 @@ fn ctrl_c_without_mpirun_stops_after_a_checkpoint() {
             .any(|l| l.starts_with("granpack: stopped: signal received")),
         "{lines:?}"
     );
-    let step = step_of(&dir.join("latest.h5"));
+    let step = step_attr(&dir.join("latest.h5"));
     assert!(step > 0);
     let _ = std::fs::remove_dir_all(dir);
 }
@@ -283,16 +275,9 @@ fn an_earlier_runs_series_and_trace_are_kept_until_the_run_replacing_them_succee
     assert_eq!(std::fs::read(dir.join("series.csv")).unwrap(), series);
     assert_eq!(std::fs::read(dir.join("trace.txt")).unwrap(), trace);
     assert_eq!(last_step(&dir.join("series.csv.pending")), 200);
-    assert_eq!(step_of(&dir.join("checkpoint_0000000200.h5")), 200);
-    // A replacing run that succeeds: its series and trace, nothing pending.
-    ok(
-        &run(&dir, &["--overwrite"], &with(&["run.max_steps=300"]), &[]),
-        "replacing",
-    );
-    assert_eq!(last_step(&dir.join("series.csv")), 300);
-    assert_eq!(last_step(&dir.join("trace.txt")), 300);
-    assert_eq!(stats(&dir)["steps"], 300);
-    // One that traces nothing leaves no earlier trace beside its results.
+    assert_eq!(step_attr(&dir.join("checkpoint_0000000200.h5")), 200);
+    // A replacing run that traces nothing: neither the earlier trace nor the failed
+    // run's pending one stays beside its results.
     ok(
         &run(&dir, &["--overwrite"], &["run.max_steps=100"], &[]),
         "untraced",
@@ -301,6 +286,16 @@ fn an_earlier_runs_series_and_trace_are_kept_until_the_run_replacing_them_succee
     assert!(!names.contains(&"trace.txt".to_string()), "{names:?}");
     assert!(!names.iter().any(|n| n.ends_with(".pending")), "{names:?}");
     assert_eq!(last_step(&dir.join("series.csv")), 100);
+    // A replacing run that succeeds: its series and trace, nothing pending.
+    ok(
+        &run(&dir, &["--overwrite"], &with(&["run.max_steps=300"]), &[]),
+        "replacing",
+    );
+    assert_eq!(last_step(&dir.join("series.csv")), 300);
+    assert_eq!(last_step(&dir.join("trace.txt")), 300);
+    assert_eq!(stats(&dir)["steps"], 300);
+    let names = file_names(&dir);
+    assert!(!names.iter().any(|n| n.ends_with(".pending")), "{names:?}");
     let _ = std::fs::remove_dir_all(dir);
 }
 
@@ -383,7 +378,7 @@ fn a_restart_never_replaces_or_removes_its_input() {
     ok(&out, "restart from a regular latest.h5");
     assert!(std::fs::symlink_metadata(&latest).unwrap().is_file());
     assert_eq!(std::fs::read(&latest).unwrap(), bytes, "the input is kept");
-    assert_eq!(step_of(&dir.join("checkpoint_0000000500.h5")), 500);
+    assert_eq!(step_attr(&dir.join("checkpoint_0000000500.h5")), 500);
     // A restart that runs no step would write the checkpoint of its input's step.
     let ck: PathBuf = dir.join("checkpoint_0000000500.h5");
     let before = inode(&ck);

@@ -253,10 +253,11 @@ fn parse_journal(dir: &Path, text: &str) -> Option<(String, Vec<Change>, Vec<boo
 
 /// Temporary names of granpack's own in a folder: written under them and renamed, they
 /// are left only by a job that died. (`*.pending` side outputs are not temporary: they
-/// are an unfinished run's series, kept for its restart.)
+/// are an unfinished run's series, kept for its restart. Nor are the write probes of
+/// jobs that are still to take the lock.)
 fn is_stale_temp(name: &str) -> bool {
     let Some(base) = name.strip_suffix(".tmp") else {
-        return name.starts_with(".granpack-probe-");
+        return false;
     };
     let base = base.strip_suffix(".prev").unwrap_or(base);
     super::is_output_name(base) || base == JOURNAL

@@ -131,8 +131,14 @@ impl SidePlan {
                 out.push(Change::rename(self.trace.0.clone(), dir.join(TRACE)));
             }
         }
-        if self.replaces_run && !tracing && dir.join(TRACE).exists() {
-            out.push(Change::remove(dir.join(TRACE)));
+        if self.replaces_run && !tracing {
+            // Neither the earlier run's trace nor a failed run's pending one stays
+            // beside results that have none.
+            for p in [dir.join(TRACE), self.trace.0.clone()] {
+                if p.exists() && !out.iter().any(|c| c.path == p) {
+                    out.push(Change::remove(p));
+                }
+            }
         }
         out
     }

@@ -366,6 +366,16 @@ pub fn launch(n: usize, name: &str, command: &str, input: &str, sets: &[&str]) -
     dir
 }
 
+/// The `step` attribute of a granpack HDF5 file (final.h5, a checkpoint).
+pub fn step_attr(path: &Path) -> u64 {
+    hdf5::File::open(path)
+        .unwrap()
+        .attr("step")
+        .unwrap()
+        .read_scalar()
+        .unwrap()
+}
+
 pub fn stats(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("stats.json")).unwrap()).unwrap()
 }
