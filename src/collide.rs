@@ -103,6 +103,16 @@ struct Sample {
     spin: f64,
 }
 
+/// The measures of the state a probe ends in: the relative velocity of the centres, the
+/// tangential velocity of the contact point, sphere 1's spin and the kinetic energy.
+struct End {
+    v_rel: Vec3,
+    contact_point_t: f64,
+    spin: f64,
+    kinetic_energy: f64,
+    step: u64,
+}
+
 /// The scene of the impact: the scene's physics without gravity, walls only for `wall`.
 fn impact_scene(scene: &Scene, spec: &ImpactSpec) -> Scene {
     let mut s = scene.clone();
@@ -170,10 +180,14 @@ impl ImpactSpec {
         let approach = self.steps_to_touch(&sc);
         if (self.max_steps as f64) <= approach {
             return bad(format!(
-                "--max-steps {}: the surfaces start {:.3e} m apart and meet only after about {:.0} steps at {:.3e} m/s along the normal; allowed: more than that (default 200000)",
+                "--max-steps {}: the surfaces start {:.3e} m apart and meet only after about {} steps at {:.3e} m/s along the normal; allowed: more than that (default 200000)",
                 self.max_steps,
                 start_gap(&sc),
-                approach.ceil(),
+                if approach < 1e15 {
+                    format!("{:.0}", approach.ceil())
+                } else {
+                    format!("{approach:.3e}")
+                },
                 self.speed * self.angle_deg.to_radians().cos()
             ));
         }
@@ -245,33 +259,66 @@ const REST_FRACTION: f64 = 1e-6;
 /// Shortest rest (in steps) that ends a probe.
 const MIN_REST_STEPS: usize = 10;
 
-/// Whether the samples since first touch (`after`, the first of them the touch) show a
-/// captured impact: the normal velocity turned outward (beyond rest) and came back, or it
+/// Watches the samples of an impact, one by one, for its first touch and for a capture:
+/// after the touch, the normal velocity turned outward (beyond rest) and came back, or it
 /// has been at rest for as long as the impact took to reach rest (and 10 steps at
 /// least). At the turning point of a rebound the normal velocity only passes through
-/// zero, for a small fraction of the contact. Asked only of a law with an attraction
-/// (cohesion): without one nothing holds spheres in contact or pulls them back (with
-/// gravity off), and an overdamped contact that creeps apart must be followed to its end.
-fn captured(after: &[Sample], approach: f64) -> bool {
-    let rest = REST_FRACTION * approach.abs();
-    let mut rebounding = false;
-    let mut rest_since = None;
-    for (k, s) in after.iter().enumerate() {
-        if s.v_n > rest {
-            rebounding = true;
-        } else if rebounding && s.v_n <= 0.0 {
-            return true;
-        }
-        if s.v_n.abs() <= rest {
-            let since = *rest_since.get_or_insert(k);
-            if k + 1 - since >= MIN_REST_STEPS.max(since) {
-                return true;
-            }
-        } else {
-            rest_since = None;
+/// zero, for a small fraction of the contact. A capture is looked for only with a law
+/// that attracts (cohesion): without one nothing holds spheres in contact or pulls them
+/// back (gravity is off), and an overdamped contact that creeps apart must be followed to
+/// its end.
+struct Watch {
+    cohesive: bool,
+    /// |v_n| at or below this is rest.
+    rest: f64,
+    touch: Option<usize>,
+    rebounding: bool,
+    /// Samples since the touch at which the current rest began.
+    rest_since: Option<usize>,
+    captured_at: Option<usize>,
+}
+
+impl Watch {
+    fn new(cohesive: bool, approach: f64) -> Watch {
+        Watch {
+            cohesive,
+            rest: REST_FRACTION * approach.abs(),
+            touch: None,
+            rebounding: false,
+            rest_since: None,
+            captured_at: None,
         }
     }
-    false
+
+    /// Sample `k` of the impact.
+    fn observe(&mut self, k: usize, s: &Sample) {
+        if self.captured_at.is_some() {
+            return;
+        }
+        let touch = match self.touch {
+            Some(t) => t,
+            None if s.gap < 0.0 => *self.touch.insert(k),
+            None => return,
+        };
+        if !self.cohesive {
+            return;
+        }
+        let i = k - touch;
+        if s.v_n > self.rest {
+            self.rebounding = true;
+        } else if self.rebounding && s.v_n <= 0.0 {
+            self.captured_at = Some(k);
+            return;
+        }
+        if s.v_n.abs() <= self.rest {
+            let since = *self.rest_since.get_or_insert(i);
+            if i + 1 - since >= MIN_REST_STEPS.max(since) {
+                self.captured_at = Some(k);
+            }
+        } else {
+            self.rest_since = None;
+        }
+    }
 }
 
 /// Run one impact. `trace`, if given, receives one CSV line per step. The spec must be
@@ -312,13 +359,16 @@ pub fn collide(
     let mut samples: Vec<Sample> = Vec::new();
     let mut done_at: Option<u64> = None;
     let mut outcome = Outcome::InContactAtMaxSteps;
+    let mut watch = Watch::new(clear > 0.0, vn0);
+    // The state at a capture, taken at its step (the chunk runs on past it).
+    let mut at_capture: Option<End> = None;
     while sim.step < spec.max_steps && done_at.is_none_or(|d| sim.step < d + 10) {
         let chunk = 100.min(spec.max_steps - sim.step);
         sim.run(&comm, chunk, |s| {
             let (gap, n, v_rel) = relative(&s.store, spec.wall);
             let f = s.store.force[0];
             let f_n = f.dot(&n);
-            samples.push(Sample {
+            let sample = Sample {
                 step: s.step,
                 gap,
                 f_n,
@@ -326,22 +376,35 @@ pub fn collide(
                 v_n: v_rel.dot(&n),
                 v_t: v_rel.x,
                 spin: s.store.omega[0].y,
-            });
-        })?;
-        if done_at.is_none() {
-            let Some(touch) = samples.iter().position(|s| s.gap < 0.0) else {
-                continue;
             };
-            if samples.last().is_some_and(|s| s.gap > clear) {
-                done_at = Some(sim.step);
-                outcome = Outcome::Separated;
-            } else if clear > 0.0 && captured(&samples[touch..], vn0) {
-                outcome = Outcome::Captured;
-                break;
+            if watch.captured_at.is_some() {
+                return; // the probe ended at the capture
             }
+            watch.observe(samples.len(), &sample);
+            samples.push(sample);
+            if watch.captured_at.is_some() {
+                at_capture = Some(End {
+                    v_rel,
+                    contact_point_t: contact_point_t(&s.store, n0, v_rel),
+                    spin: s.store.omega[0].y,
+                    kinetic_energy: kinetic_energy(&s.store),
+                    step: s.step,
+                });
+            }
+        })?;
+        if at_capture.is_some() {
+            outcome = Outcome::Captured;
+            break;
+        }
+        if done_at.is_none()
+            && watch.touch.is_some()
+            && samples.last().is_some_and(|s| s.gap > clear)
+        {
+            done_at = Some(sim.step);
+            outcome = Outcome::Separated;
         }
     }
-    if !samples.iter().any(|s| s.gap < 0.0) {
+    if watch.touch.is_none() {
         return Err(Error::run(format!(
             "collide: the surfaces did not meet within --max-steps {} (they started {gap0:.3e} m apart)",
             spec.max_steps
@@ -391,12 +454,22 @@ pub fn collide(
     };
     let max_overlap = peak(&gaps.iter().map(|g| -g).collect::<Vec<f64>>()).max(0.0);
     // After the impact in the frame of the impact (the normal of first touch): the line of
-    // centres has turned as the spheres slid past each other.
-    let st = &sim.store;
-    let (_, _, v_rel1) = relative(st, spec.wall);
-    let vn1 = v_rel1.dot(&n0);
-    let vt1 = v_rel1.x;
-    let cpt1 = contact_point_t(st, n0, v_rel1);
+    // centres has turned as the spheres slid past each other. A captured impact ends at
+    // its capture.
+    let end = at_capture.unwrap_or_else(|| {
+        let st = &sim.store;
+        let (_, _, v_rel) = relative(st, spec.wall);
+        End {
+            v_rel,
+            contact_point_t: contact_point_t(st, n0, v_rel),
+            spin: st.omega[0].y,
+            kinetic_energy: kinetic_energy(st),
+            step: sim.step,
+        }
+    });
+    let vn1 = end.v_rel.dot(&n0);
+    let vt1 = end.v_rel.x;
+    let cpt1 = end.contact_point_t;
     let nan_if_zero = |a: f64, b: f64| if b != 0.0 { a / b } else { f64::NAN };
     Ok(ImpactResult {
         model: scene.model_name.clone(),
@@ -413,14 +486,14 @@ pub fn collide(
         tangential_velocity_after_m_s: vt1,
         contact_point_tangential_ratio: nan_if_zero(cpt1, cpt0),
         rebound_angle_deg: vt1.atan2(vn1).to_degrees(),
-        spin_after: st.omega[0].y,
+        spin_after: end.spin,
         contact_time_s: contact_time,
         contact_steps,
         max_overlap_m: max_overlap,
         max_normal_force_n: samples.iter().map(|s| s.f_n).fold(0.0, f64::max),
         max_tangential_force_n: samples.iter().map(|s| s.f_t).fold(0.0, f64::max),
-        kinetic_energy_ratio: kinetic_energy(st) / ke0,
-        steps: sim.step,
+        kinetic_energy_ratio: end.kinetic_energy / ke0,
+        steps: end.step,
     })
 }
 

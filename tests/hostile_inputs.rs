@@ -219,6 +219,20 @@ fn a_probe_measures_the_impact_it_was_asked_for_or_refuses_it() {
         let ke = r["kinetic_energy_ratio"].as_f64().unwrap();
         assert!((0.0..1.0).contains(&ke), "{angle}°: KE ratio {ke}");
     }
+    // A sphere whose rebound comes back is measured at the step it turns: no rebound,
+    // not the state of whatever steps the probe ran on.
+    let r = collide(&[
+        "--wall",
+        "--speed",
+        "1e-4",
+        "--set",
+        "contact.normal=hertz_restitution",
+        "--set",
+        "material.restitution=0.5",
+    ]);
+    assert_eq!(r["outcome"], "captured", "{r}");
+    let e = r["normal_restitution"].as_f64().unwrap();
+    assert!(e.abs() < 0.01, "e = {e}");
     // A grazing pair meets at the angle asked for (it used to miss and fly on until a
     // sphere left the box: exit 1, "try a smaller run.dt"); Hertz History there is
     // checked against LIGGGHTS in tests/impacts.rs.
@@ -245,6 +259,10 @@ fn a_probe_measures_the_impact_it_was_asked_for_or_refuses_it() {
         (
             vec!["--angle", "89.9"],
             "--angle 89.9: the spheres would travel 7.735e-4 m along x",
+        ),
+        (
+            vec!["--speed", "1e-300"],
+            "meet only after about 1.350e301 steps at 1.000e-300 m/s",
         ),
     ] {
         let mut a = vec!["collide", CONFIG];

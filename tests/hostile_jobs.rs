@@ -64,10 +64,12 @@ fn steps(path: &Path) -> Vec<u64> {
         .collect()
 }
 
+/// What no job should leave: temporary files, a lock, a journal (`.granpack.pending`
+/// belongs to pending side outputs, which a killed run leaves for its restart).
 fn leftovers(dir: &Path) -> Vec<String> {
     file_names(dir)
         .into_iter()
-        .filter(|n| n.ends_with(".tmp") || n.starts_with(".granpack"))
+        .filter(|n| n.ends_with(".tmp") || n.starts_with(".granpack") && n != ".granpack.pending")
         .collect()
 }
 
@@ -392,12 +394,21 @@ fn a_restart_never_replaces_or_removes_its_input() {
     let err = stderr(&out);
     assert!(err.contains("no step since the last line"), "{err}");
     assert!(!err.contains(" left "), "{err}");
+    // Its last row is the row of its input's step, once.
+    let s = steps(&dir.join("series.csv"));
+    assert!(s.windows(2).all(|w| w[0] < w[1]), "{s:?}");
     let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]
 fn names_a_run_writes_that_are_folders_are_refused_before_step_0() {
-    for name in ["final.h5", "stats.json", "series.csv"] {
+    for name in [
+        "final.h5",
+        "stats.json",
+        "series.csv",
+        "final.h5.tmp",
+        "stats.json.prev.tmp",
+    ] {
         let dir = out_dir(&format!("folder-named-{name}"));
         std::fs::create_dir_all(dir.join(name)).unwrap();
         let out = run(&dir, &["--overwrite"], &["run.max_steps=100"], &[]);
@@ -415,4 +426,63 @@ fn names_a_run_writes_that_are_folders_are_refused_before_step_0() {
         );
         let _ = std::fs::remove_dir_all(dir);
     }
+}
+
+#[test]
+fn the_restart_of_a_killed_replacing_run_still_replaces_the_run_before_it() {
+    let dir = out_dir("replacing-restart");
+    let earlier = [
+        "run.max_steps=600",
+        "run.checkpoint_every=200",
+        "run.checkpoint_keep=3",
+        "run.trace_ids=[0, 1]",
+    ];
+    ok(&run(&dir, &[], &earlier, &[]), "the earlier run");
+    // The replacing run dies writing its second checkpoint (300): its first (150) is
+    // latest.h5, its series pending.
+    let killed = run(
+        &dir,
+        &["--overwrite"],
+        &[
+            "run.max_steps=450",
+            "run.checkpoint_every=150",
+            "run.log_every=150",
+        ],
+        &[("GRANPACK_FAULT", "abort-during-checkpoint:300")],
+    );
+    assert!(!killed.status.success());
+    assert_eq!(step_attr(&dir.join("latest.h5")), 150);
+    let l = dir.join("latest.h5").to_string_lossy().to_string();
+    let out = output_within(
+        command(&["restart", &l, "--overwrite"], &[], &[]),
+        300,
+        "restart of the replacing run",
+    );
+    ok(&out, "restart of the replacing run");
+    // Its results, its own series (rows 150 and 300 before the kill, 300 again after the
+    // restart from 150, once), and nothing of the earlier run.
+    assert_eq!(stats(&dir)["steps"], 450);
+    assert_eq!(steps(&dir.join("series.csv")), [150, 300, 450]);
+    let names = file_names(&dir);
+    let cks: Vec<&String> = names
+        .iter()
+        .filter(|n| n.starts_with("checkpoint_") && n.ends_with(".h5"))
+        .collect();
+    assert_eq!(
+        cks,
+        [
+            "checkpoint_0000000150.h5",
+            "checkpoint_0000000300.h5",
+            "checkpoint_0000000450.h5"
+        ],
+        "{names:?}"
+    );
+    assert!(!names.contains(&"trace.txt".to_string()), "{names:?}");
+    assert!(
+        !names
+            .iter()
+            .any(|n| n.ends_with(".pending") || n.starts_with(".granpack")),
+        "{names:?}"
+    );
+    let _ = std::fs::remove_dir_all(dir);
 }

@@ -82,9 +82,6 @@ pub fn size_classes(source: &str, half: f64, step: f64) -> Result<()> {
 
 /// Every bound above, and the run settings' allowed values.
 pub fn check(s: &Scene) -> Result<()> {
-    // First: a load beyond the material names the cause that the unit checks below would
-    // otherwise report (a density of 1e308 also makes the force unit look small).
-    contact_loads(s)?;
     let cells: f64 = (0..3)
         .map(|k| (s.box_size[k] / s.max_diameter).floor().max(1.0))
         .product();
@@ -153,6 +150,9 @@ pub fn check(s: &Scene) -> Result<()> {
             ),
         ));
     }
+    // Before the force unit: a load beyond the material names the cause that check would
+    // report otherwise (a density of 1e308 also makes the force unit look small).
+    contact_loads(s)?;
     let unit_force = a.unit_energy / a.unit_length;
     let weight = s.material.mass(s.mean_diameter / 2.0) * STANDARD_GRAVITY;
     let (lo, hi) = (weight / UNIT_FORCE_FACTOR, weight * UNIT_FORCE_FACTOR);
@@ -312,7 +312,8 @@ pub fn overlap_share(overlap: f64, r: f64) -> String {
 /// instead of failing later as an unstable run.
 fn contact_loads(s: &Scene) -> Result<()> {
     let (overlap, r, cause) = largest_overlap(s);
-    if overlap <= MAX_OVERLAP_FRACTION * r {
+    // An estimate that is not a number (from sizes that other checks refuse) says nothing.
+    if overlap.is_nan() || overlap <= MAX_OVERLAP_FRACTION * r {
         return Ok(());
     }
     Err(bad(

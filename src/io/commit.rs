@@ -107,7 +107,9 @@ fn write_journal(dir: &Path, text: &str) -> std::io::Result<()> {
 /// Replace the files of `changes` (all in `dir`) together: every temporary file renamed
 /// onto its name and every removal done, or, on an error, the folder as it was, the
 /// temporary files still under their names (for the caller to remove or keep: a pending
-/// series is the run's own).
+/// series is the run's own). If even the undo failed, the journal stays (see
+/// [`in_progress`]) and the temporary files must stay with it: the next job's
+/// [`recover`] finishes the undo from them.
 pub fn commit(dir: &Path, changes: &[Change]) -> Result<()> {
     let io = |what: &Path, e: std::io::Error| {
         Error::run(format!("{}: cannot replace: {e}", what.display()))
@@ -167,7 +169,7 @@ pub fn commit(dir: &Path, changes: &[Change]) -> Result<()> {
         };
         if let Err(e) = done {
             let _ = write_journal(dir, &journal_text("abort", changes, &earlier));
-            return Err(match roll_back(dir, changes) {
+            return Err(match roll_back(dir, changes, &earlier) {
                 Ok(()) => e,
                 Err(more) => Error::run(format!("{e}; {more}")),
             });
@@ -185,40 +187,58 @@ pub fn commit(dir: &Path, changes: &[Change]) -> Result<()> {
     Ok(())
 }
 
+/// Whether `a` and `b` are the same file (hard links of one inode).
+fn same_file(a: &Path, b: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (std::fs::symlink_metadata(a), std::fs::symlink_metadata(b)) {
+        (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+        _ => false,
+    }
+}
+
 /// Undo a replacement: each new file renamed back to its temporary name and each
 /// earlier file back from its second name, then the journal removed. Safe to repeat
 /// after a kill at any point of it, since each change's state shows in its names: a
-/// change not made yet has its temporary file and its file (the earlier one, whose
-/// second name, a hard link, just goes); a change made has no temporary file; one half
-/// undone has its temporary file back and waits for its earlier file.
-fn roll_back(dir: &Path, changes: &[Change]) -> Result<()> {
+/// change not made has the earlier file at its name (the second name is a hard link of
+/// it, and just goes); a change made has the new file there (and its temporary name
+/// free); one half undone has its name free and its earlier file under the second name.
+/// A rename that fails leaves that change as it is, the journal in place, and says so.
+fn roll_back(dir: &Path, changes: &[Change], earlier: &[bool]) -> Result<()> {
     let mut lost = Vec::new();
-    let mut put = |from: &Path, to: &Path| {
-        if let Err(e) = std::fs::rename(from, to) {
-            lost.push(format!(
-                "{} could not be put back from {} ({e})",
-                to.display(),
-                from.display()
-            ));
-        }
-    };
-    for c in changes {
+    for (c, &had) in changes.iter().zip(earlier) {
         let kept = backup_path(&c.path);
-        let made = match &c.tmp {
-            Some(t) if !t.exists() && c.path.exists() => {
-                put(&c.path, t);
-                true
+        if let Some(t) = &c.tmp {
+            // A file that had an earlier one and has lost its second name is undone
+            // already (the earlier file went back under its name).
+            let new_at_name = !t.exists() && c.path.exists();
+            let made = if had {
+                new_at_name && kept.exists() && !same_file(&c.path, &kept)
+            } else {
+                new_at_name
+            };
+            if made {
+                if let Err(e) = std::fs::rename(&c.path, t) {
+                    lost.push(format!(
+                        "{} could not be moved back to {} ({e})",
+                        c.path.display(),
+                        t.display()
+                    ));
+                    continue;
+                }
             }
-            Some(t) => t.exists() && !c.path.exists(),
-            None => !c.path.exists(),
-        };
+        }
         if !kept.exists() {
             continue;
         }
-        if made {
-            put(&kept, &c.path);
-        } else {
+        if c.path.exists() {
+            // The name still holds the earlier file.
             remove_if_present(&kept);
+        } else if let Err(e) = std::fs::rename(&kept, &c.path) {
+            lost.push(format!(
+                "the earlier {} could not be put back ({e}) and is kept as {}",
+                c.path.display(),
+                kept.display()
+            ));
         }
     }
     if !lost.is_empty() {
@@ -226,6 +246,12 @@ fn roll_back(dir: &Path, changes: &[Change]) -> Result<()> {
     }
     remove_if_present(&dir.join(JOURNAL));
     Ok(())
+}
+
+/// Whether a replacement in `dir` is still recorded (its undo failed): its files must be
+/// left for [`recover`].
+pub fn in_progress(dir: &Path) -> bool {
+    dir.join(JOURNAL).exists()
 }
 
 /// A journal read back: its state and changes.
@@ -260,7 +286,7 @@ fn is_stale_temp(name: &str) -> bool {
         return false;
     };
     let base = base.strip_suffix(".prev").unwrap_or(base);
-    super::is_output_name(base) || base == JOURNAL
+    super::is_output_name(base) || base == JOURNAL || base == super::side::OWNER
 }
 
 /// What [`recover`] did, for the job's log.
@@ -279,7 +305,7 @@ pub fn recover(dir: &Path) -> Result<Recovered> {
     let mut done = Recovered::default();
     let journal = dir.join(JOURNAL);
     if let Ok(text) = std::fs::read_to_string(&journal) {
-        let (state, changes, _) = parse_journal(dir, &text).ok_or_else(|| {
+        let (state, changes, earlier) = parse_journal(dir, &text).ok_or_else(|| {
             Error::input(format!(
                 "{}: a damaged record of an interrupted replacement of results; compare final.h5 and stats.json with their *.prev.tmp copies, keep the pair you trust, and remove {}",
                 journal.display(),
@@ -315,7 +341,7 @@ pub fn recover(dir: &Path) -> Result<Recovered> {
             remove_if_present(&journal);
             done.replacement = Some(("finished".into(), names));
         } else {
-            roll_back(dir, &changes)?;
+            roll_back(dir, &changes, &earlier)?;
             done.replacement = Some(("rolled back".into(), names));
         }
     }
@@ -333,12 +359,14 @@ pub fn recover(dir: &Path) -> Result<Recovered> {
             // Kept before a replacement that never began: the file itself is the earlier
             // one (the copy goes), unless it is missing (the copy goes back).
             let original = dir.join(base);
-            if !original.exists() && std::fs::rename(&path, &original).is_ok() {
+            let file = std::fs::symlink_metadata(&path).is_ok_and(|m| m.is_file());
+            if file && !original.exists() && std::fs::rename(&path, &original).is_ok() {
                 continue;
             }
         }
-        remove_if_present(&path);
-        done.removed.push(name.clone());
+        if std::fs::remove_file(&path).is_ok() {
+            done.removed.push(name.clone());
+        }
     }
     Ok(done)
 }
@@ -424,6 +452,25 @@ mod tests {
         assert_eq!(r.replacement, None);
         assert_eq!(std::fs::read_to_string(d2.join("final.h5")).unwrap(), "old");
         assert!(!d2.join("final.h5.tmp").exists() && !d2.join("final.h5.prev.tmp").exists());
+        // An undo that a failed rename stopped: the earlier final.h5 waits under its second
+        // name, stats.json was put back already; nothing of either is lost.
+        let d3 = folder("undo");
+        std::fs::write(d3.join("final.h5.prev.tmp"), "old").unwrap();
+        std::fs::write(d3.join("stats.json"), "old stats").unwrap();
+        std::fs::write(
+            d3.join(JOURNAL),
+            "abort\nrename final.h5.tmp final.h5 1\nrename stats.json.tmp stats.json 1\n",
+        )
+        .unwrap();
+        let r = recover(&d3).unwrap();
+        assert_eq!(r.replacement.unwrap().0, "rolled back");
+        assert_eq!(std::fs::read_to_string(d3.join("final.h5")).unwrap(), "old");
+        assert_eq!(
+            std::fs::read_to_string(d3.join("stats.json")).unwrap(),
+            "old stats"
+        );
+        assert!(!d3.join(JOURNAL).exists());
+        let _ = std::fs::remove_dir_all(d3);
         // A damaged journal is refused, naming what to do.
         std::fs::write(d2.join(JOURNAL), "commit\nrename ../x final.h5 1\n").unwrap();
         let e = recover(&d2).unwrap_err().to_string();

@@ -79,19 +79,15 @@ impl Holder {
         )
     }
 
-    /// Whether the holder's process runs (known only on this host; elsewhere assumed).
+    /// Whether the holder's process may run: known only on this host (a reused pid
+    /// counts as alive: refusing is the safe side); elsewhere assumed.
     fn alive(&self) -> bool {
         if self.host != hostname() {
             return true;
         }
         // SAFETY: signal 0 only asks whether the process exists.
-        let exists = unsafe { libc::kill(self.pid as libc::pid_t, 0) } == 0
-            || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM);
-        // A reused pid is not a granpack job.
-        exists
-            && std::fs::read(format!("/proc/{}/cmdline", self.pid))
-                .map(|c| String::from_utf8_lossy(&c).contains("granpack"))
-                .unwrap_or(true)
+        let asked = unsafe { libc::kill(self.pid as libc::pid_t, 0) };
+        asked == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
     }
 }
 
@@ -112,6 +108,20 @@ fn now() -> u64 {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs())
         .unwrap_or(0)
+}
+
+/// Open the lock file for reading and writing, never through a link; `new`: create it,
+/// failing if it exists.
+fn open_lock(path: &Path, new: bool) -> std::io::Result<std::fs::File> {
+    use std::os::unix::fs::OpenOptionsExt;
+    let mut o = std::fs::OpenOptions::new();
+    o.read(true)
+        .write(true)
+        .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK);
+    if new {
+        o.create_new(true).mode(0o644);
+    }
+    o.open(path)
 }
 
 /// How a refused lock reads: who holds the folder, and what to do. `unsure`: the lock
@@ -154,14 +164,33 @@ impl FolderLock {
                 path.display()
             ))
         };
+        let not_ours = || {
+            Error::input(format!(
+                "--out {}: {} is not granpack's lock file (a link, a folder or a device); remove it",
+                dir.display(),
+                path.display()
+            ))
+        };
         loop {
-            let mut file = std::fs::OpenOptions::new()
-                .read(true)
-                .write(true)
-                .create(true)
-                .truncate(false)
-                .open(&path)
-                .map_err(cannot)?;
+            // A file this job creates is its own even where locks do not work (O_EXCL);
+            // a link is never followed (it would write the line into its target).
+            let (mut file, created) = match open_lock(&path, true) {
+                Ok(f) => (f, true),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    match open_lock(&path, false) {
+                        Ok(f) => (f, false),
+                        Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
+                        Err(e) if matches!(e.raw_os_error(), Some(libc::ELOOP | libc::EISDIR)) => {
+                            return Err(not_ours())
+                        }
+                        Err(e) => return Err(cannot(e)),
+                    }
+                }
+                Err(e) => return Err(cannot(e)),
+            };
+            if !file.metadata().is_ok_and(|m| m.is_file()) {
+                return Err(not_ours());
+            }
             // SAFETY: a valid open descriptor.
             let locked = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
             let without_flock = if locked == 0 {
@@ -190,7 +219,7 @@ impl FolderLock {
             // or it still runs where this lock cannot see it (another host of a file
             // system whose locks are local, or one without locks).
             let before = read_line(&mut file);
-            if let Some(h) = Holder::parse(&before).filter(|h| h.alive()) {
+            if let Some(h) = Holder::parse(&before).filter(|h| !created && h.alive()) {
                 let local = h.host == hostname();
                 if !local || without_flock {
                     return Err(held(dir, &before, !local));
@@ -266,6 +295,24 @@ mod tests {
             "{said}"
         );
         drop(next);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_link_or_folder_in_the_lock_files_place_is_refused_and_left_alone() {
+        let dir = std::env::temp_dir().join(format!("granpack-lock-link-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let target = dir.join("precious.txt");
+        std::fs::write(&target, "mine").unwrap();
+        std::os::unix::fs::symlink(&target, dir.join(LOCK_FILE)).unwrap();
+        let e = FolderLock::acquire(&dir, "run").unwrap_err().to_string();
+        assert!(e.contains("is not granpack's lock file"), "{e}");
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "mine");
+        std::fs::remove_file(dir.join(LOCK_FILE)).unwrap();
+        std::fs::create_dir(dir.join(LOCK_FILE)).unwrap();
+        let e = FolderLock::acquire(&dir, "run").unwrap_err().to_string();
+        assert!(e.contains("is not granpack's lock file"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 

@@ -141,12 +141,17 @@ pub fn prepare_out_dir(
 }
 
 /// The names a job writes must not be folders (or anything but files and granpack's
-/// link): the renames at the end would fail after every step.
+/// link): the renames at the end would fail after every step. Their temporary and
+/// second names neither (a dead job's temporary files are gone by now).
 fn not_folders(dir: &Path) -> Result<()> {
-    let names = RESULT_FILES
-        .iter()
-        .chain(&SIDE_FILES)
-        .flat_map(|n| [n.to_string(), format!("{n}{}", side::PENDING)]);
+    let names = RESULT_FILES.iter().chain(&SIDE_FILES).flat_map(|n| {
+        [
+            n.to_string(),
+            format!("{n}{}", side::PENDING),
+            format!("{n}.tmp"),
+            format!("{n}.prev.tmp"),
+        ]
+    });
     for name in names {
         let path = dir.join(&name);
         let Ok(m) = std::fs::symlink_metadata(&path) else {

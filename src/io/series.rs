@@ -26,6 +26,8 @@ pub struct Row {
 pub struct Series {
     out: Option<(std::io::BufWriter<std::fs::File>, PathBuf)>,
     last_step: Option<u64>,
+    /// The first row that could not be written, reported by [`Series::finish`].
+    failed: Option<String>,
 }
 
 impl Series {
@@ -39,6 +41,7 @@ impl Series {
             return Ok(Series {
                 out: None,
                 last_step: None,
+                failed: None,
             });
         };
         let path = path.clone();
@@ -49,9 +52,13 @@ impl Series {
         if empty {
             writeln!(out, "{}", Self::HEADER).map_err(err)?;
         }
+        out.flush().map_err(err)?;
+        // A restart continues after the rows it kept: the row of its own step is there.
+        let last_step = side::last_row_step(&path);
         Ok(Series {
             out: Some((out, path)),
-            last_step: None,
+            last_step,
+            failed: None,
         })
     }
 
@@ -61,15 +68,22 @@ impl Series {
             return;
         }
         self.last_step = Some(row.step);
-        if let Some((out, _)) = self.out.as_mut() {
-            // A failed progress line must not stop the run; finish() reports it. Flushed
-            // at once, so that the file can be watched during a long run.
-            let _ = writeln!(
+        if let Some((out, path)) = self.out.as_mut() {
+            // A failed progress line must not stop the run; finish() reports the first.
+            // Flushed at once, so that the file can be watched during a long run.
+            let written = writeln!(
                 out,
                 "{},{:e},{:e},{:e},{},{}",
                 row.step, row.time, row.kinetic_energy, row.max_speed, row.moving, row.contacts
             )
             .and_then(|_| out.flush());
+            if let (Err(e), None) = (written, &self.failed) {
+                self.failed = Some(format!(
+                    "{}: cannot write the row of step {}: {e}",
+                    path.display(),
+                    row.step
+                ));
+            }
         }
     }
 
@@ -78,6 +92,9 @@ impl Series {
             out.flush()
                 .map_err(|e| Error::run(format!("{}: cannot write: {e}", path.display())))?;
         }
-        Ok(())
+        match self.failed.take() {
+            Some(m) => Err(Error::run(m)),
+            None => Ok(()),
+        }
     }
 }

@@ -52,6 +52,8 @@ pub struct BalanceReport {
 pub struct RunStats {
     pub granpack_version: String,
     pub config: String,
+    /// The run that wrote the results (16 hexadecimal digits; a restart keeps its run's).
+    pub run_id: String,
     pub model: String,
     pub particles: SizeReport,
     #[serde(flatten)]

@@ -27,6 +27,8 @@ pub struct Particles<'a> {
 pub struct Tracer {
     ids: Vec<u64>,
     out: Option<std::io::BufWriter<std::fs::File>>,
+    /// The first line that could not be written, reported by [`Tracer::finish`].
+    failed: Option<String>,
 }
 
 const TRACE_ROW: usize = 12;
@@ -46,15 +48,21 @@ impl Tracer {
             }
             _ => None,
         };
-        Ok(Tracer { ids, out })
+        Ok(Tracer {
+            ids,
+            out,
+            failed: None,
+        })
     }
 
     /// Write out what is buffered (rank 0), before the trace is renamed into place.
     pub fn finish(&mut self) -> Result<()> {
-        match self.out.as_mut() {
-            Some(out) => out
-                .flush()
-                .map_err(|e| Error::run(format!("trace.txt: cannot write: {e}"))),
+        if let Some(out) = self.out.as_mut() {
+            out.flush()
+                .map_err(|e| Error::run(format!("trace.txt: cannot write: {e}")))?;
+        }
+        match self.failed.take() {
+            Some(m) => Err(Error::run(m)),
             None => Ok(()),
         }
     }
@@ -95,7 +103,10 @@ impl Tracer {
                 for (id, r) in ids.iter().zip(rows.chunks_exact(TRACE_ROW)) {
                     let hex: Vec<String> =
                         r.iter().map(|x| format!("{:016x}", x.to_bits())).collect();
-                    let _ = writeln!(out, "{step} {id} {}", hex.join(" "));
+                    let written = writeln!(out, "{step} {id} {}", hex.join(" "));
+                    if let (Err(e), None) = (written, &self.failed) {
+                        self.failed = Some(format!("trace.txt: cannot write step {step}: {e}"));
+                    }
                 }
             }
         }

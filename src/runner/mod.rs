@@ -92,6 +92,7 @@ pub fn run(
         None => default_out(path)?,
     };
     let need = checkpoint_need(&scene);
+    let run_id = results::new_run_id(comm);
     let folder = results::prepare(
         comm,
         &out_dir,
@@ -99,6 +100,7 @@ pub fn run(
         FolderUse::Fresh,
         need,
         "run",
+        run_id,
         SideStart::Fresh,
     )?;
     let t0 = Instant::now();
@@ -107,6 +109,7 @@ pub fn run(
         path,
         out_dir: &out_dir,
         replaces: overwrite,
+        run_id,
         input: None,
     };
     settle(comm, sim, job, folder, t0)
@@ -177,12 +180,19 @@ pub fn restart(
     let start = match usage {
         FolderUse::Continue => SideStart::Continue {
             step: ck.header.step,
-            pending: ck.header.side_outputs_pending,
+            mode: ck.header.side_outputs,
         },
         FolderUse::Fresh => SideStart::Fresh,
     };
+    // A restart continues its run (a file written before runs had ids starts one).
+    let run_id = match ck.header.run_id {
+        0 => results::new_run_id(comm),
+        id => id,
+    };
     let need = checkpoint_need(&scene);
-    let folder = results::prepare(comm, &out_dir, overwrite, usage, need, "restart", start)?;
+    let folder = results::prepare(
+        comm, &out_dir, overwrite, usage, need, "restart", run_id, start,
+    )?;
     if comm.is_root() {
         // Logged only once the file is known to be good: bad input gets one line.
         log::info!("{checkpoint}: read in {read_time:.3} s");
@@ -196,7 +206,11 @@ pub fn restart(
     let job = Job {
         path: checkpoint,
         out_dir: &out_dir,
-        replaces: overwrite && usage == FolderUse::Fresh,
+        // Into another folder with --overwrite, or continuing a run that replaces the
+        // run before it in its folder.
+        replaces: overwrite && usage == FolderUse::Fresh
+            || folder.mode == crate::state::SideOutputs::Replacing,
+        run_id,
         input: results::file_id(path),
     };
     settle(comm, sim, job, folder, t0)
@@ -206,9 +220,11 @@ pub fn restart(
 struct Job<'a> {
     path: &'a str,
     out_dir: &'a Path,
-    /// A fresh run with --overwrite: once its results are in place, the earlier run's
-    /// checkpoints are removed.
+    /// A job that replaces an earlier run (a fresh run with --overwrite, or its
+    /// restart): once its results are in place, the other runs' checkpoints are removed.
     replaces: bool,
+    /// The run's id (kept by its restarts).
+    run_id: u64,
     /// A restart's input file (device, inode), never replaced or removed.
     input: Option<(u64, u64)>,
 }
@@ -221,7 +237,7 @@ const CLOCK_CHECK_STEPS: u64 = 100;
 fn settle(comm: &Comm, sim: Simulation, job: Job, folder: Folder, t0: Instant) -> Result<()> {
     let mut settling = Settling::start(comm, sim, &job, folder, t0)?;
     settling.step_to_end()?;
-    settling.finish(job.replaces)
+    settling.finish(job.replaces, job.run_id)
 }
 
 /// A run being settled: the simulation, its checkpoints and outputs, and its clocks.
@@ -266,7 +282,7 @@ impl<'a> Settling<'a> {
             out_dir,
             run.checkpoint_keep as usize,
             run.checkpoint_timeout,
-            folder.pending,
+            (job.run_id, folder.mode),
             job.input,
         );
         let t_run = Instant::now();
@@ -369,7 +385,7 @@ impl<'a> Settling<'a> {
 
     /// The end of the run: final checkpoint, last progress line, final.h5 and stats.json,
     /// and one verdict on all of them.
-    fn finish(mut self, replaces: bool) -> Result<()> {
+    fn finish(mut self, replaces: bool, run_id: u64) -> Result<()> {
         let comm = self.comm;
         // A restart that ran no step (max_steps already reached) has no neighbor list,
         // ghosts or merged pair histories yet; zero steps build them and change nothing else.
@@ -388,10 +404,12 @@ impl<'a> Settling<'a> {
             steps_run: self.sim.step - self.first_step,
             run_wall: self.t_run.elapsed().as_secs_f64(),
             setup: (self.t_run - self.t0).as_secs_f64(),
-            // A side output that could not be written is not renamed over the earlier one.
-            side: match (&self.folder.side, &series_written) {
-                (Some(plan), Ok(())) => plan.changes(self.out_dir, self.tracer.is_active()),
-                _ => Vec::new(),
+            run_id,
+            // Renamed with the results even if a row could not be written (the verdict
+            // says so): the earlier run's series does not belong beside them.
+            side: match &self.folder.side {
+                Some(plan) => plan.changes(self.out_dir, self.tracer.is_active()),
+                None => Vec::new(),
             },
         };
         let results = report::finish(comm, &mut self.sim, &info);

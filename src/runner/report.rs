@@ -22,6 +22,8 @@ pub(super) struct RunInfo<'a> {
     pub run_wall: f64,
     /// Seconds from `t0` to the first step.
     pub setup: f64,
+    /// The run's id (stats.json names it).
+    pub run_id: u64,
     /// The side outputs replaced together with the results (rank 0).
     pub side: Vec<crate::io::commit::Change>,
 }
@@ -126,6 +128,7 @@ fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
     let report = stats::RunStats {
         granpack_version: env!("CARGO_PKG_VERSION").into(),
         config: info.config.into(),
+        run_id: crate::io::side::run_id_text(info.run_id),
         model: scene.model_name.clone(),
         particles: diameters,
         bed: bed_stats,

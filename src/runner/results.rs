@@ -11,6 +11,7 @@ use crate::io::side::SidePlan;
 use crate::io::{self, checkpoint, space, FolderUse};
 use crate::parallel::Comm;
 use crate::physics::Vec3;
+use crate::state::SideOutputs;
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 
@@ -19,9 +20,9 @@ use std::path::{Path, PathBuf};
 pub(super) enum SideStart {
     /// A run, or a restart into another folder.
     Fresh,
-    /// A restart at `step` into its own folder, from a checkpoint whose run wrote pending
-    /// side outputs (`pending`) or not.
-    Continue { step: u64, pending: bool },
+    /// A restart at `step` into its own folder, from a checkpoint whose run wrote its
+    /// side outputs as `mode`.
+    Continue { step: u64, mode: SideOutputs },
 }
 
 /// The folder a job writes into, taken for the job's life.
@@ -30,12 +31,13 @@ pub(super) struct Folder {
     _lock: Option<FolderLock>,
     /// Rank 0: where series.csv and trace.txt go.
     pub side: Option<SidePlan>,
-    /// Every rank: the side outputs are pending (the checkpoints say so).
-    pub pending: bool,
+    /// Every rank: how the side outputs are written (the checkpoints say so).
+    pub mode: SideOutputs,
 }
 
-/// Rank 0 takes, checks (and creates) the output folder for `command` and plans the side
-/// outputs; every rank learns the same verdict.
+/// Rank 0 takes, checks (and creates) the output folder for `command` of run `run_id`
+/// and plans the side outputs; every rank learns the same verdict.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn prepare(
     comm: &Comm,
     out_dir: &Path,
@@ -43,34 +45,64 @@ pub(super) fn prepare(
     usage: FolderUse,
     need_bytes: u64,
     command: &str,
+    run_id: u64,
     start: SideStart,
 ) -> Result<Folder> {
+    let unreadable = |e: std::io::Error| {
+        Error::input(format!(
+            "--out {}: cannot read or write the run's series.csv or trace.txt: {e}",
+            out_dir.display()
+        ))
+    };
     let local = if comm.is_root() {
         io::prepare_out_dir(out_dir, overwrite, usage, need_bytes, command).and_then(|lock| {
             let plan = match start {
-                SideStart::Fresh => Ok(SidePlan::fresh(out_dir)),
-                SideStart::Continue { step, pending } => {
-                    SidePlan::continued(out_dir, step, pending).map_err(|e| {
-                        Error::input(format!(
-                            "--out {}: cannot read the run's series.csv or trace.txt: {e}",
-                            out_dir.display()
-                        ))
-                    })
+                SideStart::Fresh => SidePlan::fresh(out_dir),
+                SideStart::Continue { step, mode } => {
+                    SidePlan::continued(out_dir, step, run_id, mode).map_err(unreadable)?
                 }
             };
-            plan.map(|p| (Some(lock), Some(p)))
+            plan.claim(out_dir, run_id).map_err(unreadable)?;
+            if plan.lost_rows {
+                log::warn!(
+                    "--out {}: its series.csv and trace.txt are another run's now; this restart's start after its checkpoint's step",
+                    out_dir.display()
+                );
+            }
+            Ok((Some(lock), Some(plan)))
         })
     } else {
         Ok((None, None))
     };
     comm.agree_on(&local)?;
     let (lock, side) = local?;
-    let pending = comm.max(side.as_ref().is_some_and(|p| p.pending) as u8 as f64) > 0.0;
+    let code = side.as_ref().map_or(0, |p| p.mode as u8);
+    let mode = match comm.max(code as f64) as u8 {
+        c if c == SideOutputs::Replacing as u8 => SideOutputs::Replacing,
+        c if c == SideOutputs::Pending as u8 => SideOutputs::Pending,
+        _ => SideOutputs::InPlace,
+    };
     Ok(Folder {
         _lock: lock,
         side,
-        pending,
+        mode,
     })
+}
+
+/// A new run's id (rank 0 draws it, every rank gets it): the clock, the process and the
+/// host mixed, so that two runs into one folder are told apart.
+pub(super) fn new_run_id(comm: &Comm) -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos())
+        .unwrap_or(0);
+    h.write_u128(nanos);
+    h.write_u32(std::process::id());
+    // Never 0: that marks files written before runs had ids.
+    let mine = h.finish().max(1);
+    comm.all_gather_u64(mine)[0]
 }
 
 /// Device and inode of the file at `path` (symlinks followed).
@@ -86,8 +118,9 @@ pub(super) struct Checkpoints {
     keep: usize,
     timeout_s: f64,
     own: Vec<PathBuf>,
-    /// The run's side outputs are pending (written into every checkpoint).
-    pending: bool,
+    /// The run's id and how it writes its side outputs (written into every checkpoint).
+    run_id: u64,
+    side: SideOutputs,
     /// The restart's input file (device, inode).
     input: Option<(u64, u64)>,
 }
@@ -97,7 +130,7 @@ impl Checkpoints {
         dir: &Path,
         keep: usize,
         timeout_s: f64,
-        pending: bool,
+        (run_id, side): (u64, SideOutputs),
         input: Option<(u64, u64)>,
     ) -> Checkpoints {
         Checkpoints {
@@ -105,7 +138,8 @@ impl Checkpoints {
             keep: keep.max(1),
             timeout_s,
             own: Vec::new(),
-            pending,
+            run_id,
+            side,
             input,
         }
     }
@@ -131,7 +165,8 @@ impl Checkpoints {
             return Ok(path);
         }
         let mut snap = sim.snapshot();
-        snap.header.side_outputs_pending = self.pending;
+        snap.header.run_id = self.run_id;
+        snap.header.side_outputs = self.side;
         let protect = self.input;
         let path = checkpoint::write(comm, &snap, &self.dir, self.timeout_s, protect)?;
         if !self.own.contains(&path) {
@@ -147,20 +182,31 @@ impl Checkpoints {
         Ok(path)
     }
 
-    /// After this run's results replaced an earlier run's (`--overwrite` of a fresh run):
-    /// remove the earlier run's checkpoints, so that the folder holds one run.
+    /// After this run's results replaced an earlier run's: remove the checkpoints of
+    /// other runs (by their `run_id`; one that cannot be read is kept), so that the folder
+    /// holds one run.
     pub(super) fn remove_foreign(&self, comm: &Comm) {
         if !comm.is_root() {
             return;
         }
         for name in io::outputs_in(&self.dir) {
             let path = self.dir.join(&name);
-            let own = self
-                .own
-                .iter()
-                .any(|p| *p == path || p.with_extension("xmf") == path);
-            if checkpoint::is_checkpoint_name(&name) && !own && !self.is_input(&path) {
+            if !checkpoint::is_checkpoint_name(&name) || self.is_input(&path) {
+                continue;
+            }
+            let h5 = path.with_extension("h5");
+            let foreign = if name.ends_with(".h5") {
+                !self.own.contains(&path)
+                    && checkpoint::run_id_of(&path).is_some_and(|id| id != self.run_id)
+            } else {
+                // A sidecar goes with its checkpoint.
+                !h5.exists()
+            };
+            if foreign {
                 space::remove_if_present(&path);
+                if name.ends_with(".h5") {
+                    space::remove_if_present(&path.with_extension("xmf"));
+                }
             }
         }
     }
@@ -203,7 +249,8 @@ pub(super) fn write_results(
             Ok(())
         })
     });
-    if result.is_err() && comm.is_root() {
+    // A replacement whose undo failed keeps its files for the next job to finish it.
+    if result.is_err() && comm.is_root() && !commit::in_progress(dir) {
         for tmp in &tmps {
             space::remove_if_present(tmp);
         }

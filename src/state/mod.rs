@@ -7,5 +7,5 @@ pub mod snapshot;
 pub mod store;
 
 pub use column::{Column, Flat};
-pub use snapshot::{Equilibrium, Header, PairHistory, Snapshot, SnapshotView};
+pub use snapshot::{Equilibrium, Header, PairHistory, SideOutputs, Snapshot, SnapshotView};
 pub use store::{ColumnInfo, Ghost, Kind, Store, COLUMNS, N_WALLS};

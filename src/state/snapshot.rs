@@ -96,9 +96,23 @@ pub struct Header {
     /// `name = value` lines, checked against the stored config on restart. Empty in files
     /// written before it was kept.
     pub physics: String,
-    /// The run that wrote it writes its side outputs under their pending names
-    /// (`crate::io::side`): set by the runner, not by the simulation.
-    pub side_outputs_pending: bool,
+    /// The run that wrote it (0: a file written before runs had ids), and how it writes
+    /// its side outputs (`crate::io::side`): set by the runner, not by the simulation.
+    pub run_id: u64,
+    pub side_outputs: SideOutputs,
+}
+
+/// How a run writes its side outputs (series.csv, trace.txt).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SideOutputs {
+    /// Under their own names.
+    #[default]
+    InPlace,
+    /// Under their pending names, until its results are in.
+    Pending,
+    /// Pending, and its results replace an earlier run's (whose checkpoints and trace go
+    /// then).
+    Replacing,
 }
 
 /// A run's state read from a file: header, all particles, all pair histories.

@@ -416,7 +416,8 @@ pub fn restart_refused(ck: &Path, out: &Path, sets: &[&str]) -> String {
 }
 
 /// The physics figures of stats.json: everything but timings, rank count, balance,
-/// traffic, the number of list rebuilds (a restart adds one) and the name of the input.
+/// traffic, the number of list rebuilds (a restart adds one), the name of the input and
+/// the id of the run.
 pub fn physics(mut s: serde_json::Value) -> serde_json::Value {
     let o = s.as_object_mut().unwrap();
     for k in [
@@ -429,6 +430,7 @@ pub fn physics(mut s: serde_json::Value) -> serde_json::Value {
         "load_balance",
         "neighbor_rebuilds",
         "config",
+        "run_id",
     ] {
         o.remove(k);
     }

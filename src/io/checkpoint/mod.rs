@@ -29,9 +29,23 @@ pub const FORMAT_VERSION: u64 = 1;
 pub const LATEST: &str = "latest.h5";
 
 /// Attribute of a checkpoint whose run writes its side outputs under their pending
-/// names (value [`PENDING`]); absent otherwise.
+/// names: [`PENDING`], or [`REPLACING`] when its results replace an earlier run's;
+/// absent otherwise.
 pub const SIDE_OUTPUTS: &str = "side_outputs";
 pub const PENDING: &str = "pending";
+pub const REPLACING: &str = "replacing";
+/// Attribute: the id of the run that wrote the checkpoint (restarts keep it).
+pub const RUN_ID: &str = "run_id";
+
+/// The run id of the checkpoint at `path`, if it can be read (0 for files written before
+/// runs had ids).
+pub fn run_id_of(path: &Path) -> Option<u64> {
+    let file = hdf5::File::open(path).ok()?;
+    match file.attr(RUN_ID) {
+        Ok(a) => a.read_scalar::<u64>().ok(),
+        Err(_) => file.attr("format_version").ok().map(|_| 0),
+    }
+}
 
 /// Environment switch for the fault-injection tests, a comma-separated list of
 /// - `abort-during-checkpoint[:STEP]`: every rank aborts after writing the particle rows

@@ -10,12 +10,13 @@
 //! axis and bounds. The particle datasets read are the checkpointed columns of the
 //! store's column table.
 
-use super::{particle_set, FORMAT_VERSION, PENDING, SIDE_OUTPUTS};
+use super::{particle_set, FORMAT_VERSION, PENDING, REPLACING, RUN_ID, SIDE_OUTPUTS};
 use crate::config::scene::Distribution;
 use crate::config::Scene;
 use crate::error::{Error, Result};
 use crate::state::{
-    ColumnInfo, Equilibrium, Header, Kind, PairHistory, Snapshot, Store, COLUMNS, N_WALLS,
+    ColumnInfo, Equilibrium, Header, Kind, PairHistory, SideOutputs, Snapshot, Store, COLUMNS,
+    N_WALLS,
 };
 use hdf5::types::VarLenUnicode;
 use std::path::Path;
@@ -315,8 +316,26 @@ fn read_header(r: &Reader) -> Result<Header> {
         } else {
             String::new()
         },
+        // Absent from files written before runs had ids.
+        run_id: if r.file.attr(RUN_ID).is_ok() {
+            r.attr::<u64>(RUN_ID)?
+        } else {
+            0
+        },
         // Written only by a run whose side outputs are pending.
-        side_outputs_pending: r.file.attr(SIDE_OUTPUTS).is_ok() && r.text(SIDE_OUTPUTS)? == PENDING,
+        side_outputs: if r.file.attr(SIDE_OUTPUTS).is_err() {
+            SideOutputs::InPlace
+        } else {
+            match r.text(SIDE_OUTPUTS)?.as_str() {
+                PENDING => SideOutputs::Pending,
+                REPLACING => SideOutputs::Replacing,
+                other => {
+                    return Err(r.corrupt(format!(
+                        "attribute `{SIDE_OUTPUTS}` is `{other}` (allowed: {PENDING}, {REPLACING})"
+                    )))
+                }
+            }
+        },
     };
     if h.dt <= 0.0 {
         return Err(bad(

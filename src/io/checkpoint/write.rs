@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 use crate::io::collective::{self, METADATA_BYTES};
 use crate::io::{space, temp_path};
 use crate::parallel::Comm;
-use crate::state::{ColumnInfo, Kind, SnapshotView, Store, COLUMNS};
+use crate::state::{ColumnInfo, Kind, SideOutputs, SnapshotView, Store, COLUMNS};
 use hdf5::types::VarLenUnicode;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -230,16 +230,22 @@ fn write_attributes(file: &hdf5::File, snap: &SnapshotView, l: &Layout) -> hdf5:
             .create(name)?
             .write_scalar(&text(v))?;
     }
-    if h.side_outputs_pending {
+    let side = match h.side_outputs {
+        SideOutputs::InPlace => None,
+        SideOutputs::Pending => Some(super::PENDING),
+        SideOutputs::Replacing => Some(super::REPLACING),
+    };
+    if let Some(side) = side {
         file.new_attr::<VarLenUnicode>()
             .create(super::SIDE_OUTPUTS)?
-            .write_scalar(&text(super::PENDING))?;
+            .write_scalar(&text(side))?;
     }
     for (name, v) in [
         ("format_version", FORMAT_VERSION),
         ("step", h.step),
         ("slab_axis", h.slab_axis),
         ("ranks", l.ranks),
+        (super::RUN_ID, h.run_id),
     ] {
         file.new_attr::<u64>().create(name)?.write_scalar(&v)?;
     }
