@@ -127,9 +127,13 @@ fn open_lock(path: &Path, new: bool) -> std::io::Result<std::fs::File> {
 /// How a refused lock reads: who holds the folder, and what to do. `unsure`: the lock
 /// itself is free, but its line names a job on another host, which may run there.
 fn held(dir: &Path, holder: &str, unsure: bool) -> Error {
-    let who = Holder::parse(holder)
-        .map(|h| h.describe())
-        .unwrap_or_else(|| format!("another job ({})", holder.trim()));
+    let who = match Holder::parse(holder) {
+        Some(h) => h.describe(),
+        None if holder.trim().is_empty() => {
+            "another job (starting: its line is not written yet)".into()
+        }
+        None => format!("another job ({})", holder.trim()),
+    };
     let (what, how) = if unsure {
         (
             "may be in use by",
