@@ -321,40 +321,44 @@ impl Watch {
     }
 }
 
-/// Run one impact. `trace`, if given, receives one CSV line per step. The spec must be
-/// valid for the scene ([`ImpactSpec::validate`]).
-pub fn collide(
-    scene: &Scene,
-    spec: &ImpactSpec,
-    trace: Option<&mut dyn Write>,
-) -> Result<ImpactResult> {
-    let sc = impact_scene(scene, spec);
-    let r = 0.5 * spec.diameter;
-    let mass = sc.material.mass(r);
-    let gap0 = start_gap(&sc);
-    let store = start(&sc, spec, r, mass);
-    // The normal of the impact is z (a pair meets with its line of centres along z).
-    let n0 = if spec.wall { Vec3::z() } else { -Vec3::z() };
-    let (_, _, v_rel0) = relative(&store, spec.wall);
-    let vn0 = v_rel0.dot(&n0);
-    let vt0 = v_rel0.x;
-    let contact_point_t = |s: &Store, n: Vec3, v_rel: Vec3| -> f64 {
-        let w = if spec.wall {
-            s.radius[0] * s.omega[0]
-        } else {
-            s.radius[0] * s.omega[0] + s.radius[1] * s.omega[1]
-        };
-        (v_rel - w.cross(&n)).x
+/// Tangential velocity (along x) of the contact point of sphere 1 against sphere 2 (or
+/// the wall) in the frame of normal `n`, for the relative centre velocity `v_rel`.
+fn contact_point_t(s: &Store, wall: bool, n: Vec3, v_rel: Vec3) -> f64 {
+    let w = if wall {
+        s.radius[0] * s.omega[0]
+    } else {
+        s.radius[0] * s.omega[0] + s.radius[1] * s.omega[1]
     };
-    let cpt0 = contact_point_t(&store, n0, v_rel0);
-    let ke0 = kinetic_energy(&store);
+    (v_rel - w.cross(&n)).x
+}
 
-    let dt = sc.dt;
-    let t_r = sc.material.rayleigh_time(r);
+impl End {
+    /// The measures of `s` at `step`, in the frame of the impact's normal `n0`.
+    fn of(s: &Store, wall: bool, n0: Vec3, step: u64) -> End {
+        let (_, _, v_rel) = relative(s, wall);
+        End {
+            v_rel,
+            contact_point_t: contact_point_t(s, wall, n0, v_rel),
+            spin: s.omega[0].y,
+            kinetic_energy: kinetic_energy(s),
+            step,
+        }
+    }
+}
+
+/// An impact stepped to its end: every step's sample, how it ended, the end state.
+struct Probe {
+    samples: Vec<Sample>,
+    outcome: Outcome,
+    end: End,
+}
+
+/// Step `sim` until the surfaces part beyond `clear` (and 10 steps more, in chunks of
+/// 100), the impact is captured (with cohesion: `clear` > 0), or `spec.max_steps`.
+fn step_impact(mut sim: Simulation, spec: &ImpactSpec, n0: Vec3, vn0: f64) -> Result<Probe> {
     // After separation, fly on until every force is out of range (the vdW cutoff; contact
     // forces end at touch) and a few more steps.
-    let clear = sc.gap_cutoff();
-    let mut sim = Simulation::from_store(sc, store);
+    let clear = sim.scene.gap_cutoff();
     let comm = Comm::serial();
     let mut samples: Vec<Sample> = Vec::new();
     let mut done_at: Option<u64> = None;
@@ -365,6 +369,9 @@ pub fn collide(
     while sim.step < spec.max_steps && done_at.is_none_or(|d| sim.step < d + 10) {
         let chunk = 100.min(spec.max_steps - sim.step);
         sim.run(&comm, chunk, |s| {
+            if watch.captured_at.is_some() {
+                return; // the probe ended at the capture
+            }
             let (gap, n, v_rel) = relative(&s.store, spec.wall);
             let f = s.store.force[0];
             let f_n = f.dot(&n);
@@ -377,19 +384,10 @@ pub fn collide(
                 v_t: v_rel.x,
                 spin: s.store.omega[0].y,
             };
-            if watch.captured_at.is_some() {
-                return; // the probe ended at the capture
-            }
             watch.observe(samples.len(), &sample);
             samples.push(sample);
             if watch.captured_at.is_some() {
-                at_capture = Some(End {
-                    v_rel,
-                    contact_point_t: contact_point_t(&s.store, n0, v_rel),
-                    spin: s.store.omega[0].y,
-                    kinetic_energy: kinetic_energy(&s.store),
-                    step: s.step,
-                });
+                at_capture = Some(End::of(&s.store, spec.wall, n0, s.step));
             }
         })?;
         if at_capture.is_some() {
@@ -406,36 +404,49 @@ pub fn collide(
     }
     if watch.touch.is_none() {
         return Err(Error::run(format!(
-            "collide: the surfaces did not meet within --max-steps {} (they started {gap0:.3e} m apart)",
-            spec.max_steps
+            "collide: the surfaces did not meet within --max-steps {} (they started {:.3e} m apart)",
+            spec.max_steps,
+            start_gap(&sim.scene)
         )));
     }
-    if let Some(out) = trace {
-        let io = |e: std::io::Error| Error::run(format!("collide trace: {e}"));
+    let end = at_capture.unwrap_or_else(|| End::of(&sim.store, spec.wall, n0, sim.step));
+    Ok(Probe {
+        samples,
+        outcome,
+        end,
+    })
+}
+
+/// One CSV line per step (`--trace`).
+fn write_trace(out: &mut dyn Write, samples: &[Sample], dt: f64) -> Result<()> {
+    let io = |e: std::io::Error| Error::run(format!("collide trace: {e}"));
+    writeln!(
+        out,
+        "step,time_s,gap_m,normal_force_n,tangential_force_n,v_n_m_s,v_t_m_s,spin_rad_s"
+    )
+    .map_err(io)?;
+    for s in samples {
         writeln!(
             out,
-            "step,time_s,gap_m,normal_force_n,tangential_force_n,v_n_m_s,v_t_m_s,spin_rad_s"
+            "{},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
+            s.step,
+            s.step as f64 * dt,
+            s.gap,
+            s.f_n,
+            s.f_t,
+            s.v_n,
+            s.v_t,
+            s.spin
         )
         .map_err(io)?;
-        for s in &samples {
-            writeln!(
-                out,
-                "{},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
-                s.step,
-                s.step as f64 * dt,
-                s.gap,
-                s.f_n,
-                s.f_t,
-                s.v_n,
-                s.v_t,
-                s.spin
-            )
-            .map_err(io)?;
-        }
-        out.flush().map_err(io)?;
     }
+    out.flush().map_err(io)
+}
 
-    // Contact interval, interpolated linearly in the gap between the steps around it.
+/// Contact time (s) and steps, interpolated linearly in the gap between the steps around
+/// its ends (to the last sample when the surfaces did not part, `separated` false), and
+/// the peak overlap, from the start gap `gap0` and the samples.
+fn contact_interval(gap0: f64, samples: &[Sample], separated: bool, dt: f64) -> (f64, u64, f64) {
     let gaps: Vec<f64> = std::iter::once(gap0)
         .chain(samples.iter().map(|s| s.gap))
         .collect();
@@ -446,31 +457,47 @@ pub fn collide(
         let (a, b) = (gaps[k - 1], gaps[k]);
         (k - 1) as f64 + a / (a - b)
     };
-    let separated = outcome == Outcome::Separated;
-    let (contact_time, contact_steps) = match (first, last) {
+    let (time, steps) = match (first, last) {
         (Some(f), Some(l)) if separated => ((cross(l) - cross(f)) * dt, (l - f) as u64),
         (Some(f), _) => ((gaps.len() - f) as f64 * dt, (gaps.len() - f) as u64),
         _ => (0.0, 0),
     };
     let max_overlap = peak(&gaps.iter().map(|g| -g).collect::<Vec<f64>>()).max(0.0);
+    (time, steps, max_overlap)
+}
+
+/// Run one impact. `trace`, if given, receives one CSV line per step. The spec must be
+/// valid for the scene ([`ImpactSpec::validate`]).
+pub fn collide(
+    scene: &Scene,
+    spec: &ImpactSpec,
+    trace: Option<&mut dyn Write>,
+) -> Result<ImpactResult> {
+    let sc = impact_scene(scene, spec);
+    let r = 0.5 * spec.diameter;
+    let gap0 = start_gap(&sc);
+    let store = start(&sc, spec, r, sc.material.mass(r));
+    // The normal of the impact is z (a pair meets with its line of centres along z).
+    let n0 = if spec.wall { Vec3::z() } else { -Vec3::z() };
+    let before = End::of(&store, spec.wall, n0, 0);
+    let vn0 = before.v_rel.dot(&n0);
+    let vt0 = before.v_rel.x;
+    let (dt, t_r) = (sc.dt, sc.material.rayleigh_time(r));
+    let probe = step_impact(Simulation::from_store(sc, store), spec, n0, vn0)?;
+    if let Some(out) = trace {
+        write_trace(out, &probe.samples, dt)?;
+    }
+    let separated = probe.outcome == Outcome::Separated;
+    let (contact_time, contact_steps, max_overlap) =
+        contact_interval(gap0, &probe.samples, separated, dt);
     // After the impact in the frame of the impact (the normal of first touch): the line of
     // centres has turned as the spheres slid past each other. A captured impact ends at
     // its capture.
-    let end = at_capture.unwrap_or_else(|| {
-        let st = &sim.store;
-        let (_, _, v_rel) = relative(st, spec.wall);
-        End {
-            v_rel,
-            contact_point_t: contact_point_t(st, n0, v_rel),
-            spin: st.omega[0].y,
-            kinetic_energy: kinetic_energy(st),
-            step: sim.step,
-        }
-    });
+    let end = &probe.end;
     let vn1 = end.v_rel.dot(&n0);
     let vt1 = end.v_rel.x;
-    let cpt1 = end.contact_point_t;
     let nan_if_zero = |a: f64, b: f64| if b != 0.0 { a / b } else { f64::NAN };
+    let samples = &probe.samples;
     Ok(ImpactResult {
         model: scene.model_name.clone(),
         dt_s: dt,
@@ -480,11 +507,11 @@ pub fn collide(
         wall: spec.wall,
         diameter_m: spec.diameter,
         separated,
-        outcome,
+        outcome: probe.outcome,
         normal_restitution: -vn1 / vn0,
         tangential_ratio: nan_if_zero(vt1, vt0),
         tangential_velocity_after_m_s: vt1,
-        contact_point_tangential_ratio: nan_if_zero(cpt1, cpt0),
+        contact_point_tangential_ratio: nan_if_zero(end.contact_point_t, before.contact_point_t),
         rebound_angle_deg: vt1.atan2(vn1).to_degrees(),
         spin_after: end.spin,
         contact_time_s: contact_time,
@@ -492,7 +519,7 @@ pub fn collide(
         max_overlap_m: max_overlap,
         max_normal_force_n: samples.iter().map(|s| s.f_n).fold(0.0, f64::max),
         max_tangential_force_n: samples.iter().map(|s| s.f_t).fold(0.0, f64::max),
-        kinetic_energy_ratio: end.kinetic_energy / ke0,
+        kinetic_energy_ratio: end.kinetic_energy / before.kinetic_energy,
         steps: end.step,
     })
 }

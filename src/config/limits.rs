@@ -82,6 +82,17 @@ pub fn size_classes(source: &str, half: f64, step: f64) -> Result<()> {
 
 /// Every bound above, and the run settings' allowed values.
 pub fn check(s: &Scene) -> Result<()> {
+    grids_and_draws(s)?;
+    histograms_and_length_unit(s)?;
+    // Before the force unit: a load beyond the material names the cause that check would
+    // report otherwise (a density of 1e308 also makes the force unit look small).
+    contact_loads(s)?;
+    force_unit_and_contacts(s)?;
+    run_settings(s)
+}
+
+/// The grids, the neighbor reach and the Gaussian redraws the sizes and the box give.
+fn grids_and_draws(s: &Scene) -> Result<()> {
     let cells: f64 = (0..3)
         .map(|k| (s.box_size[k] / s.max_diameter).floor().max(1.0))
         .product();
@@ -120,6 +131,11 @@ pub fn check(s: &Scene) -> Result<()> {
             ),
         ));
     }
+    Ok(())
+}
+
+/// The histograms of the analysis and the length unit they are binned in.
+fn histograms_and_length_unit(s: &Scene) -> Result<()> {
     let a = &s.config.analysis;
     if a.force_bins as f64 > MAX_BINS {
         return Err(bad(
@@ -150,9 +166,12 @@ pub fn check(s: &Scene) -> Result<()> {
             ),
         ));
     }
-    // Before the force unit: a load beyond the material names the cause that check would
-    // report otherwise (a density of 1e308 also makes the force unit look small).
-    contact_loads(s)?;
+    Ok(())
+}
+
+/// The force unit the forces are divided by, and the contact criterion of the analysis.
+fn force_unit_and_contacts(s: &Scene) -> Result<()> {
+    let a = &s.config.analysis;
     let unit_force = a.unit_energy / a.unit_length;
     let weight = s.material.mass(s.mean_diameter / 2.0) * STANDARD_GRAVITY;
     let (lo, hi) = (weight / UNIT_FORCE_FACTOR, weight * UNIT_FORCE_FACTOR);
@@ -171,10 +190,15 @@ pub fn check(s: &Scene) -> Result<()> {
             "analysis.contact_factor",
             format!(
                 "{} is above {MAX_CONTACT_FACTOR}: a contact is a centre distance below factor·(d1+d2)/2",
-                a.contact_factor
+                crate::error::num(a.contact_factor)
             ),
         ));
     }
+    Ok(())
+}
+
+/// The run settings that have no meaning outside their ranges.
+fn run_settings(s: &Scene) -> Result<()> {
     let r = &s.config.run;
     finite_non_negative(
         s,
@@ -255,10 +279,9 @@ pub fn largest_overlap(s: &Scene) -> (f64, f64, String) {
     let row_speed = s
         .explicit
         .iter()
-        .map(|row| row[4].hypot(row[5]).hypot(row[6]))
+        .map(|row| super::scene::length(row[4], row[5], row[6]))
         .fold(0.0, f64::max);
-    // Norms by hypot: a gravity of 1e308 must give a finite speed to name, not inf.
-    let g = s.gravity.x.hypot(s.gravity.y).hypot(s.gravity.z);
+    let g = s.gravity_magnitude();
     let fall = 2.0 * (g * s.box_size.z);
     let speed = row_speed.hypot(fall.sqrt());
     // The floor (a wall of the same material: R* = R, m* = m) takes a harder impact than

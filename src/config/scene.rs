@@ -134,6 +134,7 @@ impl Scene {
         let s = loaded.source.as_str();
         let sizes = particle_sizes(s, &c.particles)?;
         let material = material(s, &c.material, sizes.density)?;
+        explicit_energies(s, &sizes.explicit, &material)?;
         let (law, model_name) = super::contact::law(s, &c.contact, &material)?;
         let damping = damping_integration(s, &c.contact.damping_integration)?;
         let gravity = Vec3::from(c.run.gravity);
@@ -473,6 +474,11 @@ impl Scene {
         solid / (self.box_size.x * self.box_size.y * (1.0 - 0.4))
     }
 
+    /// |g|, without overflow (a gravity of 1e308 gives a weight to name in a message).
+    pub fn gravity_magnitude(&self) -> f64 {
+        length(self.gravity.x, self.gravity.y, self.gravity.z)
+    }
+
     /// The load on one contact of a mean particle at the bottom of the settled bed: the
     /// weight of the column above it shared over 3 lower contacts (`weight`), and the vdW
     /// pull at h_min (`vdw`, 0 without vdW).
@@ -480,8 +486,7 @@ impl Scene {
         let mat = &self.material;
         let r = self.mean_diameter / 2.0;
         let layers = (bed_height / self.mean_diameter).max(1.0);
-        // hypot: a gravity of 1e308 gives a finite weight to name, not inf.
-        let g = self.gravity.x.hypot(self.gravity.y).hypot(self.gravity.z);
+        let g = self.gravity_magnitude();
         let weight = mat.mass(r) * g * layers / 3.0;
         let vdw = if self.has_vdw() {
             vdw::sphere_sphere(self.parts.vdw_h_min, r, r, mat.hamaker)
@@ -536,7 +541,6 @@ fn particle_sizes(s: &str, p: &super::ParticlesCfg) -> Result<Sizes> {
     } else {
         Vec::new()
     };
-    explicit_energies(s, &explicit, density)?;
     let (count, mean_d) = if explicit.is_empty() {
         (count, mean_d)
     } else {
@@ -569,12 +573,13 @@ fn particle_sizes(s: &str, p: &super::ParticlesCfg) -> Result<Sizes> {
 
 /// Every explicit row's kinetic energy, and their sum, must be finite: a row spinning at
 /// 1e300 rad/s would make the bed's kinetic energy infinite from the first step.
-fn explicit_energies(s: &str, rows: &[[f64; 10]], density: f64) -> Result<()> {
+fn explicit_energies(s: &str, rows: &[[f64; 10]], material: &Material) -> Result<()> {
     let mut total = 0.0;
     for (i, r) in rows.iter().enumerate() {
-        let m = density * PI / 6.0 * r[0].powi(3);
-        let inertia = 0.1 * m * r[0] * r[0];
-        let (v, w) = (r[4].hypot(r[5]).hypot(r[6]), r[7].hypot(r[8]).hypot(r[9]));
+        let radius = 0.5 * r[0];
+        let m = material.mass(radius);
+        let inertia = 0.4 * m * radius * radius;
+        let (v, w) = (length(r[4], r[5], r[6]), length(r[7], r[8], r[9]));
         let ke = 0.5 * m * v * v + 0.5 * inertia * w * w;
         total += ke;
         if !ke.is_finite() || !total.is_finite() {
@@ -822,6 +827,19 @@ fn slab_axis(s: &str, v: &str, box_size: Vec3) -> Result<usize> {
             format!("unknown axis `{other}` (allowed: auto, x, y, z)"),
         )),
     }
+}
+
+/// The length of (x, y, z) by `hypot`, which does not overflow where the squares would:
+/// values of 1e300 in a config still give a finite number to name in a message.
+pub fn length(x: f64, y: f64, z: f64) -> f64 {
+    x.hypot(y).hypot(z)
+}
+
+/// Whether a sphere of radius `r` centred at `x` is still in the box: the engine's
+/// lost-particle test, which a checkpoint's and an analysed bed's particles meet too. A
+/// centre may lie up to a radius beyond a wall (the sphere overlapping it).
+pub fn in_box(x: Vec3, r: f64, box_size: Vec3) -> bool {
+    (0..3).all(|k| x[k].is_finite() && x[k] > -r && x[k] < box_size[k] + r)
 }
 
 /// Expected volume of one particle of the distribution (exact for monosized and uniform,

@@ -291,9 +291,7 @@ impl Simulation {
             .iter()
             .zip(&self.store.id)
             .zip(&self.store.radius)
-            .find(|((x, _), r)| {
-                !(0..3).all(|k| x[k].is_finite() && x[k] > -**r && x[k] < b[k] + **r)
-            })
+            .find(|((x, _), r)| !crate::config::scene::in_box(**x, **r, b))
             .map(|((x, id), _)| (*id, *x));
         if comm.any(lost.is_some()) {
             let msg = match lost {

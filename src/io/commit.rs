@@ -189,11 +189,8 @@ pub fn commit(dir: &Path, changes: &[Change]) -> Result<()> {
 
 /// Whether `a` and `b` are the same file (hard links of one inode).
 fn same_file(a: &Path, b: &Path) -> bool {
-    use std::os::unix::fs::MetadataExt;
-    match (std::fs::symlink_metadata(a), std::fs::symlink_metadata(b)) {
-        (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
-        _ => false,
-    }
+    let id = |p: &Path| super::space::entry_id(p).map(|(id, _)| id);
+    id(a).is_some_and(|x| id(b) == Some(x))
 }
 
 /// Undo a replacement: each new file renamed back to its temporary name and each
@@ -376,10 +373,7 @@ mod tests {
     use super::*;
 
     fn folder(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("granpack-commit-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
+        crate::io::test_folder(&format!("commit-{name}"))
     }
 
     #[test]

@@ -89,9 +89,7 @@ mod tests {
 
     #[test]
     fn devices_folders_loops_and_large_files_are_refused() {
-        let dir = std::env::temp_dir().join(format!("granpack-input-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = crate::io::test_folder("input");
         let err = |p: &Path, max: u64| read_bytes(p, "config file", max).unwrap_err().to_string();
         assert!(err(Path::new("/dev/zero"), 1 << 20).contains("not a regular file"));
         assert!(err(&dir, 1 << 20).contains("a folder, not a file"));

@@ -212,10 +212,9 @@ impl FolderLock {
             };
             // The holder before us may have removed the file between our open and our
             // lock (it ends by removing it): then this lock is on a file nobody sees.
-            let same = std::fs::metadata(&path)
-                .ok()
-                .zip(file.metadata().ok())
-                .is_some_and(|(a, b)| a.ino() == b.ino() && a.dev() == b.dev());
+            let same = file
+                .metadata()
+                .is_ok_and(|m| super::space::file_id(&path) == Some((m.dev(), m.ino())));
             if !same {
                 continue;
             }
@@ -269,9 +268,7 @@ mod tests {
 
     #[test]
     fn a_held_lock_names_its_holder_and_a_dead_one_is_taken_over() {
-        let dir = std::env::temp_dir().join(format!("granpack-lock-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = crate::io::test_folder("lock");
         let first = FolderLock::acquire(&dir, "run").unwrap();
         assert_eq!(first.dead_holder, None);
         // flock locks are per open file: a second open in this process is refused too.
@@ -304,9 +301,7 @@ mod tests {
 
     #[test]
     fn a_link_or_folder_in_the_lock_files_place_is_refused_and_left_alone() {
-        let dir = std::env::temp_dir().join(format!("granpack-lock-link-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = crate::io::test_folder("lock-link");
         let target = dir.join("precious.txt");
         std::fs::write(&target, "mine").unwrap();
         std::os::unix::fs::symlink(&target, dir.join(LOCK_FILE)).unwrap();
@@ -322,9 +317,7 @@ mod tests {
 
     #[test]
     fn a_dead_looking_holder_on_another_host_is_not_taken_over() {
-        let dir = std::env::temp_dir().join(format!("granpack-lock-far-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = crate::io::test_folder("lock-far");
         std::fs::write(
             dir.join(LOCK_FILE),
             "pid=7 host=another-node started=1 command=run\n",

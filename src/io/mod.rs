@@ -173,6 +173,16 @@ fn not_folders(dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// A fresh, empty folder for a unit test of this module's files (`name` tells the
+/// tests apart, the process id the test runs).
+#[cfg(test)]
+pub(crate) fn test_folder(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("granpack-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
 /// Write `text` to stdout in one call and flush it: a stdout that cannot take it (a full
 /// disk, a pipe whose reader has gone) is an error of the command (exit 1), not a panic.
 pub fn print_stdout(text: &str) -> Result<()> {

@@ -60,7 +60,8 @@ pub fn read(path: &Path) -> Result<ReadBed> {
 const BOX_RTOL: f64 = 1e-9;
 
 /// The bed must fit the box it is measured in (`box_size`, from `config`): the box the
-/// file says it was settled in, every centre inside, every sphere narrower than the box.
+/// file says it was settled in, every centre inside (as the engine keeps it, up to a
+/// radius beyond a wall), every sphere narrower than the box.
 pub fn check_in_box(bed: &ReadBed, path: &Path, box_size: Vec3, config: &str) -> Result<()> {
     let shown = |b: &[f64]| format!("{:.4e} × {:.4e} × {:.4e} m", b[0], b[1], b[2]);
     if let Some(b) = bed.box_size {
@@ -87,7 +88,7 @@ pub fn check_in_box(bed: &ReadBed, path: &Path, box_size: Vec3, config: &str) ->
                 ),
             ));
         }
-        if !(0..3).all(|a| x[a] > 0.0 && x[a] < box_size[a]) {
+        if !crate::config::scene::in_box(x, r, box_size) {
             return Err(bad(
                 path,
                 format!(

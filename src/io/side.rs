@@ -74,8 +74,9 @@ impl SidePlan {
     /// holds an earlier run's results or side outputs (which only `--overwrite` lets
     /// through).
     pub fn fresh(dir: &Path) -> SidePlan {
-        let earlier = ["final.h5", "stats.json", SERIES, TRACE]
+        let earlier = super::RESULT_FILES
             .iter()
+            .chain(&[SERIES, TRACE])
             .any(|n| dir.join(n).exists());
         let at = |name: &str| {
             if earlier {
@@ -131,9 +132,7 @@ impl SidePlan {
         let (series, trace) = (dir.join(SERIES), dir.join(TRACE));
         // The committed files are another run's when stats.json says so.
         let ours = results_run(dir).is_none_or(|r| r == run);
-        let results = ["final.h5", "stats.json"]
-            .iter()
-            .any(|n| dir.join(n).exists());
+        let results = super::RESULT_FILES.iter().any(|n| dir.join(n).exists());
         let cut = ours && (has_rows_after(&series, step)? || has_rows_after(&trace, step)?);
         let copy_or_new = |from: &Path| {
             if ours && from.exists() {
@@ -287,10 +286,7 @@ mod tests {
     use super::*;
 
     fn folder(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("granpack-side-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
+        crate::io::test_folder(&format!("side-{name}"))
     }
 
     const SERIES_TEXT: &str = "step,time_s\n1000,1e-4\n2000,2e-4\n3000,3e-4\n4000,4e";

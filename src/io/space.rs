@@ -49,6 +49,24 @@ pub fn probe_writable(dir: &Path) -> std::io::Result<()> {
     std::fs::remove_file(&probe)
 }
 
+/// A file's identity: device and inode.
+pub type FileId = (u64, u64);
+
+/// The identity of the file `path` names, symlinks followed.
+pub fn file_id(path: &Path) -> Option<FileId> {
+    use std::os::unix::fs::MetadataExt;
+    std::fs::metadata(path).ok().map(|m| (m.dev(), m.ino()))
+}
+
+/// The identity of `path` itself (a symlink is not followed), and whether it is a
+/// regular file.
+pub fn entry_id(path: &Path) -> Option<(FileId, bool)> {
+    use std::os::unix::fs::MetadataExt;
+    std::fs::symlink_metadata(path)
+        .ok()
+        .map(|m| ((m.dev(), m.ino()), m.is_file()))
+}
+
 /// Remove `path` if it exists, ignoring a file that is already gone.
 pub fn remove_if_present(path: &Path) {
     if let Err(e) = std::fs::remove_file(path) {

@@ -73,11 +73,6 @@ fn check_ranks(comm: &Comm, scene: &Scene, source: &str) -> Result<()> {
     Ok(())
 }
 
-/// Disk a run needs before its first checkpoint: one checkpoint of the scene.
-fn checkpoint_need(scene: &Scene) -> u64 {
-    config::checkpoint_bytes(scene)
-}
-
 pub fn run(
     comm: &Comm,
     path: &str,
@@ -91,7 +86,8 @@ pub fn run(
         Some(o) => PathBuf::from(o),
         None => default_out(path)?,
     };
-    let need = checkpoint_need(&scene);
+    // Disk a run needs before its first checkpoint: one checkpoint of the scene.
+    let need = config::checkpoint_bytes(&scene);
     let run_id = results::new_run_id(comm);
     let folder = results::prepare(
         comm,
@@ -189,7 +185,8 @@ pub fn restart(
         0 => results::new_run_id(comm),
         id => id,
     };
-    let need = checkpoint_need(&scene);
+    // Disk a run needs before its first checkpoint: one checkpoint of the scene.
+    let need = config::checkpoint_bytes(&scene);
     let folder = results::prepare(
         comm, &out_dir, overwrite, usage, need, "restart", run_id, start,
     )?;
@@ -211,7 +208,7 @@ pub fn restart(
         replaces: overwrite && usage == FolderUse::Fresh
             || folder.mode == crate::state::SideOutputs::Replacing,
         run_id,
-        input: results::file_id(path),
+        input: io::space::file_id(path),
     };
     settle(comm, sim, job, folder, t0)
 }
@@ -226,7 +223,7 @@ struct Job<'a> {
     /// The run's id (kept by its restarts).
     run_id: u64,
     /// A restart's input file (device, inode), never replaced or removed.
-    input: Option<(u64, u64)>,
+    input: Option<io::space::FileId>,
 }
 
 /// Steps between wall-clock checks for `run.checkpoint_interval`.

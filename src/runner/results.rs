@@ -12,7 +12,6 @@ use crate::io::{self, checkpoint, space, FolderUse};
 use crate::parallel::Comm;
 use crate::physics::Vec3;
 use crate::state::SideOutputs;
-use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 
 /// Where a job's side outputs start from.
@@ -76,10 +75,11 @@ pub(super) fn prepare(
     };
     comm.agree_on(&local)?;
     let (lock, side) = local?;
-    let code = side.as_ref().map_or(0, |p| p.mode as u8);
-    let mode = match comm.max(code as f64) as u8 {
-        c if c == SideOutputs::Replacing as u8 => SideOutputs::Replacing,
-        c if c == SideOutputs::Pending as u8 => SideOutputs::Pending,
+    // Rank 0's plan, to every rank.
+    let code = side.as_ref().map_or(0, |p| p.mode as u64);
+    let mode = match comm.all_gather_u64(code)[0] {
+        c if c == SideOutputs::Replacing as u64 => SideOutputs::Replacing,
+        c if c == SideOutputs::Pending as u64 => SideOutputs::Pending,
         _ => SideOutputs::InPlace,
     };
     Ok(Folder {
@@ -105,11 +105,6 @@ pub(super) fn new_run_id(comm: &Comm) -> u64 {
     comm.all_gather_u64(mine)[0]
 }
 
-/// Device and inode of the file at `path` (symlinks followed).
-pub(super) fn file_id(path: &Path) -> Option<(u64, u64)> {
-    std::fs::metadata(path).ok().map(|m| (m.dev(), m.ino()))
-}
-
 /// The checkpoints this run writes. Pruning keeps the newest `keep` of them and touches
 /// nothing this run did not write: an earlier run's checkpoints in the folder are
 /// results, and a restart's input is never replaced or removed.
@@ -122,7 +117,7 @@ pub(super) struct Checkpoints {
     run_id: u64,
     side: SideOutputs,
     /// The restart's input file (device, inode).
-    input: Option<(u64, u64)>,
+    input: Option<space::FileId>,
 }
 
 impl Checkpoints {
@@ -131,7 +126,7 @@ impl Checkpoints {
         keep: usize,
         timeout_s: f64,
         (run_id, side): (u64, SideOutputs),
-        input: Option<(u64, u64)>,
+        input: Option<space::FileId>,
     ) -> Checkpoints {
         Checkpoints {
             dir: dir.to_path_buf(),
@@ -145,7 +140,7 @@ impl Checkpoints {
     }
 
     fn is_input(&self, path: &Path) -> bool {
-        self.input.is_some() && file_id(path) == self.input
+        self.input.is_some() && space::file_id(path) == self.input
     }
 
     /// Write a checkpoint of `sim` (collective), then prune this run's older ones. The
@@ -153,7 +148,7 @@ impl Checkpoints {
     pub(super) fn save(&mut self, comm: &Comm, sim: &Simulation) -> Result<PathBuf> {
         let path = checkpoint::name(&self.dir, sim.step);
         // Every rank decides alike: rank 0's view of the file.
-        let ours = comm.max((comm.is_root() && self.is_input(&path)) as u8 as f64) > 0.0;
+        let ours = comm.all_gather_u64((comm.is_root() && self.is_input(&path)) as u64)[0] == 1;
         if ours {
             if comm.is_root() {
                 log::info!(

@@ -471,8 +471,7 @@ fn validate_particles(st: &Store, scene: &Scene, path: &Path) -> Result<()> {
     let b = scene.box_size;
     for k in 0..n {
         let (r, x) = (st.radius[k], st.x[k]);
-        // As the engine's lost-particle check: a centre may touch a wall's far side.
-        if !(0..3).all(|a| x[a] > -r && x[a] < b[a] + r) {
+        if !crate::config::scene::in_box(x, r, b) {
             return Err(bad(
                     path,
                     format!(

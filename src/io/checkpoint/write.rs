@@ -86,7 +86,7 @@ pub fn write(
     snap: &SnapshotView,
     dir: &Path,
     timeout_s: f64,
-    keep: Option<(u64, u64)>,
+    keep: Option<space::FileId>,
 ) -> Result<PathBuf> {
     let started = Instant::now();
     let path = name(dir, snap.header.step);
@@ -137,14 +137,12 @@ fn check_room(comm: &Comm, dir: &Path, path: &Path, bytes: u64, kept: &str) -> R
 
 /// Rank 0, once every rank has closed the file: rename it into place, write its sidecar,
 /// move `latest.h5` onto it (unless it is the file `keep`).
-fn publish(tmp: &Path, path: &Path, particles: usize, keep: Option<(u64, u64)>) -> Result<()> {
-    use std::os::unix::fs::MetadataExt;
+fn publish(tmp: &Path, path: &Path, particles: usize, keep: Option<space::FileId>) -> Result<()> {
     crate::io::rename_into_place(tmp, path)?;
     crate::io::xdmf::write_sidecar(path, particles, "particles")?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let link = dir.join(LATEST);
-    let kept = std::fs::symlink_metadata(&link)
-        .is_ok_and(|m| m.is_file() && keep == Some((m.dev(), m.ino())));
+    let kept = space::entry_id(&link).is_some_and(|(id, file)| file && keep == Some(id));
     if kept {
         log::warn!(
             "{}: a regular file and this restart's input, kept as it is (not moved onto {})",
