@@ -109,6 +109,13 @@ fn lanes_of(g: &[ContactGeom; LANES]) -> Geom<F4> {
     }
 }
 
+/// A history as its stored values' bits.
+fn history_bits<H: History>(h: H) -> Vec<u64> {
+    let mut s = vec![0.0; H::WIDTH];
+    h.save(&mut s);
+    s.iter().map(|v| v.to_bits()).collect()
+}
+
 fn bits(v: V3<f64>) -> [u64; 3] {
     [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]
 }
@@ -131,10 +138,7 @@ fn compare<L: ContactLaw>(
     // Each lane starts from the history the law keeps (none for a law without one).
     let start: [L::History; LANES] =
         std::array::from_fn(|l| L::History::load(&c[l].1.as_slice()[..L::History::WIDTH]));
-    let mut xi = V3::<F4>::zeros();
-    for (l, h) in start.iter().enumerate() {
-        xi.set_lane(l, h.to_v3());
-    }
+    let mut xi = L::History::lanes(start);
     let g4 = lanes_of(&geoms);
     let out: Forces<F4> = if wall {
         law.wall_lanes(&g4, &mut xi, &dash)
@@ -178,7 +182,11 @@ fn compare<L: ContactLaw>(
             one.damping.to_bits(),
             "{what}: c"
         );
-        assert_eq!(bits(xi.lane(l)), bits(h.to_v3()), "{what}: history");
+        assert_eq!(
+            history_bits(L::History::lane(&xi, l)),
+            history_bits(h),
+            "{what}: history"
+        );
     }
 }
 
@@ -209,15 +217,7 @@ impl LawUser for Compare {
 }
 
 fn context(clip: bool) -> PartContext {
-    PartContext {
-        material: scene(&[]).material,
-        dt: 2e-7,
-        damping: true,
-        clip,
-        vdw_h_min: 10e-9,
-        vdw_cutoff: 2.5e-6,
-        linear_stiffness: 10.0,
-    }
+    part_context(&scene(&[]).material, true, clip, 2e-7, 10e-9, 2.5e-6)
 }
 
 #[test]

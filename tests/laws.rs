@@ -8,9 +8,10 @@ use granpack::physics::cohesion::{Hamaker, NoCohesion};
 use granpack::physics::law::Law;
 use granpack::physics::material::Material;
 use granpack::physics::normal::{HertzRestitution, HertzViscoelastic};
+use granpack::physics::part::Histories;
 use granpack::physics::rolling::NoRolling;
 use granpack::physics::tangential::{HistorySpring, Mindlin};
-use granpack::physics::{vdw, ContactGeom, ContactLaw, Dashpot, PartContext, Vec3};
+use granpack::physics::{vdw, ContactForce, ContactGeom, ContactLaw, Dashpot, PartContext, Vec3};
 
 /// The present model's contact law with vdW (rolling acts per particle, not per contact).
 type PresentLaw = Law<HertzViscoelastic, Mindlin, Hamaker, NoRolling>;
@@ -20,15 +21,42 @@ type PresentContact = Law<HertzViscoelastic, Mindlin, NoCohesion, NoRolling>;
 type HertzHistoryLaw = Law<HertzRestitution, HistorySpring, NoCohesion, NoRolling>;
 
 fn ctx(mat: &Material, damping: bool, clip: bool, dt: f64) -> PartContext {
-    PartContext {
-        material: *mat,
-        dt,
-        damping,
-        clip,
-        vdw_h_min: H_MIN,
-        vdw_cutoff: H_CUT,
-        linear_stiffness: 10.0,
-    }
+    part_context(mat, damping, clip, dt, H_MIN, H_CUT)
+}
+
+/// A law whose only history is the tangential displacement (the parts here).
+type TangentialOnly = Histories<(), Vec3, ()>;
+
+/// `law` on one particle pair with tangential history `xi`.
+fn pair<L: ContactLaw<History = TangentialOnly>>(
+    law: &L,
+    g: &ContactGeom,
+    xi: &mut Vec3,
+    d: &Dashpot,
+) -> ContactForce {
+    let mut h = Histories {
+        tangential: *xi,
+        ..Default::default()
+    };
+    let f = law.pair(g, &mut h, d);
+    *xi = h.tangential;
+    f
+}
+
+/// `law` on one particle–wall contact with tangential history `xi`.
+fn wall<L: ContactLaw<History = TangentialOnly>>(
+    law: &L,
+    g: &ContactGeom,
+    xi: &mut Vec3,
+    d: &Dashpot,
+) -> ContactForce {
+    let mut h = Histories {
+        tangential: *xi,
+        ..Default::default()
+    };
+    let f = law.wall(g, &mut h, d);
+    *xi = h.tangential;
+    f
 }
 
 const R: f64 = 25e-6;
@@ -68,7 +96,7 @@ fn normal_force_follows_eq2() {
         for &delta in &[1e-9, 1e-8, 1e-7, 1e-6] {
             for &vn in &[-0.1, -1e-3, 0.0, 1e-3] {
                 let g = geom(-delta, ri, rj, Vec3::new(vn, 0.0, 0.0), false);
-                let f = law.pair(&g, &mut Vec3::zeros(), &Dashpot::EXPLICIT);
+                let f = pair(&law, &g, &mut Vec3::zeros(), &Dashpot::EXPLICIT);
                 let r_eff = ri * rj / (ri + rj);
                 let kn = 4.0 / 3.0 * y_eff * (r_eff * delta).sqrt();
                 let expect = kn * delta - 1.5 * 2e-5 * kn * vn;
@@ -86,7 +114,7 @@ fn normal_force_follows_eq2() {
     // Out of contact: no contact force.
     let g = geom(1e-9, R, R, Vec3::new(-0.1, 0.0, 0.0), false);
     assert_eq!(
-        law.pair(&g, &mut Vec3::zeros(), &Dashpot::EXPLICIT).normal,
+        pair(&law, &g, &mut Vec3::zeros(), &Dashpot::EXPLICIT).normal,
         Vec3::zeros()
     );
 }
@@ -116,7 +144,7 @@ fn van_der_waals_matches_hamaker_potentials() {
             let r = ri + rj + gap;
             let expect = deriv(|x| u_sphere_sphere(x, ri, rj), r, gap * 1e-3);
             let g = geom(gap, ri, rj, Vec3::zeros(), false);
-            let f = law.pair(&g, &mut Vec3::zeros(), &Dashpot::EXPLICIT);
+            let f = pair(&law, &g, &mut Vec3::zeros(), &Dashpot::EXPLICIT);
             // Attractive: along -n with magnitude dU/dr. Finite differences: 1e-6 relative.
             assert!(
                 ((-f.vdw.x) - expect).abs() < 1e-6 * expect,
@@ -132,7 +160,8 @@ fn van_der_waals_matches_hamaker_potentials() {
         // Clamp: below h_min, also overlapping, the force is that at h_min.
         let at_min = vdw::sphere_sphere(H_MIN, ri, rj, HA);
         for &gap in &[5e-9, 0.0, -1e-7] {
-            let f = law.pair(
+            let f = pair(
+                &law,
                 &geom(gap, ri, rj, Vec3::zeros(), false),
                 &mut Vec3::zeros(),
                 &Dashpot::EXPLICIT,
@@ -140,7 +169,8 @@ fn van_der_waals_matches_hamaker_potentials() {
             assert_eq!(-f.vdw.x, at_min, "gap {gap}");
         }
         // Beyond the outer cutoff: zero.
-        let f = law.pair(
+        let f = pair(
+            &law,
             &geom(H_CUT * 1.0001, ri, rj, Vec3::zeros(), false),
             &mut Vec3::zeros(),
             &Dashpot::EXPLICIT,
@@ -149,7 +179,8 @@ fn van_der_waals_matches_hamaker_potentials() {
     }
     for &gap in &[H_MIN, 50e-9, 1e-6] {
         let expect = deriv(|h| u_sphere_wall(h, R), gap, gap * 1e-3);
-        let f = law.wall(
+        let f = wall(
+            &law,
             &geom(gap, R, 0.0, Vec3::zeros(), true),
             &mut Vec3::zeros(),
             &Dashpot::EXPLICIT,
@@ -159,7 +190,8 @@ fn van_der_waals_matches_hamaker_potentials() {
             "wall gap {gap}"
         );
     }
-    let f = law.wall(
+    let f = wall(
+        &law,
         &geom(-1e-8, R, 0.0, Vec3::zeros(), true),
         &mut Vec3::zeros(),
         &Dashpot::EXPLICIT,
@@ -183,7 +215,7 @@ fn mindlin_deresiewicz_stick_slip_loading() {
     let n_stick = (xi_max / (u * dt)).ceil() as usize;
     let mut first = 0.0;
     for k in 1..=(2 * n_stick) {
-        let f = law.pair(&g, &mut xi, &Dashpot::EXPLICIT);
+        let f = pair(&law, &g, &mut xi, &Dashpot::EXPLICIT);
         let ft = f.tangential;
         assert!(
             ft.y <= 0.0 && ft.x == 0.0 && ft.z == 0.0,
@@ -202,7 +234,7 @@ fn mindlin_deresiewicz_stick_slip_loading() {
         }
     }
     // Saturates at μ_s |F_n|.
-    let f = law.pair(&g, &mut xi, &Dashpot::EXPLICIT);
+    let f = pair(&law, &g, &mut xi, &Dashpot::EXPLICIT);
     assert!((f.tangential.norm() - 0.3 * f_n).abs() < 1e-12 * f_n);
     // Initial stiffness equals Mindlin's 8 G* a (a = sqrt(R* δ), G* = G/(2(2-ν))): an
     // independent closed form. The secant over one step differs by O(u dt / ξ_max) = 1e-3.
@@ -224,7 +256,7 @@ fn tangential_history_rotates_with_the_contact() {
     let mut g = geom(-1e-7, R, R, Vec3::zeros(), false);
     let a: f64 = 0.3;
     g.n = Vec3::new(a.cos(), a.sin(), 0.0);
-    law.pair(&g, &mut xi, &Dashpot::EXPLICIT);
+    pair(&law, &g, &mut xi, &Dashpot::EXPLICIT);
     assert!(xi.dot(&g.n).abs() < 1e-24);
     assert!((xi.norm() - 1e-9).abs() < 1e-21);
 }
@@ -243,7 +275,7 @@ fn hertz_history_coulomb_limit_and_reset() {
     let mut xi = Vec3::zeros();
     let mut slid = false;
     for _ in 0..2000 {
-        let f = law.pair(&g, &mut xi, &Dashpot::EXPLICIT);
+        let f = pair(&law, &g, &mut xi, &Dashpot::EXPLICIT);
         let limit = 0.3 * f.normal_mag;
         assert!(
             (f.normal_mag - kn * delta).abs() < 1e-12 * kn * delta,
@@ -258,7 +290,8 @@ fn hertz_history_coulomb_limit_and_reset() {
     }
     assert!(slid, "reaches the Coulomb limit");
     // Separation clears the history.
-    law.pair(
+    pair(
+        &law,
         &geom(1e-9, R, R, Vec3::zeros(), false),
         &mut xi,
         &Dashpot::EXPLICIT,
@@ -270,7 +303,8 @@ fn hertz_history_coulomb_limit_and_reset() {
 fn zero_length_vectors_give_finite_forces() {
     let law = present();
     // Touching with no relative motion and no history: no tangential force, no NaN.
-    let f = law.pair(
+    let f = pair(
+        &law,
         &geom(-1e-8, R, R, Vec3::zeros(), false),
         &mut Vec3::zeros(),
         &Dashpot::EXPLICIT,
@@ -279,7 +313,8 @@ fn zero_length_vectors_give_finite_forces() {
     assert!(f.total().iter().all(|c| c.is_finite()));
     // A grazing contact (tiny δ → tiny ξ_max) with sliding: bounded by μ|F_n|.
     let mut xi = Vec3::new(0.0, 1e-6, 0.0);
-    let f = law.pair(
+    let f = pair(
+        &law,
         &geom(-1e-18, R, R, Vec3::new(0.0, 1.0, 0.0), false),
         &mut xi,
         &Dashpot::EXPLICIT,
@@ -327,7 +362,7 @@ fn clipped_normal_force_never_pulls() {
         for (v_n, pulls) in [(0.5 * v_cross, false), (2.0 * v_cross, true)] {
             // Receding (v_n > 0) with some sliding, so that the tangential part is live.
             let g = geom(-delta, R, R, Vec3::new(v_n, 1e-4, 0.0), false);
-            let fp = p.pair(&g, &mut Vec3::new(0.0, 1e-12, 0.0), &Dashpot::EXPLICIT);
+            let fp = pair(&p, &g, &mut Vec3::new(0.0, 1e-12, 0.0), &Dashpot::EXPLICIT);
             let r_eff = R / 2.0;
             let kn = 4.0 / 3.0 * mat.y_eff * (r_eff * delta).sqrt();
             let literal = kn * delta - 1.5 * mat.gamma * kn * v_n;
@@ -345,7 +380,7 @@ fn clipped_normal_force_never_pulls() {
             }
             // Hertz history: the same at a receding speed large enough for its dashpot.
             let g = geom(-delta, R, R, Vec3::new(1e3 * v_n, 0.0, 0.0), false);
-            let fh = h.pair(&g, &mut Vec3::zeros(), &Dashpot::EXPLICIT);
+            let fh = pair(&h, &g, &mut Vec3::zeros(), &Dashpot::EXPLICIT);
             if clip {
                 assert!(fh.normal.x >= 0.0);
             } else if pulls {

@@ -170,3 +170,36 @@ fn check_shows_the_parts_and_their_figures() {
         assert!(s.contains(key), "check output lacks `{key}`:\n{s}");
     }
 }
+
+/// Every part reads its coefficients from the `[contact]` table by key: each key a part
+/// lists is in the schema (a part built with a key the schema lacks would panic), every
+/// part builds from the default scene's context and checks its own coefficients, and a
+/// coefficient a part checks is refused with its key when out of range.
+#[test]
+fn every_part_reads_and_checks_keys_of_the_schema() {
+    let ctx = scene(&[]).parts;
+    macro_rules! slot {
+        ($Slot:ident) => {
+            for p in $Slot::ALL {
+                for key in p.coefficients() {
+                    assert!(ctx.settings.number(key).is_finite(), "{}: {key}", p.name());
+                }
+                assert_eq!(p.check(&ctx), Ok(()), "{} on the default scene", p.name());
+                let _ = p.rows_of(&ctx);
+            }
+        };
+    }
+    slot!(Normal);
+    slot!(Tangential);
+    slot!(Cohesion);
+    slot!(Rolling);
+    let mut bad = ctx.clone();
+    bad.settings.set_number("vdw_cutoff", 1e-9);
+    let (key, what) = Cohesion::Hamaker.check(&bad).unwrap_err();
+    assert_eq!(key, "contact.vdw_cutoff");
+    assert!(what.contains("must exceed contact.vdw_h_min"), "{what}");
+    bad.settings.set_number("linear_stiffness", -1.0);
+    let (key, what) = Normal::Linear.check(&bad).unwrap_err();
+    assert_eq!(key, "contact.linear_stiffness");
+    assert!(what.contains("> 0"), "{what}");
+}

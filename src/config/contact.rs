@@ -1,12 +1,14 @@
 //! The scene's contact law: the preset of `contact.model`, the parts a scene names
-//! instead, and the switches that turn a part off (`contact.tangential = false`,
-//! `contact.van_der_waals`, `contact.rolling_friction`, a zero Hamaker constant or
-//! rolling friction). Names and "allowed:" lists come from `physics::registry`.
+//! instead, the parts a switch or a zero coefficient leaves without effect (each part
+//! says when: `PartInfo::idle`), and each part's check of its coefficients. Names and
+//! "allowed:" lists come from `physics::registry`; the `[contact]` table reaches the
+//! parts as [`Settings`] by key, so that no part is named here.
 
 use super::{ContactCfg, PRESET_PART, TANGENTIAL_OFF};
 use crate::error::{Error, Result};
-use crate::physics::material::Material;
+use crate::physics::part::Settings;
 use crate::physics::registry::{Cohesion, LawSpec, Normal, Rolling, Tangential};
+use crate::physics::PartContext;
 
 fn bad(source: &str, key: &str, what: impl std::fmt::Display) -> Error {
     Error::input(format!("{source}: {key}: {what}"))
@@ -34,7 +36,7 @@ fn named<P>(
 
 /// The law of a scene and the name its outputs carry: the preset's name when no part is
 /// named, else the four part names.
-pub fn law(source: &str, c: &ContactCfg, m: &Material) -> Result<(LawSpec, String)> {
+pub fn law(source: &str, c: &ContactCfg, parts: &PartContext) -> Result<(LawSpec, String)> {
     let preset = LawSpec::preset(&c.model).ok_or_else(|| {
         bad(
             source,
@@ -80,10 +82,6 @@ pub fn law(source: &str, c: &ContactCfg, m: &Material) -> Result<(LawSpec, Strin
         Rolling::parse,
         Rolling::allowed(),
     )?;
-    let any_named = normal.is_some()
-        || (tangential.is_some() && !switched_off)
-        || cohesion.is_some()
-        || rolling.is_some();
     let p = preset.parts;
     let mut spec = LawSpec {
         normal: normal.unwrap_or(p.normal),
@@ -91,27 +89,16 @@ pub fn law(source: &str, c: &ContactCfg, m: &Material) -> Result<(LawSpec, Strin
         cohesion: cohesion.unwrap_or(p.cohesion),
         rolling: rolling.unwrap_or(p.rolling),
     };
-    switches(
-        source,
-        c,
-        m,
-        &mut spec,
+    let named = [
+        normal.is_some(),
+        tangential.is_some() && !switched_off,
         cohesion.is_some(),
         rolling.is_some(),
-    )?;
-    if spec.normal == Normal::Linear
-        && !(c.linear_stiffness.is_finite() && c.linear_stiffness > 0.0)
-    {
-        return Err(bad(
-            source,
-            "contact.linear_stiffness",
-            format!(
-                "the linear normal part needs a stiffness > 0 (N/m), got {}",
-                crate::error::num(c.linear_stiffness)
-            ),
-        ));
-    }
-    let name = if any_named {
+    ];
+    idle_parts_off(source, parts, &mut spec, named)?;
+    spec.check(parts)
+        .map_err(|(key, what)| bad(source, &key, what))?;
+    let name = if named.iter().any(|&n| n) {
         spec.parts_name()
     } else {
         preset.name.to_string()
@@ -119,43 +106,49 @@ pub fn law(source: &str, c: &ContactCfg, m: &Material) -> Result<(LawSpec, Strin
     Ok((spec, name))
 }
 
-/// Turn off the parts a switch or a zero coefficient leaves without effect; a part the
-/// scene named against its switch, or without its coefficient, is an error.
-fn switches(
+/// Replace each part a switch or a zero coefficient leaves without effect by its slot's
+/// `none`; a part the scene named (`named`: normal, tangential, cohesion, rolling) or one
+/// whose slot has no `none` is an error instead.
+fn idle_parts_off(
     source: &str,
-    c: &ContactCfg,
-    m: &Material,
+    parts: &PartContext,
     spec: &mut LawSpec,
-    cohesion_named: bool,
-    rolling_named: bool,
+    named: [bool; 4],
 ) -> Result<()> {
-    if spec.cohesion == Cohesion::Hamaker && !(c.van_der_waals && m.hamaker > 0.0) {
-        if cohesion_named {
-            return Err(bad(
-                source,
-                Cohesion::KEY,
-                format!(
-                    "`hamaker` needs contact.van_der_waals = true and material.hamaker > 0 (got {} and {}); allowed with them: none",
-                    c.van_der_waals,
-                    crate::error::num(m.hamaker)
-                ),
-            ));
-        }
-        spec.cohesion = Cohesion::None;
+    macro_rules! off_if_idle {
+        ($slot:expr, $Slot:ident, $named:expr) => {
+            if let Some(why) = $slot.idle(parts) {
+                match $Slot::parse("none") {
+                    Some(none) if !$named => $slot = none,
+                    _ => {
+                        return Err(bad(
+                            source,
+                            $Slot::KEY,
+                            format!("`{}` {why}; allowed with them: none", $slot.name()),
+                        ))
+                    }
+                }
+            }
+        };
     }
-    if spec.rolling == Rolling::ConstantTorque && !(c.rolling_friction && m.mu_r > 0.0) {
-        if rolling_named {
-            return Err(bad(
-                source,
-                Rolling::KEY,
-                format!(
-                    "`constant_torque` needs contact.rolling_friction = true and material.rolling_friction > 0 (got {} and {}); allowed with them: none",
-                    c.rolling_friction,
-                    crate::error::num(m.mu_r)
-                ),
-            ));
-        }
-        spec.rolling = Rolling::None;
-    }
+    off_if_idle!(spec.normal, Normal, named[0]);
+    off_if_idle!(spec.tangential, Tangential, named[1]);
+    off_if_idle!(spec.cohesion, Cohesion, named[2]);
+    off_if_idle!(spec.rolling, Rolling, named[3]);
     Ok(())
+}
+
+/// The `[contact]` table as the parts read it: every number and switch by its key.
+pub fn settings(c: &ContactCfg) -> Settings {
+    let mut out = Settings::default();
+    let table = toml::Value::try_from(c).expect("the [contact] schema serialises");
+    for (key, v) in table.as_table().into_iter().flatten() {
+        match v {
+            toml::Value::Float(x) => out.set_number(key, *x),
+            toml::Value::Integer(i) => out.set_number(key, *i as f64),
+            toml::Value::Boolean(b) => out.set_switch(key, *b),
+            _ => {}
+        }
+    }
+    out
 }

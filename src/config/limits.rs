@@ -304,10 +304,7 @@ pub fn largest_overlap(s: &Scene) -> (f64, f64, String) {
         (impact, r, cause)
     } else {
         let what = if vdw > weight {
-            format!(
-                "the van der Waals pull at contact.vdw_h_min ({vdw:.3e} N, material.hamaker = {} J)",
-                crate::error::num(s.material.hamaker)
-            )
+            s.law.cohesion_info(&s.parts).pull_cause(vdw)
         } else {
             format!("the weight of the settled bed ({weight:.3e} N on a bottom contact)")
         };

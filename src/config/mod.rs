@@ -9,7 +9,6 @@
 
 mod contact;
 mod limits;
-mod relevance;
 pub mod scene;
 
 use crate::error::{Error, Result};

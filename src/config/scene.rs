@@ -6,8 +6,9 @@
 use super::{Config, Loaded};
 use crate::error::{num, Error, Result};
 use crate::physics::material::Material;
+use crate::physics::part::BedFigures;
 use crate::physics::registry::{Cohesion, LawSpec};
-use crate::physics::{vdw, PartContext, Vec3};
+use crate::physics::{PartContext, Vec3};
 use std::f64::consts::PI;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -135,7 +136,15 @@ impl Scene {
         let sizes = particle_sizes(s, &c.particles)?;
         let material = material(s, &c.material, sizes.density)?;
         explicit_energies(s, &sizes.explicit, &material)?;
-        let (law, model_name) = super::contact::law(s, &c.contact, &material)?;
+        let dt = positive(s, "run.dt", c.run.dt)?;
+        let parts = PartContext {
+            material,
+            dt,
+            damping: c.contact.normal_damping,
+            clip: c.contact.clip_normal_force,
+            settings: super::contact::settings(&c.contact),
+        };
+        let (law, model_name) = super::contact::law(s, &c.contact, &parts)?;
         let damping = damping_integration(s, &c.contact.damping_integration)?;
         let gravity = Vec3::from(c.run.gravity);
         if !gravity.iter().all(|g| g.is_finite()) {
@@ -148,29 +157,6 @@ impl Scene {
             clip_normal: c.contact.clip_normal_force,
         };
         let half_overlap_lever = lever_arm(s, &c.contact.lever_arm)?;
-        let vdw_h_min = positive(s, "contact.vdw_h_min", c.contact.vdw_h_min)?;
-        let vdw_cutoff = positive(s, "contact.vdw_cutoff", c.contact.vdw_cutoff)?;
-        if vdw_cutoff <= vdw_h_min {
-            return Err(bad(
-                s,
-                "contact.vdw_cutoff",
-                format!(
-                    "must exceed contact.vdw_h_min ({} <= {})",
-                    num(vdw_cutoff),
-                    num(vdw_h_min)
-                ),
-            ));
-        }
-        let dt = positive(s, "run.dt", c.run.dt)?;
-        let parts = PartContext {
-            material,
-            dt,
-            damping: c.contact.normal_damping,
-            clip: c.contact.clip_normal_force,
-            vdw_h_min,
-            vdw_cutoff,
-            linear_stiffness: c.contact.linear_stiffness,
-        };
         let r_min = sizes.min_d / 2.0;
         if let Some(why) = law
             .normal_info(&parts)
@@ -284,9 +270,29 @@ impl Scene {
         self.max_diameter + self.gap_cutoff()
     }
 
-    /// Whether the law has Hamaker cohesion.
-    pub fn has_vdw(&self) -> bool {
-        self.law.cohesion == Cohesion::Hamaker
+    /// Whether the law has a cohesion part.
+    pub fn has_cohesion(&self) -> bool {
+        self.law.cohesion != Cohesion::None
+    }
+
+    /// A mean particle at the bottom of the bed of height `bed_height`: what the parts'
+    /// `granpack check` rows are computed from.
+    pub fn bed_figures(&self, bed_height: f64) -> BedFigures {
+        let r = 0.5 * self.mean_diameter;
+        let m = self.material.mass(r);
+        let g = self.gravity.norm();
+        let weight = m * g;
+        let layers = (bed_height / self.mean_diameter).max(1.0);
+        BedFigures {
+            r,
+            m,
+            g,
+            weight,
+            // The column's weight over 3 supports.
+            load: weight * layers / 3.0,
+            overlap: self.dense_bed_stability_number(bed_height).1,
+            settle_speed: self.eq_max_speed,
+        }
     }
 
     /// The physics of the scene as `name = value` lines (numbers exact, shortest
@@ -313,9 +319,14 @@ impl Scene {
             ("xi_max_per_overlap", m.xi_max_per_overlap),
             ("shear_modulus", m.shear),
             ("dt", c.dt),
-            ("vdw_h_min", c.vdw_h_min),
-            ("vdw_cutoff", c.vdw_cutoff),
-            ("linear_stiffness", c.linear_stiffness),
+        ] {
+            out += &number(name, v);
+        }
+        // The coefficients of the law's parts, as each part lists them.
+        for key in self.law.coefficients() {
+            out += &number(key, c.settings.number(key));
+        }
+        for (name, v) in [
             ("gravity_x", self.gravity.x),
             ("gravity_y", self.gravity.y),
             ("gravity_z", self.gravity.z),
@@ -416,22 +427,8 @@ impl Scene {
             self.min_diameter / 2.0,
             m_min,
         ));
-        if self.has_vdw() && weight > 0.0 {
-            let f = vdw::sphere_sphere(self.parts.vdw_h_min, r_mean, r_mean, mat.hamaker);
-            out.push((
-                "vdW Bond number (contact vdW / weight)".into(),
-                format!("{:.3} ({f:.3e} N at h_min)", f / weight),
-            ));
-            let f_cut = vdw::sphere_sphere(self.parts.vdw_cutoff, r_mean, r_mean, mat.hamaker);
-            out.push((
-                "vdW at the outer cutoff".into(),
-                format!(
-                    "{f_cut:.3e} N = {:.2e} of contact vdW, {:.2e} of weight",
-                    f_cut / f,
-                    f_cut / weight
-                ),
-            ));
-        }
+        let bed = self.bed_figures(bed_height);
+        out.extend(self.law.rows(&self.parts, &bed));
         let (largest, r, cause) = super::limits::largest_overlap(self);
         out.push((
             "largest contact overlap (estimate)".into(),
@@ -459,12 +456,12 @@ impl Scene {
                 on(c.normal_damping),
                 part(self.law.tangential != crate::physics::registry::Tangential::None),
                 part(self.law.rolling != crate::physics::registry::Rolling::None),
-                part(self.has_vdw()),
+                part(self.has_cohesion()),
                 on(c.walls),
                 on(c.gravity)
             ),
         ));
-        out.extend(self.component_report(bed_height));
+        out.extend(self.law.matters(&self.parts, &bed));
         out
     }
 
@@ -488,11 +485,7 @@ impl Scene {
         let layers = (bed_height / self.mean_diameter).max(1.0);
         let g = self.gravity_magnitude();
         let weight = mat.mass(r) * g * layers / 3.0;
-        let vdw = if self.has_vdw() {
-            vdw::sphere_sphere(self.parts.vdw_h_min, r, r, mat.hamaker)
-        } else {
-            0.0
-        };
+        let vdw = self.law.cohesion_info(&self.parts).contact_pull(r, r);
         (weight, vdw)
     }
 

@@ -3,11 +3,14 @@
 //! The order of operations is that of every law granpack had before its parts were
 //! separated, so that presets give bit-identical results: the normal force (elastic
 //! minus the scaled dashpot, clipped if asked), then the tangential force from its
-//! history and |F_n|, then cohesion. Out of contact (gap ≥ 0) the history is reset and
-//! only cohesion acts.
+//! history and |F_n|, then cohesion. Whether a contact touches is the normal part's rule
+//! (for the parts so far: overlap > 0); out of contact the tangential history is reset and
+//! only cohesion acts. The law's history is its parts' side by side ([`Histories`]), its
+//! reach the largest of theirs.
 
 use super::cohesion::CohesionPart;
 use super::normal::NormalPart;
+use super::part::{Histories, History, Lanes};
 use super::rolling::RollingPart;
 use super::tangential::{TangentialInput, TangentialPart};
 use super::{ContactLaw, Dashpot, Forces, Geom, PartContext, Real, Vec3, V3};
@@ -35,17 +38,21 @@ impl<N: NormalPart, T: TangentialPart, C: CohesionPart, R: RollingPart> Law<N, T
 
     /// Normal and tangential force of a contact (zero out of contact), per lane.
     #[inline(always)]
-    fn contact<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, dashpot: &Dashpot<F>) -> Forces<F> {
+    fn contact<F: Real>(
+        &self,
+        g: &Geom<F>,
+        h: &mut Lanes<LawHistory<N, T, C>, F>,
+        dashpot: &Dashpot<F>,
+    ) -> Forces<F> {
         let zero = F::splat(0.0);
-        // As `if gap >= 0 { out of contact }`: a NaN gap counts as touching.
-        let touching = !g.gap.ge(zero);
+        let touching = self.normal.touching(g, &mut h.normal);
         let mut out = Forces::zero();
         if !F::any(touching) {
-            *xi = V3::zeros();
+            h.tangential = T::History::zero();
             return out;
         }
         let delta = -g.gap;
-        let nf = self.normal.force(g, delta);
+        let nf = self.normal.force(g, delta, &mut h.normal);
         let v_n = g.v_rel.dot(&g.n);
         let scale = dashpot.scale(nf.c);
         let mut f_n = nf.elastic - scale * nf.c * v_n;
@@ -63,16 +70,15 @@ impl<N: NormalPart, T: TangentialPart, C: CohesionPart, R: RollingPart> Law<N, T
                 f_n: out.normal_mag,
                 dashpot_scale: scale,
             };
-            out.tangential = self.tangential.force(g, xi, &t);
+            out.tangential = self.tangential.force(g, &mut h.tangential, &t);
         }
-        // Lanes out of contact computed from a negative overlap: they give nothing and
-        // their history is reset.
+        // Lanes out of contact: they give nothing and their tangential history is reset.
         let none = V3::zeros();
         out.normal = V3::select(touching, out.normal, none);
         out.tangential = V3::select(touching, out.tangential, none);
         out.normal_mag = F::select(touching, out.normal_mag, zero);
         out.damping = F::select(touching, out.damping, zero);
-        *xi = V3::select(touching, *xi, none);
+        h.tangential = T::History::select::<F>(touching, h.tangential, T::History::zero());
         out
     }
 
@@ -83,31 +89,56 @@ impl<N: NormalPart, T: TangentialPart, C: CohesionPart, R: RollingPart> Law<N, T
     }
 }
 
+/// The history of a law of these parts.
+pub type LawHistory<N, T, C> = Histories<
+    <N as super::part::PartInfo>::History,
+    <T as super::part::PartInfo>::History,
+    <C as super::part::PartInfo>::History,
+>;
+
 impl<N: NormalPart, T: TangentialPart, C: CohesionPart, R: RollingPart> ContactLaw
     for Law<N, T, C, R>
 {
-    type History = T::History;
+    type History = LawHistory<N, T, C>;
     const TANGENTIAL: bool = T::ACTIVE;
     const ROLLING: bool = R::ACTIVE;
 
     fn gap_cutoff(&self) -> f64 {
-        self.cohesion.cutoff()
+        self.normal.reach().max(self.cohesion.cutoff())
     }
 
     #[inline(always)]
-    fn pair_lanes<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, dashpot: &Dashpot<F>) -> Forces<F> {
-        let mut out = self.contact(g, xi, dashpot);
+    fn pair_lanes<F: Real>(
+        &self,
+        g: &Geom<F>,
+        h: &mut Lanes<Self::History, F>,
+        dashpot: &Dashpot<F>,
+    ) -> Forces<F> {
+        let mut out = self.contact(g, h, dashpot);
         if C::ACTIVE {
-            Self::cohesion_force(&mut out, self.cohesion.pair(g.gap, g.r_i, g.r_j), &g.n);
+            Self::cohesion_force(
+                &mut out,
+                self.cohesion.pair(g.gap, g.r_i, g.r_j, &mut h.cohesion),
+                &g.n,
+            );
         }
         out
     }
 
     #[inline(always)]
-    fn wall_lanes<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, dashpot: &Dashpot<F>) -> Forces<F> {
-        let mut out = self.contact(g, xi, dashpot);
+    fn wall_lanes<F: Real>(
+        &self,
+        g: &Geom<F>,
+        h: &mut Lanes<Self::History, F>,
+        dashpot: &Dashpot<F>,
+    ) -> Forces<F> {
+        let mut out = self.contact(g, h, dashpot);
         if C::ACTIVE {
-            Self::cohesion_force(&mut out, self.cohesion.wall(g.gap, g.r_i), &g.n);
+            Self::cohesion_force(
+                &mut out,
+                self.cohesion.wall(g.gap, g.r_i, &mut h.cohesion),
+                &g.n,
+            );
         }
         out
     }

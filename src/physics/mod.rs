@@ -18,13 +18,14 @@ pub mod lanes;
 pub mod law;
 pub mod material;
 pub mod normal;
+pub mod part;
 pub mod registry;
 pub mod rolling;
 pub mod tangential;
 pub mod vdw;
 
 pub use lanes::{Real, F4, LANES, V3};
-use material::Material;
+pub use part::{History, Lanes, PartContext};
 
 pub type Vec3 = nalgebra::Vector3<f64>;
 
@@ -187,102 +188,31 @@ impl<F: Real> Dashpot<F> {
 /// contact stops instead of rattling).
 pub const DASHPOT_LIMIT: f64 = 0.5;
 
-/// The history a contact keeps between steps, stored by the engine as `WIDTH` f64 per
-/// contact (neighbor list, wall contacts, migration rows and checkpoints follow it).
-/// The parts compute with a history as one vector, zero for a law without one.
-pub trait History: Copy + Default + PartialEq + Send + Sync + 'static {
-    const WIDTH: usize;
-    fn load(s: &[f64]) -> Self;
-    fn save(self, s: &mut [f64]);
-    fn to_v3(self) -> V3<f64>;
-    fn from_v3(v: V3<f64>) -> Self;
-}
-
-/// No history.
-impl History for () {
-    const WIDTH: usize = 0;
-    #[inline(always)]
-    fn load(_: &[f64]) -> Self {}
-    #[inline(always)]
-    fn save(self, _: &mut [f64]) {}
-    #[inline(always)]
-    fn to_v3(self) -> V3<f64> {
-        V3::zeros()
-    }
-    #[inline(always)]
-    fn from_v3(_: V3<f64>) -> Self {}
-}
-
-/// One vector (a tangential displacement).
-impl History for Vec3 {
-    const WIDTH: usize = 3;
-    #[inline(always)]
-    fn load(s: &[f64]) -> Self {
-        Vec3::new(s[0], s[1], s[2])
-    }
-    #[inline(always)]
-    fn save(self, s: &mut [f64]) {
-        s[..3].copy_from_slice(self.as_slice());
-    }
-    #[inline(always)]
-    fn to_v3(self) -> V3<f64> {
-        self.into()
-    }
-    #[inline(always)]
-    fn from_v3(v: V3<f64>) -> Self {
-        v.into()
-    }
-}
-
-/// What the parts of a law are built from: the scene's material and the settings that
-/// belong to the contact law.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PartContext {
-    pub material: Material,
-    pub dt: f64,
-    /// The normal dashpot (and the tangential one of the history spring) is on.
-    pub damping: bool,
-    /// Clip the normal contact force at zero (`contact.clip_normal_force`).
-    pub clip: bool,
-    /// Smallest surface gap of the Hamaker force (m).
-    pub vdw_h_min: f64,
-    /// Surface gap beyond which cohesion is zero (m).
-    pub vdw_cutoff: f64,
-    /// Stiffness of the linear normal spring (N/m).
-    pub linear_stiffness: f64,
-}
-
-impl PartContext {
-    /// A context of unit coefficients, for figures that do not depend on them (the
-    /// width of a part's history).
-    pub fn unit() -> PartContext {
-        PartContext {
-            material: Material::new(1.0, 1.0, 0.25, 0.5, 0.5, 0.0, 0.0, 0.0),
-            dt: 1.0,
-            damping: false,
-            clip: false,
-            vdw_h_min: 0.0,
-            vdw_cutoff: 1.0,
-            linear_stiffness: 1.0,
-        }
-    }
-}
-
 /// A complete contact law, as the force loop uses it.
 pub trait ContactLaw: Send + Sync + 'static {
-    /// The history of one contact.
+    /// The history of one contact: its parts' histories side by side.
     type History: History;
     /// Whether the law has a tangential force (its torque is compiled out when false).
     const TANGENTIAL: bool;
     /// Whether the law has rolling friction (its loads are compiled out when false).
     const ROLLING: bool;
-    /// Surface gap beyond which the law gives zero force (0 = contact only).
+    /// Surface gap beyond which the law gives zero force: the largest reach of its parts
+    /// (0 = contact only).
     fn gap_cutoff(&self) -> f64;
-    /// Particle–particle contacts, one per lane; `xi` is the history (zero for a law
-    /// without one).
-    fn pair_lanes<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, dashpot: &Dashpot<F>) -> Forces<F>;
+    /// Particle–particle contacts, one per lane, with their histories `h`.
+    fn pair_lanes<F: Real>(
+        &self,
+        g: &Geom<F>,
+        h: &mut Lanes<Self::History, F>,
+        dashpot: &Dashpot<F>,
+    ) -> Forces<F>;
     /// Particle–flat wall contacts (R* = R_i, m* = m_i), one per lane.
-    fn wall_lanes<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, dashpot: &Dashpot<F>) -> Forces<F>;
+    fn wall_lanes<F: Real>(
+        &self,
+        g: &Geom<F>,
+        h: &mut Lanes<Self::History, F>,
+        dashpot: &Dashpot<F>,
+    ) -> Forces<F>;
     /// One particle–particle contact.
     #[inline(always)]
     fn pair(
@@ -291,7 +221,10 @@ pub trait ContactLaw: Send + Sync + 'static {
         history: &mut Self::History,
         dashpot: &Dashpot,
     ) -> ContactForce {
-        one_contact(history, |xi| self.pair_lanes(&Geom::from(g), xi, dashpot))
+        let mut h = history.one();
+        let f = self.pair_lanes(&Geom::from(g), &mut h, dashpot);
+        *history = Self::History::from_one(h);
+        f.into()
     }
     /// One particle–flat wall contact.
     #[inline(always)]
@@ -301,24 +234,14 @@ pub trait ContactLaw: Send + Sync + 'static {
         history: &mut Self::History,
         dashpot: &Dashpot,
     ) -> ContactForce {
-        one_contact(history, |xi| self.wall_lanes(&Geom::from(g), xi, dashpot))
+        let mut h = history.one();
+        let f = self.wall_lanes(&Geom::from(g), &mut h, dashpot);
+        *history = Self::History::from_one(h);
+        f.into()
     }
     /// Rolling-friction torque to subtract from a particle with total contact load
     /// `load` (Σ R_i |F_n|), spin `omega` and inverse moment of inertia `inv_inertia`.
     fn rolling_torque(&self, load: f64, omega: Vec3, inv_inertia: f64, dt: f64) -> Vec3;
-}
-
-/// A law's lane form on one contact: its history as the vector the parts compute with,
-/// and back.
-#[inline(always)]
-fn one_contact<H: History>(
-    history: &mut H,
-    eval: impl FnOnce(&mut V3<f64>) -> Forces<f64>,
-) -> ContactForce {
-    let mut xi = history.to_v3();
-    let f = eval(&mut xi);
-    *history = H::from_v3(xi);
-    f.into()
 }
 
 /// Unit vector of `v`, or zero for a zero-length (or non-normalisable) vector.

@@ -12,6 +12,10 @@
 //! A part returns the elastic force and the nominal dashpot coefficient; the law scales
 //! the dashpot for stability and clips (`law::Law`), so every part is integrated alike.
 
+use super::material::Material;
+use super::part::{
+    measured_on_reference, BadCoefficient, BedFigures, Lanes, PartInfo, PartRows, Row,
+};
 use super::{Geom, PartContext, Real};
 use std::f64::consts::PI;
 
@@ -35,6 +39,8 @@ pub trait NormalInfo {
     /// Largest overlap of an undamped impact at normal speed `v`: where the elastic
     /// energy equals ½ m* v² (the dashpot only shortens it).
     fn impact_overlap(&self, m_eff: f64, v: f64, r_eff: f64) -> f64;
+    /// Whether the dashpot is on.
+    fn damping_on(&self) -> bool;
     /// Nominal dashpot coefficient at `overlap` (0 with the dashpot off).
     fn damping_at(&self, r_eff: f64, m_eff: f64, overlap: f64) -> f64;
     /// Damping ratio ζ of a contact at `overlap`, and what it follows from.
@@ -45,11 +51,52 @@ pub trait NormalInfo {
     fn time_step_error(&self, dt: f64, r_min: f64, m_min: f64) -> Option<String>;
 }
 
-/// A normal part as the force loop uses it.
-pub trait NormalPart: NormalInfo + Copy + Send + Sync + 'static {
+/// A normal part as the force loop uses it. Besides its force it says when a contact
+/// touches (and so has tangential and rolling forces) and how far beyond zero overlap it
+/// acts: a part whose contacts live past zero overlap (adhesion) keeps that state in its
+/// history and gives its reach.
+pub trait NormalPart: PartInfo + NormalInfo + PartRows + Copy + Send + Sync + 'static {
     fn new(c: &PartContext) -> Self;
-    /// Force of a contact with overlap `delta` > 0 (per lane).
-    fn force<F: Real>(&self, g: &Geom<F>, delta: F) -> NormalForce<F>;
+    /// Surface gap below which the part may act (0: at overlap only).
+    #[inline(always)]
+    fn reach(&self) -> f64 {
+        0.0
+    }
+    /// Which lanes touch this step, the part's history updated for it. The rule of the
+    /// parts so far: overlap > 0, as `!(gap >= 0)`, so that a NaN gap counts as touching
+    /// (and the run's checks report it).
+    #[inline(always)]
+    fn touching<F: Real>(&self, g: &Geom<F>, _h: &mut Lanes<Self::History, F>) -> F::Mask {
+        !g.gap.ge(F::splat(0.0))
+    }
+    /// Force of a contact with overlap `delta` (per lane; > 0 for the parts that act at
+    /// overlap only).
+    fn force<F: Real>(
+        &self,
+        g: &Geom<F>,
+        delta: F,
+        h: &mut Lanes<Self::History, F>,
+    ) -> NormalForce<F>;
+}
+
+/// The damping-ratio row of `granpack check` for a normal part with its dashpot on.
+fn damping_row<P: NormalInfo>(part: &P, bed: &BedFigures, measured: &str) -> Vec<Row> {
+    if !part.damping_on() {
+        return Vec::new();
+    }
+    let (zeta, what) = part.damping_ratio(0.5 * bed.r, 0.5 * bed.m, bed.overlap);
+    vec![(
+        "damping ratio of a contact".into(),
+        format!(
+            "ζ = {zeta:.3} {what} at the bottom-bed overlap {:.2e} m ({}){measured}",
+            bed.overlap,
+            if zeta >= 1.0 {
+                "overdamped: collisions do not rebound"
+            } else {
+                "underdamped: collisions rebound"
+            },
+        ),
+    )]
 }
 
 /// Overlap of a Hertz contact under `load`: load = 4/3 Y* sqrt(R*) δ^{3/2}.
@@ -64,8 +111,8 @@ fn hertz_impact_overlap(m_eff: f64, v: f64, y_eff: f64, r_eff: f64) -> f64 {
 }
 
 /// The Rayleigh-time rows and check shared by the Hertz parts.
-fn rayleigh_rows(c: &PartContext, dt: f64, r_min: f64) -> Vec<(String, String)> {
-    let t_r = c.material.rayleigh_time(r_min);
+fn rayleigh_rows(m: &Material, dt: f64, r_min: f64) -> Vec<(String, String)> {
+    let t_r = m.rayleigh_time(r_min);
     vec![
         (
             "Rayleigh time (smallest particle)".into(),
@@ -75,8 +122,8 @@ fn rayleigh_rows(c: &PartContext, dt: f64, r_min: f64) -> Vec<(String, String)> 
     ]
 }
 
-fn rayleigh_error(c: &PartContext, dt: f64, r_min: f64) -> Option<String> {
-    let t_r = c.material.rayleigh_time(r_min);
+fn rayleigh_error(m: &Material, dt: f64, r_min: f64) -> Option<String> {
+    let t_r = m.rayleigh_time(r_min);
     (dt > t_r).then(|| {
         format!(
             "{dt:e} s is above the Rayleigh limit {t_r:.3e} s of the smallest particle (d = {:.3e} m); use dt <= {:.2e} s (0.2 T_R)",
@@ -96,16 +143,30 @@ pub fn restitution_damping_ratio(e: f64) -> f64 {
 /// The paper's Hertz contact with viscoelastic damping γ (`material.damping_time`).
 #[derive(Debug, Clone, Copy)]
 pub struct HertzViscoelastic {
-    ctx: PartContext,
+    material: Material,
+    /// The dashpot is on (`contact.normal_damping`).
+    damping: bool,
     y_eff: f64,
     /// 1.5 γ, zero when the dashpot is off.
     gamma15: f64,
 }
 
+impl PartInfo for HertzViscoelastic {
+    type History = ();
+}
+
+impl PartRows for HertzViscoelastic {
+    fn matters(&self, bed: &BedFigures) -> Vec<Row> {
+        // The measured effect is of the paper's viscoelastic dashpot.
+        damping_row(self, bed, &format!("; {}", measured_on_reference::DAMPING))
+    }
+}
+
 impl NormalPart for HertzViscoelastic {
     fn new(c: &PartContext) -> Self {
         HertzViscoelastic {
-            ctx: *c,
+            material: c.material,
+            damping: c.damping,
             y_eff: c.material.y_eff,
             gamma15: if c.damping {
                 1.5 * c.material.gamma
@@ -116,7 +177,7 @@ impl NormalPart for HertzViscoelastic {
     }
 
     #[inline(always)]
-    fn force<F: Real>(&self, g: &Geom<F>, delta: F) -> NormalForce<F> {
+    fn force<F: Real>(&self, g: &Geom<F>, delta: F, _: &mut ()) -> NormalForce<F> {
         let root = (g.r_eff * delta).sqrt();
         let kn = F::splat(4.0 / 3.0 * self.y_eff) * root;
         NormalForce {
@@ -134,6 +195,9 @@ impl NormalInfo for HertzViscoelastic {
     fn impact_overlap(&self, m_eff: f64, v: f64, r_eff: f64) -> f64 {
         hertz_impact_overlap(m_eff, v, self.y_eff, r_eff)
     }
+    fn damping_on(&self) -> bool {
+        self.damping
+    }
     fn damping_at(&self, r_eff: f64, _m_eff: f64, overlap: f64) -> f64 {
         self.gamma15 * 4.0 / 3.0 * self.y_eff * (r_eff * overlap).sqrt()
     }
@@ -146,26 +210,39 @@ impl NormalInfo for HertzViscoelastic {
         )
     }
     fn time_step_rows(&self, dt: f64, r_min: f64, _m_min: f64) -> Vec<(String, String)> {
-        rayleigh_rows(&self.ctx, dt, r_min)
+        rayleigh_rows(&self.material, dt, r_min)
     }
     fn time_step_error(&self, dt: f64, r_min: f64, _m_min: f64) -> Option<String> {
-        rayleigh_error(&self.ctx, dt, r_min)
+        rayleigh_error(&self.material, dt, r_min)
     }
 }
 
 /// LIGGGHTS' Hertz contact with a restitution-based dashpot.
 #[derive(Debug, Clone, Copy)]
 pub struct HertzRestitution {
-    ctx: PartContext,
+    material: Material,
+    /// The dashpot is on (`contact.normal_damping`).
+    damping: bool,
     y_eff: f64,
     /// -2 sqrt(5/6) β (≥ 0), zero when the dashpot is off.
     damp_factor: f64,
 }
 
+impl PartInfo for HertzRestitution {
+    type History = ();
+}
+
+impl PartRows for HertzRestitution {
+    fn matters(&self, bed: &BedFigures) -> Vec<Row> {
+        damping_row(self, bed, "")
+    }
+}
+
 impl NormalPart for HertzRestitution {
     fn new(c: &PartContext) -> Self {
         HertzRestitution {
-            ctx: *c,
+            material: c.material,
+            damping: c.damping,
             y_eff: c.material.y_eff,
             damp_factor: if c.damping {
                 -2.0 * (5.0f64 / 6.0).sqrt() * c.material.beta
@@ -176,7 +253,7 @@ impl NormalPart for HertzRestitution {
     }
 
     #[inline(always)]
-    fn force<F: Real>(&self, g: &Geom<F>, delta: F) -> NormalForce<F> {
+    fn force<F: Real>(&self, g: &Geom<F>, delta: F, _: &mut ()) -> NormalForce<F> {
         let root = (g.r_eff * delta).sqrt();
         let kn = F::splat(4.0 / 3.0 * self.y_eff) * root;
         let s_n = F::splat(2.0 * self.y_eff) * root;
@@ -195,6 +272,9 @@ impl NormalInfo for HertzRestitution {
     fn impact_overlap(&self, m_eff: f64, v: f64, r_eff: f64) -> f64 {
         hertz_impact_overlap(m_eff, v, self.y_eff, r_eff)
     }
+    fn damping_on(&self) -> bool {
+        self.damping
+    }
     fn damping_at(&self, r_eff: f64, m_eff: f64, overlap: f64) -> f64 {
         let s_n = 2.0 * self.y_eff * (r_eff * overlap).sqrt();
         self.damp_factor * (s_n * m_eff).sqrt()
@@ -202,14 +282,14 @@ impl NormalInfo for HertzRestitution {
     fn damping_ratio(&self, _r_eff: f64, _m_eff: f64, _overlap: f64) -> (f64, String) {
         (
             self.damp_factor / 2.0,
-            format!("from e = {}", self.ctx.material.restitution),
+            format!("from e = {}", self.material.restitution),
         )
     }
     fn time_step_rows(&self, dt: f64, r_min: f64, _m_min: f64) -> Vec<(String, String)> {
-        rayleigh_rows(&self.ctx, dt, r_min)
+        rayleigh_rows(&self.material, dt, r_min)
     }
     fn time_step_error(&self, dt: f64, r_min: f64, _m_min: f64) -> Option<String> {
-        rayleigh_error(&self.ctx, dt, r_min)
+        rayleigh_error(&self.material, dt, r_min)
     }
 }
 
@@ -217,7 +297,9 @@ impl NormalInfo for HertzRestitution {
 /// dashpot from `material.restitution`.
 #[derive(Debug, Clone, Copy)]
 pub struct LinearSpringDashpot {
-    ctx: PartContext,
+    material: Material,
+    /// The dashpot is on (`contact.normal_damping`).
+    damping: bool,
     k: f64,
     /// 2 ζ, zero when the dashpot is off.
     two_zeta: f64,
@@ -234,11 +316,36 @@ impl LinearSpringDashpot {
     }
 }
 
+impl PartInfo for LinearSpringDashpot {
+    type History = ();
+    const COEFFICIENTS: &'static [&'static str] = &["linear_stiffness"];
+    fn check(c: &PartContext) -> Result<(), BadCoefficient> {
+        let k = c.settings.number("linear_stiffness");
+        if k.is_finite() && k > 0.0 {
+            return Ok(());
+        }
+        Err((
+            "contact.linear_stiffness".into(),
+            format!(
+                "the linear normal part needs a stiffness > 0 (N/m), got {}",
+                crate::error::num(k)
+            ),
+        ))
+    }
+}
+
+impl PartRows for LinearSpringDashpot {
+    fn matters(&self, bed: &BedFigures) -> Vec<Row> {
+        damping_row(self, bed, "")
+    }
+}
+
 impl NormalPart for LinearSpringDashpot {
     fn new(c: &PartContext) -> Self {
         LinearSpringDashpot {
-            ctx: *c,
-            k: c.linear_stiffness,
+            material: c.material,
+            damping: c.damping,
+            k: c.settings.number("linear_stiffness"),
             two_zeta: if c.damping {
                 2.0 * restitution_damping_ratio(c.material.restitution)
             } else {
@@ -248,7 +355,7 @@ impl NormalPart for LinearSpringDashpot {
     }
 
     #[inline(always)]
-    fn force<F: Real>(&self, g: &Geom<F>, delta: F) -> NormalForce<F> {
+    fn force<F: Real>(&self, g: &Geom<F>, delta: F, _: &mut ()) -> NormalForce<F> {
         let k = F::splat(self.k);
         NormalForce {
             elastic: k * delta,
@@ -265,13 +372,16 @@ impl NormalInfo for LinearSpringDashpot {
     fn impact_overlap(&self, m_eff: f64, v: f64, _r_eff: f64) -> f64 {
         v * (m_eff / self.k).sqrt()
     }
+    fn damping_on(&self) -> bool {
+        self.damping
+    }
     fn damping_at(&self, _r_eff: f64, m_eff: f64, _overlap: f64) -> f64 {
         self.two_zeta * (self.k * m_eff).sqrt()
     }
     fn damping_ratio(&self, _r_eff: f64, _m_eff: f64, _overlap: f64) -> (f64, String) {
         (
             self.two_zeta / 2.0,
-            format!("from e = {}", self.ctx.material.restitution),
+            format!("from e = {}", self.material.restitution),
         )
     }
     fn time_step_rows(&self, dt: f64, _r_min: f64, m_min: f64) -> Vec<(String, String)> {

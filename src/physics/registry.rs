@@ -8,11 +8,12 @@
 //! [`Law`] of the chosen types and hands it to a [`LawUser`]: one monomorphised kernel
 //! per combination, no dynamic dispatch per pair.
 
-use super::cohesion::{CohesionPart, Hamaker, NoCohesion};
+use super::cohesion::{CohesionInfo, CohesionPart, Hamaker, NoCohesion};
 use super::law::Law;
 use super::normal::{
     HertzRestitution, HertzViscoelastic, LinearSpringDashpot, NormalInfo, NormalPart,
 };
+use super::part::{BadCoefficient, BedFigures, PartInfo, PartRows, Row};
 use super::rolling::{ConstantTorque, NoRolling, RollingPart};
 use super::tangential::{HistorySpring, Mindlin, NoTangential, TangentialPart};
 use super::{ContactLaw, History, PartContext};
@@ -58,6 +59,28 @@ macro_rules! parts {
             /// Hand the part, built from `c`, to `v` (compiled for each part).
             pub fn with<V: $Visitor>(self, c: &PartContext, v: V) -> V::Output {
                 match self { $($Slot::$Variant => v.visit(<$Ty as $Part>::new(c))),* }
+            }
+            /// History values per contact the part keeps.
+            pub fn history_width(self) -> usize {
+                match self {
+                    $($Slot::$Variant => <<$Ty as PartInfo>::History as History>::WIDTH),*
+                }
+            }
+            /// The `[contact]` keys of the part's coefficients.
+            pub fn coefficients(self) -> &'static [&'static str] {
+                match self { $($Slot::$Variant => <$Ty as PartInfo>::COEFFICIENTS),* }
+            }
+            /// The part's check of its coefficients in `c`.
+            pub fn check(self, c: &PartContext) -> Result<(), BadCoefficient> {
+                match self { $($Slot::$Variant => <$Ty as PartInfo>::check(c)),* }
+            }
+            /// Why the part would have no effect in `c`, if so.
+            pub fn idle(self, c: &PartContext) -> Option<String> {
+                match self { $($Slot::$Variant => <$Ty as PartInfo>::idle(c)),* }
+            }
+            /// The part built from `c`, for its `granpack check` rows.
+            pub fn rows_of(self, c: &PartContext) -> Box<dyn PartRows> {
+                match self { $($Slot::$Variant => Box::new(<$Ty as $Part>::new(c))),* }
             }
         }
     };
@@ -168,29 +191,84 @@ impl LawSpec {
         )
     }
 
-    /// History values per contact.
+    /// History values per contact: the parts' side by side (a rolling part keeps none).
     pub fn history_width(&self) -> usize {
-        struct Width;
-        impl TangentialVisitor for Width {
-            type Output = usize;
-            fn visit<P: TangentialPart>(self, _: P) -> usize {
-                P::History::WIDTH
-            }
-        }
-        // A throwaway context: the width does not depend on coefficients.
-        self.tangential.with(&PartContext::unit(), Width)
+        self.normal.history_width()
+            + self.tangential.history_width()
+            + self.cohesion.history_width()
     }
 
-    /// Surface gap beyond which the law gives no force (its cohesion part's range).
+    /// Surface gap beyond which the law gives no force: the largest reach of its parts.
     pub fn gap_cutoff(&self, c: &PartContext) -> f64 {
-        struct Cutoff;
-        impl CohesionVisitor for Cutoff {
+        struct Reach;
+        impl LawUser for Reach {
             type Output = f64;
-            fn visit<P: CohesionPart>(self, part: P) -> f64 {
-                part.cutoff()
+            fn make<L: ContactLaw>(law: L) -> f64 {
+                law.gap_cutoff()
             }
         }
-        self.cohesion.with(c, Cutoff)
+        build::<Reach>(self, c)
+    }
+
+    /// Each part's check of its coefficients, normal to rolling: the first failure.
+    pub fn check(&self, c: &PartContext) -> Result<(), BadCoefficient> {
+        self.normal.check(c)?;
+        self.tangential.check(c)?;
+        self.cohesion.check(c)?;
+        self.rolling.check(c)
+    }
+
+    /// The `[contact]` keys of the parts' coefficients, each once, normal to rolling.
+    pub fn coefficients(&self) -> Vec<&'static str> {
+        let mut keys: Vec<&'static str> = Vec::new();
+        for k in [
+            self.normal.coefficients(),
+            self.tangential.coefficients(),
+            self.cohesion.coefficients(),
+            self.rolling.coefficients(),
+        ]
+        .concat()
+        {
+            if !keys.contains(&k) {
+                keys.push(k);
+            }
+        }
+        keys
+    }
+
+    /// The parts built from `c`, normal to rolling, for their `granpack check` rows.
+    fn part_rows(&self, c: &PartContext) -> [Box<dyn PartRows>; 4] {
+        [
+            self.normal.rows_of(c),
+            self.tangential.rows_of(c),
+            self.cohesion.rows_of(c),
+            self.rolling.rows_of(c),
+        ]
+    }
+
+    /// The parts' figures of the scene (`granpack check`), normal to rolling.
+    pub fn rows(&self, c: &PartContext, bed: &BedFigures) -> Vec<Row> {
+        self.part_rows(c).iter().flat_map(|p| p.rows(bed)).collect()
+    }
+
+    /// The parts' "matters?" rows (`granpack check`), normal to rolling.
+    pub fn matters(&self, c: &PartContext, bed: &BedFigures) -> Vec<Row> {
+        self.part_rows(c)
+            .iter()
+            .flat_map(|p| p.matters(bed))
+            .collect()
+    }
+
+    /// The cohesion part's figures, built from `c`.
+    pub fn cohesion_info(&self, c: &PartContext) -> Box<dyn CohesionInfo> {
+        struct Boxed;
+        impl CohesionVisitor for Boxed {
+            type Output = Box<dyn CohesionInfo>;
+            fn visit<P: CohesionPart>(self, part: P) -> Box<dyn CohesionInfo> {
+                Box::new(part)
+            }
+        }
+        self.cohesion.with(c, Boxed)
     }
 
     /// The normal part's figures, built from `c`.

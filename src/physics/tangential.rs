@@ -11,7 +11,8 @@
 //!   F_t = -μ_s |F_n| ξ/|ξ| without dashpot and ξ = -F_t / k_t.
 //! - [`NoTangential`]: no force, no history.
 
-use super::{Geom, History, PartContext, Real, Vec3, V3};
+use super::part::{measured_on_reference, verdict, BedFigures, Lanes, PartInfo, PartRows, Row};
+use super::{Geom, PartContext, Real, Vec3, V3};
 
 /// What a tangential part needs from the normal part of the same contact (per lane).
 #[derive(Debug, Clone, Copy)]
@@ -29,14 +30,31 @@ pub struct TangentialInput<F> {
 }
 
 /// A tangential part as the force loop uses it.
-pub trait TangentialPart: Copy + Send + Sync + 'static {
-    type History: History;
+pub trait TangentialPart: PartInfo + PartRows + Copy + Send + Sync + 'static {
     /// False for the part that is off: the loop then skips the torque.
     const ACTIVE: bool;
     fn new(c: &PartContext) -> Self;
-    /// Force on i; updates the history `xi` (unused by a part without history). Per
-    /// lane: branches are selects between values computed alike.
-    fn force<F: Real>(&self, g: &Geom<F>, xi: &mut V3<F>, t: &TangentialInput<F>) -> V3<F>;
+    /// Force on i; updates the history `h`. Per lane: branches are selects between values
+    /// computed alike.
+    fn force<F: Real>(
+        &self,
+        g: &Geom<F>,
+        h: &mut Lanes<Self::History, F>,
+        t: &TangentialInput<F>,
+    ) -> V3<F>;
+}
+
+/// The "matters?" row of a part with sliding friction μ_s.
+fn friction_row(mu_s: f64) -> Vec<Row> {
+    vec![(
+        "matters? tangential force".into(),
+        format!(
+            "force {}: μ_s = {} (sets the packing: frictionless spheres settle denser); {}",
+            verdict(mu_s, 1e-3, 1e-2),
+            crate::error::num(mu_s),
+            measured_on_reference::TANGENTIAL
+        ),
+    )]
 }
 
 /// Mindlin–Deresiewicz no-slip law with history.
@@ -47,8 +65,17 @@ pub struct Mindlin {
     dt: f64,
 }
 
-impl TangentialPart for Mindlin {
+impl PartInfo for Mindlin {
     type History = Vec3;
+}
+
+impl PartRows for Mindlin {
+    fn matters(&self, _: &BedFigures) -> Vec<Row> {
+        friction_row(self.mu_s)
+    }
+}
+
+impl TangentialPart for Mindlin {
     const ACTIVE: bool = true;
 
     fn new(c: &PartContext) -> Self {
@@ -96,8 +123,17 @@ pub struct HistorySpring {
     dt: f64,
 }
 
-impl TangentialPart for HistorySpring {
+impl PartInfo for HistorySpring {
     type History = Vec3;
+}
+
+impl PartRows for HistorySpring {
+    fn matters(&self, _: &BedFigures) -> Vec<Row> {
+        friction_row(self.mu_s)
+    }
+}
+
+impl TangentialPart for HistorySpring {
     const ACTIVE: bool = true;
 
     fn new(c: &PartContext) -> Self {
@@ -136,8 +172,13 @@ impl TangentialPart for HistorySpring {
 #[derive(Debug, Clone, Copy)]
 pub struct NoTangential;
 
-impl TangentialPart for NoTangential {
+impl PartInfo for NoTangential {
     type History = ();
+}
+
+impl PartRows for NoTangential {}
+
+impl TangentialPart for NoTangential {
     const ACTIVE: bool = false;
 
     fn new(_: &PartContext) -> Self {
@@ -145,7 +186,7 @@ impl TangentialPart for NoTangential {
     }
 
     #[inline(always)]
-    fn force<F: Real>(&self, _: &Geom<F>, _: &mut V3<F>, _: &TangentialInput<F>) -> V3<F> {
+    fn force<F: Real>(&self, _: &Geom<F>, _: &mut (), _: &TangentialInput<F>) -> V3<F> {
         V3::zeros()
     }
 }

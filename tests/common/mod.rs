@@ -461,3 +461,23 @@ pub fn assert_same(a: &Path, b: &Path, what: &str) {
         "{what}: stats.json figures differ: {differ:?}"
     );
 }
+
+/// The parts' context of the default scene with `mat`, the dashpot and clipping switches,
+/// the time step and the Hamaker gap range given.
+pub fn part_context(
+    mat: &granpack::physics::material::Material,
+    damping: bool,
+    clip: bool,
+    dt: f64,
+    h_min: f64,
+    h_cut: f64,
+) -> granpack::physics::PartContext {
+    let mut c = scene(&[]).parts;
+    c.material = *mat;
+    c.damping = damping;
+    c.clip = clip;
+    c.dt = dt;
+    c.settings.set_number("vdw_h_min", h_min);
+    c.settings.set_number("vdw_cutoff", h_cut);
+    c
+}

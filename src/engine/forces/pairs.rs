@@ -332,19 +332,15 @@ pub(super) fn evaluate<L: ContactLaw>(
             s: si.max(sj),
             dt_inv_m: F4::splat(p.dt) * inv_mi.max(inv_mj),
         };
-        let mut xi = V3::<F4>::zeros();
-        if hw > 0 {
-            for (l, &k) in ks.iter().enumerate() {
-                xi.set_lane(
-                    l,
-                    L::History::load(&nl.history[k * hw..(k + 1) * hw]).to_v3(),
-                );
-            }
-        }
-        let cf = law.pair_lanes(&g, &mut xi, &dashpot);
+        let mut h = if hw > 0 {
+            L::History::lanes(ks.map(|k| L::History::load(&nl.history[k * hw..(k + 1) * hw])))
+        } else {
+            L::History::zero()
+        };
+        let cf = law.pair_lanes(&g, &mut h, &dashpot);
         if hw > 0 && !frozen_history {
             for (l, &k) in ks[..m].iter().enumerate() {
-                L::History::from_v3(xi.lane(l)).save(&mut nl.history[k * hw..(k + 1) * hw]);
+                L::History::lane(&h, l).save(&mut nl.history[k * hw..(k + 1) * hw]);
             }
         }
         let total = cf.total();

@@ -350,16 +350,15 @@ fn walls<L: ContactLaw>(
         };
         let slot = |k: usize, w: usize| (k * N_WALLS + w) * hw..(k * N_WALLS + w + 1) * hw;
         let history = &mut store.wall_history.data;
-        let mut xi = V3::<F4>::zeros();
-        if hw > 0 {
-            for (l, &(k, w)) in c.iter().enumerate() {
-                xi.set_lane(l, L::History::load(&history[slot(k, w)]).to_v3());
-            }
-        }
-        let cf = law.wall_lanes(&g, &mut xi, &dashpot);
+        let mut h = if hw > 0 {
+            L::History::lanes(c.map(|(k, w)| L::History::load(&history[slot(k, w)])))
+        } else {
+            L::History::zero()
+        };
+        let cf = law.wall_lanes(&g, &mut h, &dashpot);
         if hw > 0 && !frozen_history {
             for (l, &(k, w)) in c[..m].iter().enumerate() {
-                L::History::from_v3(xi.lane(l)).save(&mut history[slot(k, w)]);
+                L::History::lane(&h, l).save(&mut history[slot(k, w)]);
             }
         }
         let total = cf.total();
