@@ -61,6 +61,7 @@ fn main() {
                     use std::io::Write;
                     let _ = std::io::stdout().flush();
                     let _ = std::io::stderr().flush();
+                    // SAFETY: _exit takes no pointers and ends the process at once.
                     unsafe { libc::_exit(e.exit_code()) };
                 }
                 e.exit_code()

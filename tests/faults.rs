@@ -385,7 +385,9 @@ fn a_disk_that_fills_during_the_run_still_gets_the_results_if_they_fit() {
         let (child, lines) = start_logging(mpirun_command(ranks, &a));
         let free = {
             let c = std::ffi::CString::new(disk.dir.to_string_lossy().as_bytes()).unwrap();
+            // SAFETY: a plain C struct of integers, valid as all-zero bytes.
             let mut s: libc::statvfs = unsafe { std::mem::zeroed() };
+            // SAFETY: `c` is a NUL-terminated path and `s` a properly sized out-parameter.
             assert_eq!(unsafe { libc::statvfs(c.as_ptr(), &mut s) }, 0);
             s.f_bavail as u64 * s.f_frsize as u64
         };

@@ -280,6 +280,7 @@ fn an_unwritable_folder_is_refused_before_step_0() {
     // Root ignores permission bits, so as root the folder is a read-only mount.
     let (dir, _mount) = match common::Tmpfs::mount("readonly", 1 << 20, ",ro") {
         Ok(m) => (m.dir.clone(), Some(m)),
+        // SAFETY: geteuid takes nothing and cannot fail.
         Err(reason) if unsafe { libc::geteuid() } != 0 => {
             let d = out_dir("readonly");
             std::fs::create_dir_all(&d).unwrap();

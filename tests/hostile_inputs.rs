@@ -34,6 +34,7 @@ fn devices_fifos_and_symlink_loops_are_refused_at_once() {
     std::fs::create_dir_all(&dir).unwrap();
     let fifo = dir.join("scene.toml");
     let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+    // SAFETY: `c` is a NUL-terminated path that outlives the call.
     assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
     let f = fifo.to_string_lossy().to_string();
     assert_one_line_error(

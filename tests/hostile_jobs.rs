@@ -238,6 +238,7 @@ fn ctrl_c_without_mpirun_stops_after_a_checkpoint() {
         &sets,
         &[],
     ));
+    // SAFETY: kill takes no pointers; the pid is our own child's.
     assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
     let (code, lines) = finish_within(child, lines, 120, "SIGINT");
     assert_eq!(code, Some(75), "{lines:?}");

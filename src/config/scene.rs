@@ -5,7 +5,7 @@
 
 use super::{Config, Loaded};
 use crate::error::{num, Error, Result};
-use crate::physics::material::Material;
+use crate::physics::material::{Constants, Material};
 use crate::physics::part::BedFigures;
 use crate::physics::registry::{Cohesion, LawSpec};
 use crate::physics::{PartContext, Vec3};
@@ -694,16 +694,16 @@ fn material(s: &str, m: &super::MaterialCfg, density: f64) -> Result<Material> {
             format!("must be in (0, 1], got {}", num(e)),
         ));
     }
-    Ok(Material::new(
+    Ok(Material::new(Constants {
         density,
-        y,
-        nu,
-        e,
-        non_negative(s, "material.sliding_friction", m.sliding_friction)?,
-        non_negative(s, "material.rolling_friction", m.rolling_friction)?,
-        non_negative(s, "material.damping_time", m.damping_time)?,
-        non_negative(s, "material.hamaker", m.hamaker)?,
-    ))
+        youngs: y,
+        poisson: nu,
+        restitution: e,
+        mu_s: non_negative(s, "material.sliding_friction", m.sliding_friction)?,
+        mu_r: non_negative(s, "material.rolling_friction", m.rolling_friction)?,
+        gamma: non_negative(s, "material.damping_time", m.damping_time)?,
+        hamaker: non_negative(s, "material.hamaker", m.hamaker)?,
+    }))
 }
 
 fn damping_integration(s: &str, v: &str) -> Result<DampingIntegration> {

@@ -23,7 +23,7 @@ use crate::parallel::exchange::{self, GhostPlan};
 use crate::parallel::{Comm, TrafficStats};
 use crate::physics::Vec3;
 use crate::state::{Header, PairHistory, Snapshot, SnapshotView};
-use forces::{Breakdown, ForceKernel, ForceParams, ForceStats};
+use forces::{Breakdown, Eval, Evaluation, ForceKernel, ForceParams, ForceStats};
 use timers::{Lap, Timers};
 
 /// Load balance over the run (performance only: the result does not depend on it).
@@ -383,13 +383,14 @@ impl Simulation {
             }
             if !self.restored {
                 self.totals.last = self.kernel.compute(
-                    &p,
-                    &mut self.store,
-                    &mut self.nlist,
-                    &mut self.scratch,
-                    None,
-                    None,
-                    &mut self.timers,
+                    Evaluation {
+                        params: &p,
+                        store: &mut self.store,
+                        nl: &mut self.nlist,
+                        scratch: &mut self.scratch,
+                        timers: &mut self.timers,
+                    },
+                    Eval::Initial,
                 );
             }
         }
@@ -440,13 +441,14 @@ impl Simulation {
                 ..kick
             };
             let fs = self.kernel.compute(
-                &p,
-                &mut self.store,
-                &mut self.nlist,
-                &mut self.scratch,
-                Some(kick),
-                None,
-                &mut self.timers,
+                Evaluation {
+                    params: &p,
+                    store: &mut self.store,
+                    nl: &mut self.nlist,
+                    scratch: &mut self.scratch,
+                    timers: &mut self.timers,
+                },
+                Eval::Step(kick),
             );
             let mut lap = Lap::start();
             let integrate::Speeds { vmax2, moving } = fs.speeds;
@@ -565,13 +567,14 @@ impl Simulation {
         // copy of the store, which at a million spheres was the run's memory peak.
         let kept = (self.store.force.clone(), self.store.torque.clone());
         let stats = self.kernel.compute(
-            &p,
-            &mut self.store,
-            &mut self.nlist,
-            &mut forces::Scratch::default(),
-            None,
-            Some(&mut b),
-            &mut Timers::default(),
+            Evaluation {
+                params: &p,
+                store: &mut self.store,
+                nl: &mut self.nlist,
+                scratch: &mut forces::Scratch::default(),
+                timers: &mut Timers::default(),
+            },
+            Eval::Frozen(&mut b),
         );
         (self.store.force, self.store.torque) = kept;
         (stats, b)

@@ -95,6 +95,7 @@ mod tests {
         assert!(err(&dir, 1 << 20).contains("a folder, not a file"));
         let fifo = dir.join("fifo");
         let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+        // SAFETY: `c` is a NUL-terminated path that outlives the call.
         assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
         // Refused before the open, which would block until a writer came.
         assert!(err(&fifo, 1 << 20).contains("not a regular file"));

@@ -50,7 +50,6 @@ pub struct GhostPlan {
 /// pair histories it takes part in (`keys` and `hist`, `width` values per key, of the
 /// current neighbor list). `reach`: the ghost width, within which slabs are peers.
 /// Returns the histories that arrived, and how many particles left.
-#[allow(clippy::too_many_arguments)]
 pub fn migrate(
     comm: &Comm,
     slabs: &Slabs,

@@ -28,18 +28,32 @@ pub struct Material {
     pub shear: f64,
 }
 
+/// The constants a material is given (Table 1); [`Material::new`] derives the rest.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Constants {
+    pub density: f64,
+    pub youngs: f64,
+    pub poisson: f64,
+    pub restitution: f64,
+    pub mu_s: f64,
+    pub mu_r: f64,
+    /// γ of the present model (s).
+    pub gamma: f64,
+    pub hamaker: f64,
+}
+
 impl Material {
-    #[allow(clippy::too_many_arguments)]
-    pub fn new(
-        density: f64,
-        youngs: f64,
-        poisson: f64,
-        restitution: f64,
-        mu_s: f64,
-        mu_r: f64,
-        gamma: f64,
-        hamaker: f64,
-    ) -> Material {
+    pub fn new(c: Constants) -> Material {
+        let Constants {
+            density,
+            youngs,
+            poisson,
+            restitution,
+            mu_s,
+            mu_r,
+            gamma,
+            hamaker,
+        } = c;
         let ln_e = restitution.ln();
         Material {
             density,

@@ -89,16 +89,14 @@ pub fn run(
     // Disk a run needs before its first checkpoint: one checkpoint of the scene.
     let need = config::checkpoint_bytes(&scene);
     let run_id = results::new_run_id(comm);
-    let folder = results::prepare(
-        comm,
-        &out_dir,
+    let request = results::FolderRequest {
+        out_dir: &out_dir,
         overwrite,
-        FolderUse::Fresh,
-        need,
-        "run",
-        run_id,
-        SideStart::Fresh,
-    )?;
+        usage: FolderUse::Fresh,
+        need_bytes: need,
+        command: "run",
+    };
+    let folder = results::prepare(comm, &request, run_id, SideStart::Fresh)?;
     let t0 = Instant::now();
     let sim = Simulation::new(scene, comm)?;
     let job = Job {
@@ -187,9 +185,14 @@ pub fn restart(
     };
     // Disk a run needs before its first checkpoint: one checkpoint of the scene.
     let need = config::checkpoint_bytes(&scene);
-    let folder = results::prepare(
-        comm, &out_dir, overwrite, usage, need, "restart", run_id, start,
-    )?;
+    let request = results::FolderRequest {
+        out_dir: &out_dir,
+        overwrite,
+        usage,
+        need_bytes: need,
+        command: "restart",
+    };
+    let folder = results::prepare(comm, &request, run_id, start)?;
     if comm.is_root() {
         // Logged only once the file is known to be good: bad input gets one line.
         log::info!("{checkpoint}: read in {read_time:.3} s");

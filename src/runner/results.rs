@@ -34,19 +34,31 @@ pub(super) struct Folder {
     pub mode: SideOutputs,
 }
 
-/// Rank 0 takes, checks (and creates) the output folder for `command` of run `run_id`
+/// The results folder a command asks for: where, whether it may replace results, what
+/// it continues, the disk it needs, and the command's name (for the lock's holder line).
+pub(super) struct FolderRequest<'a> {
+    pub out_dir: &'a Path,
+    pub overwrite: bool,
+    pub usage: FolderUse,
+    pub need_bytes: u64,
+    pub command: &'a str,
+}
+
+/// Rank 0 takes, checks (and creates) the output folder `req` asks for, for run `run_id`,
 /// and plans the side outputs; every rank learns the same verdict.
-#[allow(clippy::too_many_arguments)]
 pub(super) fn prepare(
     comm: &Comm,
-    out_dir: &Path,
-    overwrite: bool,
-    usage: FolderUse,
-    need_bytes: u64,
-    command: &str,
+    req: &FolderRequest,
     run_id: u64,
     start: SideStart,
 ) -> Result<Folder> {
+    let FolderRequest {
+        out_dir,
+        overwrite,
+        usage,
+        need_bytes,
+        command,
+    } = *req;
     let unreadable = |e: std::io::Error| {
         Error::input(format!(
             "--out {}: cannot read or write the run's series.csv or trace.txt: {e}",

@@ -308,6 +308,7 @@ pub struct Tmpfs {
 
 impl Tmpfs {
     pub fn mount(name: &str, bytes: u64, options: &str) -> Result<Tmpfs, String> {
+        // SAFETY: geteuid takes nothing and cannot fail.
         if unsafe { libc::geteuid() } != 0 {
             return Err("not root: cannot mount a small file system".into());
         }

@@ -179,31 +179,63 @@ pub fn commit_rows(store: &mut Store, scratch: &Scratch, which: Option<&[u32]>) 
     }
 }
 
-/// Evaluate all forces and torques on the owned particles, then apply `kick` (the second
-/// half step of the integrator) if given. With `breakdown`, the vdW and contact parts are
-/// recorded per particle and nothing of the state is changed (no kick).
-#[allow(clippy::too_many_arguments)]
-pub fn compute<L: ContactLaw>(
-    law: &L,
-    p: &ForceParams,
-    store: &mut Store,
-    nl: &mut NeighborList,
-    scratch: &mut Scratch,
-    kick: Option<Kick>,
-    mut breakdown: Option<&mut Breakdown>,
-    timers: &mut Timers,
-) -> ForceStats {
-    assert!(
-        kick.is_none() || breakdown.is_none(),
-        "a frozen evaluation cannot kick"
-    );
+/// What an evaluation of the force loop is for.
+pub enum Eval<'a> {
+    /// The forces of the current state, into the store (a run's start).
+    Initial,
+    /// A step: the forces, the second half kick of the half step the rows hold, and the
+    /// next step's first half into the rows.
+    Step(Kick),
+    /// The forces of the current state split into vdW and contact parts per particle,
+    /// with histories and stability numbers left as they are (no kick).
+    Frozen(&'a mut Breakdown),
+}
+
+impl Eval<'_> {
+    fn kick(&self) -> Option<Kick> {
+        match self {
+            Eval::Step(k) => Some(*k),
+            _ => None,
+        }
+    }
+    /// Histories and stability numbers must not change.
+    fn frozen(&self) -> bool {
+        matches!(self, Eval::Frozen(_))
+    }
+    fn breakdown(&mut self) -> Option<&mut Breakdown> {
+        match self {
+            Eval::Frozen(b) => Some(b),
+            _ => None,
+        }
+    }
+}
+
+/// What one evaluation works on: the loop's settings, the particles and their list, the
+/// loop's own state between steps, the timers it adds to.
+pub struct Evaluation<'a> {
+    pub params: &'a ForceParams,
+    pub store: &'a mut Store,
+    pub nl: &'a mut NeighborList,
+    pub scratch: &'a mut Scratch,
+    pub timers: &'a mut Timers,
+}
+
+/// Evaluate all forces and torques on the owned particles, for what `mode` says.
+pub fn compute<L: ContactLaw>(law: &L, w: Evaluation, mut mode: Eval) -> ForceStats {
+    let Evaluation {
+        params: p,
+        store,
+        nl,
+        scratch,
+        timers,
+    } = w;
     let mut lap = Lap::start();
     let n = store.len();
-    if let Some(b) = breakdown.as_deref_mut() {
+    if let Some(b) = mode.breakdown() {
         b.vdw = vec![Vec3::zeros(); n];
         b.contact = vec![Vec3::zeros(); n];
     }
-    let frozen_history = breakdown.is_some();
+    let frozen_history = mode.frozen();
     // Whatever the rows held ahead is used up (or overwritten) by this evaluation.
     scratch.ahead = None;
     scratch.pairs.update(nl, store);
@@ -225,29 +257,31 @@ pub fn compute<L: ContactLaw>(
     );
     scratch.sums.start(store.n_owned, plan.len() > 1);
     let gap_cut = law.gap_cutoff();
+    let mut w = Evaluation {
+        params: p,
+        store,
+        nl,
+        scratch,
+        timers,
+    };
     for b in &plan {
-        let first_active = scratch.n_active;
+        let first_active = w.scratch.n_active;
         if plan.len() > 1 {
-            pairs::prefetch_block(scratch, b.owned.clone());
+            pairs::prefetch_block(w.scratch, b.owned.clone());
         }
-        pairs::in_reach::<L::History>(nl, scratch, b.pairs.clone(), gap_cut, frozen_history);
-        lap.lap(&mut timers.pairs_reach);
-        let active = first_active..scratch.n_active;
-        let b_pairs = breakdown.as_deref_mut();
-        pairs::evaluate(law, p, store, nl, scratch, active, b_pairs, &mut stats);
-        lap.lap(&mut timers.pairs_law);
-        let b_walls = breakdown.as_deref_mut();
-        let (owned, walls) = (b.owned.clone(), b.walls.clone());
-        moved |= particles::evaluate(
-            law, p, store, scratch, kick, b_walls, &mut stats, nl, owned, walls,
-        );
-        scratch.sums.advance(b.owned.end);
-        lap.lap(&mut timers.particles);
+        pairs::in_reach::<L::History>(w.nl, w.scratch, b.pairs.clone(), gap_cut, frozen_history);
+        lap.lap(&mut w.timers.pairs_reach);
+        let active = first_active..w.scratch.n_active;
+        pairs::evaluate(law, &mut w, mode.breakdown(), active, &mut stats);
+        lap.lap(&mut w.timers.pairs_law);
+        moved |= particles::evaluate(law, &mut w, &mut mode, &mut stats, b);
+        w.scratch.sums.advance(b.owned.end);
+        lap.lap(&mut w.timers.particles);
     }
-    scratch.blocks = plan;
-    if kick.is_some() {
-        scratch.rows_of = Some(nl.generation);
-        scratch.ahead = Some((nl.generation, moved));
+    w.scratch.blocks = plan;
+    if mode.kick().is_some() {
+        w.scratch.rows_of = Some(w.nl.generation);
+        w.scratch.ahead = Some((w.nl.generation, moved));
     }
     stats
 }
@@ -355,33 +389,14 @@ fn for_each_ended<K: Ord + Copy>(
 /// The force loop of one contact law, behind one virtual call per evaluation.
 pub trait ForceKernel: Send + Sync {
     /// [`compute`] with this kernel's law.
-    #[allow(clippy::too_many_arguments)]
-    fn compute(
-        &self,
-        p: &ForceParams,
-        store: &mut Store,
-        nl: &mut NeighborList,
-        scratch: &mut Scratch,
-        kick: Option<Kick>,
-        breakdown: Option<&mut Breakdown>,
-        timers: &mut Timers,
-    ) -> ForceStats;
+    fn compute(&self, w: Evaluation, mode: Eval) -> ForceStats;
 }
 
 struct Kernel<L>(L);
 
 impl<L: ContactLaw> ForceKernel for Kernel<L> {
-    fn compute(
-        &self,
-        p: &ForceParams,
-        store: &mut Store,
-        nl: &mut NeighborList,
-        scratch: &mut Scratch,
-        kick: Option<Kick>,
-        breakdown: Option<&mut Breakdown>,
-        timers: &mut Timers,
-    ) -> ForceStats {
-        compute::<L>(&self.0, p, store, nl, scratch, kick, breakdown, timers)
+    fn compute(&self, w: Evaluation, mode: Eval) -> ForceStats {
+        compute::<L>(&self.0, w, mode)
     }
 }
 

@@ -1,7 +1,7 @@
 //! Particle pairs: which listed pairs are within the law's reach, and their forces,
 //! evaluated LANES pairs at a time and added pair by pair in list order.
 
-use super::{Breakdown, ForceParams, ForceStats, Scratch};
+use super::{Breakdown, Evaluation, ForceStats, Scratch};
 use crate::engine::NeighborList;
 use crate::physics::{ContactLaw, Dashpot, Geom, History, Real, Vec3, F4, LANES, V3};
 use crate::state::Store;
@@ -247,17 +247,20 @@ fn gather<R>(rows: &[&R; LANES], group: impl Fn(&R) -> &[f64; 4]) -> (V3<F4>, F4
 /// the results are then added pair by pair in list order, so every particle sums its
 /// contacts in the same order as one at a time.
 #[inline(never)]
-#[allow(clippy::too_many_arguments)]
 pub(super) fn evaluate<L: ContactLaw>(
     law: &L,
-    p: &ForceParams,
-    store: &mut Store,
-    nl: &mut NeighborList,
-    scratch: &mut Scratch,
-    active: Range<usize>,
+    w: &mut Evaluation,
     mut breakdown: Option<&mut Breakdown>,
+    active: Range<usize>,
     stats: &mut ForceStats,
 ) {
+    let Evaluation {
+        params: p,
+        store,
+        nl,
+        scratch,
+        ..
+    } = w;
     let hw = L::History::WIDTH;
     let frozen_history = breakdown.is_some();
     let owned = store.n_owned;

@@ -3,7 +3,7 @@
 //! integrator's second half kick, and the next step's first half into the rows.
 
 use super::pairs::{Acc, HotV, HotX};
-use super::{Breakdown, ForceParams, ForceStats, Scratch};
+use super::{Block, Breakdown, Eval, Evaluation, ForceParams, ForceStats, Scratch};
 use crate::engine::integrate::{drift, half_kick, Kick};
 use crate::engine::neighbor::{moved_far, moved_far_limit};
 use crate::engine::NeighborList;
@@ -35,26 +35,27 @@ fn wall_gaps(x: &Vec3, r: f64, size: &Vec3) -> [f64; N_WALLS] {
 /// read are cleared for the next evaluation (the ring slots they held then serve the
 /// particles the window reaches next).
 #[inline(never)]
-#[allow(clippy::too_many_arguments)]
 pub(super) fn evaluate<L: ContactLaw>(
     law: &L,
-    p: &ForceParams,
-    store: &mut Store,
-    scratch: &mut Scratch,
-    kick: Option<Kick>,
-    breakdown: Option<&mut Breakdown>,
+    w: &mut Evaluation,
+    mode: &mut Eval,
     stats: &mut ForceStats,
-    nl: &NeighborList,
-    owned: Range<usize>,
-    walls_in_reach: Range<usize>,
+    block: &Block,
 ) -> bool {
-    let frozen_history = breakdown.is_some();
-    if p.walls {
-        walls(law, p, store, scratch, breakdown, stats, walls_in_reach);
+    let frozen_history = mode.frozen();
+    if w.params.walls {
+        walls(law, w, mode.breakdown(), stats, block.walls.clone());
     }
-    if let Some(k) = kick {
-        return step_and_half(law, p, store, scratch, k, nl, stats, owned);
+    let owned = block.owned.clone();
+    if let Some(k) = mode.kick() {
+        return step_and_half(law, w, k, stats, owned);
     }
+    let Evaluation {
+        params: p,
+        store,
+        scratch,
+        ..
+    } = w;
     // The stability numbers go to the store, or aside when the state must not change.
     let numbers = if frozen_history {
         scratch.damp_number.resize(store.n_owned, 0.0);
@@ -114,17 +115,20 @@ fn sums_to_force<L: ContactLaw>(
 /// particles `owned`. Unless `kick.store_full_step`, nothing goes to the store (the rows
 /// hold the stability number too, for [`super::commit_rows`]). Returns whether one of
 /// them then lies more than skin / 2 from where it was at the list build.
-#[allow(clippy::too_many_arguments)]
 fn step_and_half<L: ContactLaw>(
     law: &L,
-    p: &ForceParams,
-    store: &mut Store,
-    scratch: &mut Scratch,
+    w: &mut Evaluation,
     kick: Kick,
-    nl: &NeighborList,
     stats: &mut ForceStats,
     owned: Range<usize>,
 ) -> bool {
+    let Evaluation {
+        params: p,
+        store,
+        nl,
+        scratch,
+        ..
+    } = w;
     let (h, dt) = (kick.half_dt, p.dt);
     let x_at_build = nl.positions_at_build();
     let lim = moved_far_limit(p.skin);
@@ -288,13 +292,17 @@ pub(super) fn near_walls<H: History>(
 /// added contact by contact in order (by particle, then wall x-, x+, y-, y+, z-, z+).
 fn walls<L: ContactLaw>(
     law: &L,
-    p: &ForceParams,
-    store: &mut Store,
-    scratch: &mut Scratch,
+    w: &mut Evaluation,
     mut breakdown: Option<&mut Breakdown>,
     stats: &mut ForceStats,
     in_reach: Range<usize>,
 ) {
+    let Evaluation {
+        params: p,
+        store,
+        scratch,
+        ..
+    } = w;
     let hw = L::History::WIDTH;
     let frozen_history = breakdown.is_some();
     let Scratch {

@@ -383,6 +383,7 @@ impl Watchdog {
                     ));
                 }
                 // Not exit(): its handlers would call into HDF5 and MPI, which are stuck.
+                // SAFETY: _exit takes no pointers and ends the process at once.
                 unsafe { libc::_exit(1) };
             }
         });
