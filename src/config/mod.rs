@@ -194,6 +194,12 @@ fn part_or_switch<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result
 pub struct NeighborCfg {
     /// Verlet skin (m); lists are rebuilt when a particle moved more than skin/2.
     pub skin: f64,
+    /// Owned particles per block of the force loop (a power of two); results do not
+    /// depend on it.
+    pub block_size: u64,
+    /// Owned particles whose sums the force loop keeps in its ring (a power of two, at
+    /// least `block_size`); results do not depend on it.
+    pub sum_window: u64,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -303,7 +309,11 @@ impl Default for ContactCfg {
 }
 impl Default for NeighborCfg {
     fn default() -> Self {
-        NeighborCfg { skin: 10e-6 }
+        NeighborCfg {
+            skin: 10e-6,
+            block_size: 1024,
+            sum_window: 8192,
+        }
     }
 }
 impl Default for EquilibriumCfg {

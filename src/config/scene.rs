@@ -166,6 +166,7 @@ impl Scene {
         }
         let box_size = box_size(s, c, &sizes)?;
         let skin = positive(s, "neighbor.skin", c.neighbor.skin)?;
+        force_loop_blocks(s, &c.neighbor)?;
         analysis_and_output_checks(s, c)?;
         let eq = &c.equilibrium;
         let eq_min_time = if eq.min_time > 0.0 {
@@ -704,6 +705,32 @@ fn material(s: &str, m: &super::MaterialCfg, density: f64) -> Result<Material> {
         gamma: non_negative(s, "material.damping_time", m.damping_time)?,
         hamaker: non_negative(s, "material.hamaker", m.hamaker)?,
     }))
+}
+
+/// Largest sum window: 2^22 sums of 64 bytes (256 MB).
+const MAX_SUM_WINDOW: u64 = 1 << 22;
+
+/// `neighbor.block_size` and `neighbor.sum_window`: powers of two, the window at least a
+/// block and at most [`MAX_SUM_WINDOW`].
+fn force_loop_blocks(s: &str, n: &super::NeighborCfg) -> Result<()> {
+    let (block, window) = (n.block_size, n.sum_window);
+    if !block.is_power_of_two() || block > MAX_SUM_WINDOW {
+        return Err(bad(
+            s,
+            "neighbor.block_size",
+            format!("must be a power of two from 1 to {MAX_SUM_WINDOW}, got {block}"),
+        ));
+    }
+    if !window.is_power_of_two() || window < block || window > MAX_SUM_WINDOW {
+        return Err(bad(
+            s,
+            "neighbor.sum_window",
+            format!(
+                "must be a power of two from neighbor.block_size ({block}) to {MAX_SUM_WINDOW}, got {window}"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 fn damping_integration(s: &str, v: &str) -> Result<DampingIntegration> {

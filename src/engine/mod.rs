@@ -275,6 +275,8 @@ impl Simulation {
             stabilise: s.damping == DampingIntegration::Stabilised,
             half_overlap_lever: s.half_overlap_lever,
             skin: s.skin,
+            block: s.config.neighbor.block_size as usize,
+            sum_window: s.config.neighbor.sum_window as usize,
         }
     }
 

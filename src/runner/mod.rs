@@ -110,7 +110,7 @@ pub fn run(
 }
 
 /// Settings a restart may change: they do not touch the physics of the trajectory.
-pub const RESTART_KEYS: [&str; 8] = [
+pub const RESTART_KEYS: [&str; 10] = [
     "run.max_steps",
     "run.log_every",
     "run.stop_at_equilibrium",
@@ -119,6 +119,8 @@ pub const RESTART_KEYS: [&str; 8] = [
     "run.checkpoint_interval",
     "run.checkpoint_keep",
     "run.checkpoint_timeout",
+    "neighbor.block_size",
+    "neighbor.sum_window",
 ];
 
 pub fn restart(

@@ -58,6 +58,10 @@ pub struct ForceParams {
     pub half_overlap_lever: bool,
     /// The neighbor skin: between list builds no particle moves more than half of it.
     pub skin: f64,
+    /// Owned particles per block of the evaluation, and in the window of their sums
+    /// (powers of two, `sum_window` >= `block`): how the work is cut, not what it gives.
+    pub block: usize,
+    pub sum_window: usize,
 }
 
 /// Counts and extremes from one force evaluation (owned particles).
@@ -251,11 +255,12 @@ pub fn compute<L: ContactLaw>(law: &L, w: Evaluation, mut mode: Eval) -> ForceSt
     plan_blocks(
         &mut plan,
         &mut scratch.blocks_for,
-        store,
-        nl,
+        (store, nl, p.block),
         &scratch.walls,
     );
-    scratch.sums.start(store.n_owned, plan.len() > 1);
+    scratch
+        .sums
+        .start(store.n_owned, plan.len() > 1, p.sum_window);
     let gap_cut = law.gap_cutoff();
     let mut w = Evaluation {
         params: p,
@@ -286,9 +291,10 @@ pub fn compute<L: ContactLaw>(law: &L, w: Evaluation, mut mode: Eval) -> ForceSt
     stats
 }
 
-/// Owned particles per block of the evaluation: their rows (96 bytes each) and sums then
-/// stay within a core's L2 cache between the three passes.
-const BLOCK: usize = 1024;
+/// Owned particles per block of the evaluation by default (`neighbor.block_size`): their
+/// rows (96 bytes each) and sums then stay within a core's L2 cache between the three
+/// passes.
+pub const BLOCK: usize = 1024;
 
 /// A block of the evaluation: owned particles, and the listed pairs and wall contacts to
 /// evaluate before their per-particle pass.
@@ -312,13 +318,12 @@ struct Block {
 fn plan_blocks(
     plan: &mut Vec<Block>,
     made_for: &mut (u64, usize, usize),
-    store: &Store,
-    nl: &NeighborList,
+    (store, nl, block): (&Store, &NeighborList, usize),
     walls: &[(u32, u32)],
 ) {
     let n = store.n_owned;
     let size = if nl.owned_in_id_order {
-        BLOCK
+        block
     } else {
         n.max(1)
     };

@@ -16,8 +16,10 @@
 use super::pairs::Acc;
 use std::ops::Range;
 
-/// Owned particles the ring holds when the evaluation runs in blocks: a power of two, and
-/// a multiple of the block size so that a block's slots are contiguous.
+/// Owned particles the ring holds by default when the evaluation runs in blocks
+/// (`neighbor.sum_window`): a power of two, and a multiple of the block size so that a
+/// block's slots are contiguous.
+#[cfg(test)]
 const RING: usize = 8 * super::BLOCK;
 
 #[derive(Debug, Clone, Default)]
@@ -39,13 +41,15 @@ pub(super) struct Sums {
 }
 
 impl Sums {
-    /// Start an evaluation of `n_owned` particles, `blocked` (the window then spans RING
-    /// particles) or in one block (it spans them all). Every sum starts at zero: the
-    /// last evaluation's per-particle passes cleared the ring slots they read and the
-    /// window's advance emptied the side store.
-    pub(super) fn start(&mut self, n_owned: usize, blocked: bool) {
+    /// Start an evaluation of `n_owned` particles, `blocked` (the window then spans
+    /// `window` particles: a power of two, a multiple of the block size) or in one block
+    /// (it spans them all). Every sum starts at zero: the last evaluation's per-particle
+    /// passes cleared the ring slots they read and the window's advance emptied the side
+    /// store.
+    pub(super) fn start(&mut self, n_owned: usize, blocked: bool, window: usize) {
+        debug_assert!(window.is_power_of_two());
         let size = if blocked {
-            RING
+            window
         } else {
             n_owned.next_power_of_two()
         };
@@ -170,7 +174,7 @@ mod tests {
         for round in 0..2 {
             let mut plain = vec![Acc::default(); n_held];
             let mut got = vec![Acc::default(); n];
-            sums.start(n, true);
+            sums.start(n, true, RING);
             let mut lo = 0;
             while lo < n {
                 let hi = (lo + block).min(n);
@@ -208,7 +212,7 @@ mod tests {
             assert!(sums.ring.iter().all(|a| a.0 == [0.0; 8]));
         }
         // One block over everything: the ring spans all.
-        sums.start(n, false);
+        sums.start(n, false, RING);
         assert_eq!(sums.span, n);
     }
 }
