@@ -14,6 +14,7 @@
 //! the same bits either way.
 
 pub mod cohesion;
+pub mod contact;
 pub mod lanes;
 pub mod law;
 pub mod material;

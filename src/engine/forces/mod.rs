@@ -33,6 +33,7 @@
 //! store (a list build, which migrates particles; a ghost update, which sends them) takes
 //! it with [`commit_rows`] first.
 
+mod contacts;
 mod pairs;
 mod particles;
 mod sums;

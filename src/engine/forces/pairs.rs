@@ -1,7 +1,9 @@
 //! Particle pairs: which listed pairs are within the law's reach, and their forces,
 //! evaluated LANES pairs at a time and added pair by pair in list order.
 
+use super::contacts::{self, Chunk, Slots};
 use super::{Breakdown, Evaluation, ForceStats, Scratch};
+use crate::physics::contact::{lever_arm, pair_velocity, Body};
 use crate::engine::NeighborList;
 use crate::physics::{ContactLaw, Dashpot, Geom, History, Real, Vec3, F4, LANES, V3};
 use crate::state::Store;
@@ -194,14 +196,6 @@ impl HotV {
     }
 }
 
-/// What the pairs add to a particle, in one cache line: force, dashpot coefficient,
-/// torque, rolling load. Subtractions are kept as additions of the negated value (the
-/// same IEEE result), so that a pair's share is one vector addition per particle
-/// ([`super::sums::Sums::add`]).
-#[derive(Debug, Clone, Copy, Default)]
-#[repr(C, align(64))]
-pub(super) struct Acc(pub(super) [f64; 8]);
-
 /// Particle `k`'s rows as the store holds it.
 fn rows_of(store: &Store, k: usize) -> (HotX, HotV) {
     (
@@ -310,63 +304,38 @@ pub(super) fn evaluate<L: ContactLaw>(
         // deterministic (the overlap is then total and the run's checks report it).
         let nrm = V3::select(dist.gt(zero), d.div(dist), up);
         let gap = dist - (ri + rj);
-        let (li, lj) = if p.half_overlap_lever {
-            let touching = gap.lt(zero);
-            let half = F4::splat(0.5) * gap;
-            (
-                F4::select(touching, ri + half, ri),
-                F4::select(touching, rj + half, rj),
-            )
-        } else {
-            (ri, rj)
+        let body = |v, omega, radius, s, inv_mass| Body {
+            v,
+            omega,
+            radius,
+            lever: lever_arm(radius, gap, p.half_overlap_lever),
+            s,
+            inv_mass,
         };
-        let spin = wi.scale(li) + wj.scale(lj);
-        let g = Geom {
-            n: nrm,
-            gap,
-            r_i: ri,
-            r_j: rj,
-            r_eff: F4(ks.map(|k| consts.r_eff[k])),
-            m_eff: F4(ks.map(|k| consts.m_eff[k])),
-            v_rel: (vi - vj) - spin.cross(&nrm),
+        let (bi, bj) = (body(vi, wi, ri, si, inv_mi), body(vj, wj, rj, sj, inv_mj));
+        let chunk = Chunk {
+            g: Geom {
+                n: nrm,
+                gap,
+                r_i: ri,
+                r_j: rj,
+                r_eff: F4(ks.map(|k| consts.r_eff[k])),
+                m_eff: F4(ks.map(|k| consts.m_eff[k])),
+                v_rel: pair_velocity(&bi, &bj, &nrm),
+            },
+            dashpot: Dashpot::of_pair(p.stabilise, p.dt, &bi, &bj),
+            i: bi,
+            j: Some(bj),
         };
-        let dashpot = Dashpot {
-            stabilise: p.stabilise,
-            s: si.max(sj),
-            dt_inv_m: F4::splat(p.dt) * inv_mi.max(inv_mj),
+        let at = Slots {
+            real: m,
+            history: ks.map(|k| k * hw),
+            i: is,
+            j: js,
         };
-        let mut h = if hw > 0 {
-            L::History::lanes(ks.map(|k| L::History::load(&nl.history[k * hw..(k + 1) * hw])))
-        } else {
-            L::History::zero()
-        };
-        let cf = law.pair_lanes(&g, &mut h, &dashpot);
-        if hw > 0 && !frozen_history {
-            for (l, &k) in ks[..m].iter().enumerate() {
-                L::History::lane(&h, l).save(&mut nl.history[k * hw..(k + 1) * hw]);
-            }
-        }
-        let total = cf.total();
-        let nxf = nrm.cross(&cf.tangential);
-        let (t_i, t_j) = (nxf.scale(li), nxf.scale(lj));
-        let (roll_i, roll_j) = (ri * cf.normal_mag, rj * cf.normal_mag);
+        let cf = contacts::evaluate(law, &chunk, &at, &mut nl.history, frozen_history, sums);
         for l in 0..m {
             let (i, j) = (is[l], js[l]);
-            let (f, t_i, t_j) = (total.lane(l), t_i.lane(l), t_j.lane(l));
-            let c = cf.damping.0[l];
-            // i: +f, +c, -t_i, +roll_i; j: -f, +c, -t_j, +roll_j.
-            let (ti, tj) = if L::TANGENTIAL {
-                ([-t_i.x, -t_i.y, -t_i.z], [-t_j.x, -t_j.y, -t_j.z])
-            } else {
-                ([0.0; 3], [0.0; 3])
-            };
-            let (rli, rlj) = if L::ROLLING {
-                (roll_i.0[l], roll_j.0[l])
-            } else {
-                (0.0, 0.0)
-            };
-            sums.add(i, &[f.x, f.y, f.z, c, ti[0], ti[1], ti[2], rli]);
-            sums.add(j, &[-f.x, -f.y, -f.z, c, tj[0], tj[1], tj[2], rlj]);
             let touching = gap.0[l] < 0.0 && i < owned;
             // Counted without a branch: with a gap cutoff, touching is a coin toss.
             stats.contacts += touching as u64;

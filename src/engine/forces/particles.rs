@@ -2,8 +2,11 @@
 //! a time), gravity, rolling friction, the particle's dashpot stability number, the
 //! integrator's second half kick, and the next step's first half into the rows.
 
-use super::pairs::{Acc, HotV, HotX};
+use super::contacts::Acc;
+use super::pairs::{HotV, HotX};
+use super::contacts::{self, Chunk, Slots};
 use super::{Block, Breakdown, Eval, Evaluation, ForceParams, ForceStats, Scratch};
+use crate::physics::contact::{lever_arm, wall_velocity, Body};
 use crate::engine::integrate::{drift, half_kick, Kick};
 use crate::engine::neighbor::{moved_far, moved_far_limit};
 use crate::engine::NeighborList;
@@ -100,13 +103,13 @@ fn sums_to_force<L: ContactLaw>(
     inv_i: f64,
     omega: Vec3,
 ) -> (Vec3, Vec3, f64) {
-    let a = &sum.0;
-    let force = Vec3::new(a[0], a[1], a[2]) + m * p.gravity;
-    let mut t = Vec3::new(a[4], a[5], a[6]);
-    if L::ROLLING && a[7] > 0.0 {
-        t -= law.rolling_torque(a[7], omega, inv_i, p.dt);
+    let force = sum.force() + m * p.gravity;
+    let mut t = sum.torque();
+    let load = sum.rolling_load();
+    if L::ROLLING && load > 0.0 {
+        t -= law.rolling_torque(load, omega, inv_i, p.dt);
     }
-    (force, t, p.dt * a[3] * inv_m)
+    (force, t, p.dt * sum.damping() * inv_m)
 }
 
 /// The per-particle pass of a step: force, torque and stability number into the store,
@@ -312,7 +315,6 @@ fn walls<L: ContactLaw>(
         hot_v,
         ..
     } = scratch;
-    let zero = F4::splat(0.0);
     for chunk in near[in_reach].chunks(LANES) {
         let m = chunk.len();
         // A short last chunk repeats its last contact in the spare lanes (results dropped).
@@ -329,60 +331,45 @@ fn walls<L: ContactLaw>(
             n[w / 2] = if w % 2 == 0 { 1.0 } else { -1.0 };
             nrm.set_lane(l, n.into());
         }
-        let lever = if p.half_overlap_lever {
-            F4::select(gap.lt(zero), r + F4::splat(0.5) * gap, r)
-        } else {
-            r
-        };
         let mut v = V3::<F4>::zeros();
         let mut omega = V3::<F4>::zeros();
         for (l, &(k, _)) in c.iter().enumerate() {
             v.set_lane(l, hot_v[k].v().into());
             omega.set_lane(l, hot_v[k].omega().into());
         }
-        let g = Geom {
-            n: nrm,
-            gap,
-            r_i: r,
-            r_j: F4::splat(f64::INFINITY),
-            r_eff: r,
-            m_eff: lanes(&store.mass),
-            v_rel: v - omega.cross(&nrm).scale(lever),
-        };
-        // The stability number of the last step from the rows: the store holds it only
-        // after the steps that write it there.
-        let dashpot = Dashpot {
-            stabilise: p.stabilise,
+        let bi = Body {
+            v,
+            omega,
+            radius: r,
+            lever: lever_arm(r, gap, p.half_overlap_lever),
+            // The stability number of the last step from the rows: the store holds it
+            // only after the steps that write it there.
             s: F4(c.map(|(k, _)| hot_v[k].w_s[3])),
-            dt_inv_m: F4::splat(p.dt) * lanes(&store.inv_mass),
+            inv_mass: lanes(&store.inv_mass),
         };
-        let slot = |k: usize, w: usize| (k * N_WALLS + w) * hw..(k * N_WALLS + w + 1) * hw;
+        let chunk = Chunk {
+            g: Geom {
+                n: nrm,
+                gap,
+                r_i: r,
+                r_j: F4::splat(f64::INFINITY),
+                r_eff: r,
+                m_eff: lanes(&store.mass),
+                v_rel: wall_velocity(&bi, &nrm),
+            },
+            dashpot: Dashpot::of_wall(p.stabilise, p.dt, &bi),
+            i: bi,
+            j: None,
+        };
+        let at = Slots {
+            real: m,
+            history: c.map(|(k, w)| (k * N_WALLS + w) * hw),
+            i: c.map(|(k, _)| k),
+            j: [0; LANES],
+        };
         let history = &mut store.wall_history.data;
-        let mut h = if hw > 0 {
-            L::History::lanes(c.map(|(k, w)| L::History::load(&history[slot(k, w)])))
-        } else {
-            L::History::zero()
-        };
-        let cf = law.wall_lanes(&g, &mut h, &dashpot);
-        if hw > 0 && !frozen_history {
-            for (l, &(k, w)) in c[..m].iter().enumerate() {
-                L::History::lane(&h, l).save(&mut history[slot(k, w)]);
-            }
-        }
-        let total = cf.total();
-        let torque = nrm.cross(&cf.tangential).scale(lever);
-        let roll = r * cf.normal_mag;
+        let cf = contacts::evaluate(law, &chunk, &at, history, frozen_history, sums);
         for (l, &(k, _)) in c[..m].iter().enumerate() {
-            let f = total.lane(l);
-            // The torque is added negated (the same IEEE result as subtracting it).
-            let t = if L::TANGENTIAL {
-                let t = torque.lane(l);
-                [-t.x, -t.y, -t.z]
-            } else {
-                [0.0; 3]
-            };
-            let roll = if L::ROLLING { roll.0[l] } else { 0.0 };
-            sums.add(k, &[f.x, f.y, f.z, cf.damping.0[l], t[0], t[1], t[2], roll]);
             if gap.0[l] < 0.0 {
                 stats.wall_contacts += 1;
             }

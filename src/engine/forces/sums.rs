@@ -13,7 +13,7 @@
 //! order, so the results are the same bits as with a sum per particle held. Ghosts' sums
 //! are never read: they all go to one sink.
 
-use super::pairs::Acc;
+use super::contacts::Acc;
 use std::ops::Range;
 
 /// Owned particles the ring holds by default when the evaluation runs in blocks

@@ -1,0 +1,108 @@
+//! One contact path for pairs and walls: the law on a chunk of LANES gathered contacts,
+//! their histories loaded and saved, and each particle's share ([`Share`], formed on the
+//! physics side) added to its sums. Pairs and walls differ only in how they are gathered
+//! (pairs.rs, particles.rs) and in what they count.
+
+use super::sums::Sums;
+use crate::physics::contact::{Body, Share};
+use crate::physics::{ContactLaw, Dashpot, Forces, Geom, History, F4, LANES, V3};
+
+/// A chunk of gathered contacts: their geometry, particle i of each, and for pairs the
+/// partner j (None: walls).
+pub(super) struct Chunk {
+    pub g: Geom<F4>,
+    pub i: Body<F4>,
+    pub j: Option<Body<F4>>,
+    pub dashpot: Dashpot<F4>,
+}
+
+/// Where a chunk's contacts are: how many of its lanes are real (a short last chunk
+/// repeats its last contact in the spare lanes, whose results are dropped), the offset of
+/// each one's history, and the particles whose sums they add to (j for pairs only).
+pub(super) struct Slots {
+    pub real: usize,
+    pub history: [usize; LANES],
+    pub i: [usize; LANES],
+    pub j: [usize; LANES],
+}
+
+/// The law on `c`: histories from and (unless `frozen`) back to `history`, each real
+/// lane's shares into `sums`, i's before j's, lane by lane (the order every particle adds
+/// its contacts in). Returns the law's forces, for the caller's counts and breakdown.
+#[inline(always)]
+pub(super) fn evaluate<L: ContactLaw>(
+    law: &L,
+    c: &Chunk,
+    at: &Slots,
+    history: &mut [f64],
+    frozen: bool,
+    sums: &mut Sums,
+) -> Forces<F4> {
+    let hw = L::History::WIDTH;
+    let mut h = if hw > 0 {
+        L::History::lanes(at.history.map(|o| L::History::load(&history[o..o + hw])))
+    } else {
+        L::History::zero()
+    };
+    let cf = match &c.j {
+        Some(_) => law.pair_lanes(&c.g, &mut h, &c.dashpot),
+        None => law.wall_lanes(&c.g, &mut h, &c.dashpot),
+    };
+    if hw > 0 && !frozen {
+        for (l, &o) in at.history[..at.real].iter().enumerate() {
+            L::History::lane(&h, l).save(&mut history[o..o + hw]);
+        }
+    }
+    let share_i = cf.share_i(&c.g.n, &c.i);
+    let share_j = c.j.as_ref().map(|j| cf.share_j(&c.g.n, j));
+    for l in 0..at.real {
+        sums.add(at.i[l], &line::<L>(&share_i, l));
+        if let Some(s) = &share_j {
+            sums.add(at.j[l], &line::<L>(s, l));
+        }
+    }
+    cf
+}
+
+/// Lane `l` of a share as the sums add it: force, dashpot coefficient, torque, rolling
+/// load. A law without a tangential part or rolling friction adds zeros there (not the
+/// -0.0 a negated zero torque would be).
+#[inline(always)]
+fn line<L: ContactLaw>(s: &Share<F4>, l: usize) -> [f64; 8] {
+    let f = s.force.lane(l);
+    let t = if L::TANGENTIAL {
+        s.torque.lane(l)
+    } else {
+        V3::zeros()
+    };
+    let roll = if L::ROLLING { s.rolling_load.0[l] } else { 0.0 };
+    [f.x, f.y, f.z, s.damping.0[l], t.x, t.y, t.z, roll]
+}
+
+/// What the pairs and walls add to a particle, in one cache line: force, dashpot coefficient,
+/// torque, rolling load. Subtractions are kept as additions of the negated value (the
+/// same IEEE result), so that a pair's share is one vector addition per particle
+/// ([`super::sums::Sums::add`]).
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(64))]
+pub(super) struct Acc(pub(super) [f64; 8]);
+
+impl Acc {
+    /// Force, dashpot coefficient, torque and rolling load of a particle's sums.
+    #[inline(always)]
+    pub(super) fn force(&self) -> crate::physics::Vec3 {
+        crate::physics::Vec3::new(self.0[0], self.0[1], self.0[2])
+    }
+    #[inline(always)]
+    pub(super) fn damping(&self) -> f64 {
+        self.0[3]
+    }
+    #[inline(always)]
+    pub(super) fn torque(&self) -> crate::physics::Vec3 {
+        crate::physics::Vec3::new(self.0[4], self.0[5], self.0[6])
+    }
+    #[inline(always)]
+    pub(super) fn rolling_load(&self) -> f64 {
+        self.0[7]
+    }
+}

@@ -1,0 +1,110 @@
+//! What a contact does to its particles beside the law's forces: where its contact point
+//! lies (the lever arm), how fast that point slides (the velocity the law reads), the
+//! stability number its dashpot is scaled by, and the share of force, dashpot
+//! coefficient, torque (Eq 10) and rolling load (Eq 9) each of its particles gets. The
+//! force loop gathers particles into [`Body`] lanes and adds [`Share`]s; the decisions
+//! are here, once for pairs and walls.
+
+use super::{Dashpot, Forces, Real, V3};
+
+/// A particle as a contact sees it (one contact, or one per lane).
+#[derive(Debug, Clone, Copy)]
+pub struct Body<F> {
+    pub v: V3<F>,
+    pub omega: V3<F>,
+    pub radius: F,
+    /// Distance from the centre to the contact point ([`lever_arm`]).
+    pub lever: F,
+    /// The stability number dt·Σc/m of the last step.
+    pub s: F,
+    pub inv_mass: F,
+}
+
+/// The lever arm of the contact point at surface gap `gap`: the radius (the paper), or
+/// R - δ/2 while overlapping (LIGGGHTS 3.8, `half_overlap`).
+#[inline(always)]
+pub fn lever_arm<F: Real>(radius: F, gap: F, half_overlap: bool) -> F {
+    if half_overlap {
+        F::select(
+            gap.lt(F::splat(0.0)),
+            radius + F::splat(0.5) * gap,
+            radius,
+        )
+    } else {
+        radius
+    }
+}
+
+/// Velocity of i's contact point relative to j's, normal `n` from j to i:
+/// (v_i - v_j) - (l_i ω_i + l_j ω_j) × n.
+#[inline(always)]
+pub fn pair_velocity<F: Real>(i: &Body<F>, j: &Body<F>, n: &V3<F>) -> V3<F> {
+    let spin = i.omega.scale(i.lever) + j.omega.scale(j.lever);
+    (i.v - j.v) - spin.cross(n)
+}
+
+/// Velocity of i's contact point relative to a flat wall at rest, normal `n` from the
+/// wall to i: v_i - (ω_i × n) l_i (in this order of operations, which rounds otherwise
+/// than the pair's form with a partner at rest).
+#[inline(always)]
+pub fn wall_velocity<F: Real>(i: &Body<F>, n: &V3<F>) -> V3<F> {
+    i.v - i.omega.cross(n).scale(i.lever)
+}
+
+impl<F: Real> Dashpot<F> {
+    /// The dashpot of a pair: the larger stability number and the lighter particle.
+    #[inline(always)]
+    pub fn of_pair(stabilise: bool, dt: f64, i: &Body<F>, j: &Body<F>) -> Dashpot<F> {
+        Dashpot {
+            stabilise,
+            s: i.s.max(j.s),
+            dt_inv_m: F::splat(dt) * i.inv_mass.max(j.inv_mass),
+        }
+    }
+    /// The dashpot of a particle against a wall (which does not move).
+    #[inline(always)]
+    pub fn of_wall(stabilise: bool, dt: f64, i: &Body<F>) -> Dashpot<F> {
+        Dashpot {
+            stabilise,
+            s: i.s,
+            dt_inv_m: F::splat(dt) * i.inv_mass,
+        }
+    }
+}
+
+/// What a contact adds to one of its particles' sums. Subtractions are kept as additions
+/// of the negated value (the same IEEE result), so that a share is added as it is.
+#[derive(Debug, Clone, Copy)]
+pub struct Share<F> {
+    pub force: V3<F>,
+    /// The dashpot coefficient c, for the stability number dt·Σc/m.
+    pub damping: F,
+    /// The torque of the tangential force, -l n × F_t (Eq 10).
+    pub torque: V3<F>,
+    /// R |F_n|, the load of rolling friction (Eq 9).
+    pub rolling_load: F,
+}
+
+impl<F: Real> Forces<F> {
+    /// The share of particle i of a contact of normal `n` (from j or the wall to i).
+    #[inline(always)]
+    pub fn share_i(&self, n: &V3<F>, i: &Body<F>) -> Share<F> {
+        Share {
+            force: self.total(),
+            damping: self.damping,
+            torque: -n.cross(&self.tangential).scale(i.lever),
+            rolling_load: i.radius * self.normal_mag,
+        }
+    }
+    /// The share of particle j: the opposite force, its own lever arm and radius (the
+    /// torque has i's sign: both the force and the normal are reversed).
+    #[inline(always)]
+    pub fn share_j(&self, n: &V3<F>, j: &Body<F>) -> Share<F> {
+        Share {
+            force: -self.total(),
+            damping: self.damping,
+            torque: -n.cross(&self.tangential).scale(j.lever),
+            rolling_load: j.radius * self.normal_mag,
+        }
+    }
+}
