@@ -56,7 +56,7 @@ fn main() {
                         _ => granpack::error::print_line(&format!("granpack: error: {line}")),
                     }
                 }
-                if granpack::io::space::hdf5_unusable() {
+                if granpack::files::space::hdf5_unusable() {
                     // HDF5 holds a file it cannot close; MPI_Finalize would crash in it.
                     use std::io::Write;
                     let _ = std::io::stdout().flush();

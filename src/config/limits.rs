@@ -226,7 +226,7 @@ fn run_settings(s: &Scene) -> Result<()> {
             format!(
                 "{} s is less than a checkpoint of this scene (about {}) can be trusted to take: the first checkpoint would time out after every step before it (allowed: 0 for no limit, or at least {floor:.3} s)",
                 crate::error::num(r.checkpoint_timeout),
-                crate::io::space::human(checkpoint_bytes(s))
+                crate::files::space::human(checkpoint_bytes(s))
             ),
         ));
     }
@@ -257,7 +257,7 @@ fn run_settings(s: &Scene) -> Result<()> {
 /// settled bed's contacts).
 pub fn checkpoint_bytes(s: &Scene) -> u64 {
     let n = s.count as u64;
-    crate::io::checkpoint::estimated_bytes(n, 3 * n, s.history_width(), s.config_text.len())
+    crate::state::snapshot::checkpoint_file_bytes(n, 3 * n, s.history_width(), s.config_text.len())
 }
 
 /// The shortest `run.checkpoint_timeout` the scene allows (0, no limit, aside).

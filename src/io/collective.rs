@@ -10,16 +10,15 @@
 //! HDF5's collective calls. On a failure every rank abandons the file together, without
 //! closing it (see [`abandon`]); the caller's rank 0 removes it.
 
-use super::space;
 use crate::error::{Error, Result};
+use crate::files::space;
 use crate::parallel::Comm;
 use hdf5::plist::file_access::MetadataWriteStrategy;
 use mpi::traits::AsRaw;
 use std::path::Path;
 
-/// HDF5's own structures (measured: about 10 kB for the checkpoint layout), with room to
-/// spare.
-pub const METADATA_BYTES: u64 = 16 << 10;
+/// HDF5's own structures in a file (`state::snapshot::FILE_METADATA_BYTES`).
+pub const METADATA_BYTES: u64 = crate::state::snapshot::FILE_METADATA_BYTES;
 
 /// Create, fill, flush and close the file at `tmp` with every rank in step: `create`
 /// makes the attributes and empty datasets (the same calls on every rank), `rows` writes

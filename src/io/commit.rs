@@ -15,9 +15,9 @@
 //! back); without one, the replacement never began, and the earlier files are kept. Then
 //! the temporary files of dead jobs (a checkpoint cut short, a link being moved) go.
 
-use super::space::remove_if_present;
 use super::temp_path;
 use crate::error::{Error, Result};
+use crate::files::space::remove_if_present;
 use std::path::{Path, PathBuf};
 
 /// The journal of a replacement in progress (hidden; not a granpack output).
@@ -189,7 +189,7 @@ pub fn commit(dir: &Path, changes: &[Change]) -> Result<()> {
 
 /// Whether `a` and `b` are the same file (hard links of one inode).
 fn same_file(a: &Path, b: &Path) -> bool {
-    let id = |p: &Path| super::space::entry_id(p).map(|(id, _)| id);
+    let id = |p: &Path| crate::files::space::entry_id(p).map(|(id, _)| id);
     id(a).is_some_and(|x| id(b) == Some(x))
 }
 
@@ -373,7 +373,7 @@ mod tests {
     use super::*;
 
     fn folder(name: &str) -> PathBuf {
-        crate::io::test_folder(&format!("commit-{name}"))
+        crate::files::test_folder(&format!("commit-{name}"))
     }
 
     #[test]

@@ -214,7 +214,7 @@ impl FolderLock {
             // lock (it ends by removing it): then this lock is on a file nobody sees.
             let same = file
                 .metadata()
-                .is_ok_and(|m| super::space::file_id(&path) == Some((m.dev(), m.ino())));
+                .is_ok_and(|m| crate::files::space::file_id(&path) == Some((m.dev(), m.ino())));
             if !same {
                 continue;
             }
@@ -268,7 +268,7 @@ mod tests {
 
     #[test]
     fn a_held_lock_names_its_holder_and_a_dead_one_is_taken_over() {
-        let dir = crate::io::test_folder("lock");
+        let dir = crate::files::test_folder("lock");
         let first = FolderLock::acquire(&dir, "run").unwrap();
         assert_eq!(first.dead_holder, None);
         // flock locks are per open file: a second open in this process is refused too.
@@ -301,7 +301,7 @@ mod tests {
 
     #[test]
     fn a_link_or_folder_in_the_lock_files_place_is_refused_and_left_alone() {
-        let dir = crate::io::test_folder("lock-link");
+        let dir = crate::files::test_folder("lock-link");
         let target = dir.join("precious.txt");
         std::fs::write(&target, "mine").unwrap();
         std::os::unix::fs::symlink(&target, dir.join(LOCK_FILE)).unwrap();
@@ -317,7 +317,7 @@ mod tests {
 
     #[test]
     fn a_dead_looking_holder_on_another_host_is_not_taken_over() {
-        let dir = crate::io::test_folder("lock-far");
+        let dir = crate::files::test_folder("lock-far");
         std::fs::write(
             dir.join(LOCK_FILE),
             "pid=7 host=another-node started=1 command=run\n",

@@ -9,17 +9,16 @@ pub mod checkpoint;
 pub mod collective;
 pub mod commit;
 pub mod hdf5_out;
-pub mod input;
 pub mod lock;
 pub mod particles;
 pub mod series;
 pub mod side;
-pub mod space;
 pub mod stats;
 pub mod trace;
 pub mod xdmf;
 
 use crate::error::{Error, Result};
+use crate::files::space;
 use lock::FolderLock;
 use std::path::{Path, PathBuf};
 
@@ -171,16 +170,6 @@ fn not_folders(dir: &Path) -> Result<()> {
         }
     }
     Ok(())
-}
-
-/// A fresh, empty folder for a unit test of this module's files (`name` tells the
-/// tests apart, the process id the test runs).
-#[cfg(test)]
-pub(crate) fn test_folder(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("granpack-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 /// Write `text` to stdout in one call and flush it: a stdout that cannot take it (a full

@@ -32,7 +32,7 @@ fn vec3s(flat: &[f64]) -> Vec<Vec3> {
 
 /// Read `path`: HDF5 by its signature, text otherwise. Particles come out in id order.
 pub fn read(path: &Path) -> Result<ReadBed> {
-    use super::input;
+    use crate::files::input;
     input::regular_file(path, "particle file", None)?;
     let mut signature = [0u8; 8];
     let is_hdf5 = std::fs::File::open(path)

@@ -286,7 +286,7 @@ mod tests {
     use super::*;
 
     fn folder(name: &str) -> PathBuf {
-        crate::io::test_folder(&format!("side-{name}"))
+        crate::files::test_folder(&format!("side-{name}"))
     }
 
     const SERIES_TEXT: &str = "step,time_s\n1000,1e-4\n2000,2e-4\n3000,3e-4\n4000,4e";

@@ -25,11 +25,7 @@ pub struct Body<F> {
 #[inline(always)]
 pub fn lever_arm<F: Real>(radius: F, gap: F, half_overlap: bool) -> F {
     if half_overlap {
-        F::select(
-            gap.lt(F::splat(0.0)),
-            radius + F::splat(0.5) * gap,
-            radius,
-        )
+        F::select(gap.lt(F::splat(0.0)), radius + F::splat(0.5) * gap, radius)
     } else {
         radius
     }

@@ -213,7 +213,7 @@ pub fn restart(
         replaces: overwrite && usage == FolderUse::Fresh
             || folder.mode == crate::state::SideOutputs::Replacing,
         run_id,
-        input: io::space::file_id(path),
+        input: crate::files::space::file_id(path),
     };
     settle(comm, sim, job, folder, t0)
 }
@@ -228,7 +228,7 @@ struct Job<'a> {
     /// The run's id (kept by its restarts).
     run_id: u64,
     /// A restart's input file (device, inode), never replaced or removed.
-    input: Option<io::space::FileId>,
+    input: Option<crate::files::space::FileId>,
 }
 
 /// Steps between wall-clock checks for `run.checkpoint_interval`.

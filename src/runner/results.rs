@@ -5,10 +5,11 @@
 
 use crate::engine::Simulation;
 use crate::error::{Error, Result};
+use crate::files::space;
 use crate::io::commit::{self, Change};
 use crate::io::lock::FolderLock;
 use crate::io::side::SidePlan;
-use crate::io::{self, checkpoint, space, FolderUse};
+use crate::io::{self, checkpoint, FolderUse};
 use crate::parallel::Comm;
 use crate::physics::Vec3;
 use crate::state::SideOutputs;

@@ -3,6 +3,26 @@
 
 use super::store::Store;
 
+/// HDF5's own structures in a file (measured: about 10 kB for the checkpoint layout), with
+/// room to spare.
+pub const FILE_METADATA_BYTES: u64 = 16 << 10;
+
+/// Size of a checkpoint of `particles` particles and `pairs` pair histories of a law
+/// with `history_width` values per contact, whose config text is `config_len` bytes long:
+/// the checkpointed columns of the store, each pair's ids and history, the config twice.
+pub fn checkpoint_file_bytes(
+    particles: u64,
+    pairs: u64,
+    history_width: usize,
+    config_len: usize,
+) -> u64 {
+    let row = Store::new(history_width).row_width(|c| c.checkpoint);
+    particles * 8 * row as u64
+        + pairs * 8 * (2 + history_width) as u64
+        + 2 * config_len as u64
+        + FILE_METADATA_BYTES
+}
+
 /// Static-equilibrium detector: at most `moving_fraction` of the particles faster than
 /// `max_speed`, for `hold_steps` consecutive steps, after `min_time`. A fraction rather
 /// than all particles, because a few surface spheres roll on for a long time under a
@@ -97,7 +117,7 @@ pub struct Header {
     /// written before it was kept.
     pub physics: String,
     /// The run that wrote it (0: a file written before runs had ids), and how it writes
-    /// its side outputs (`crate::io::side`): set by the runner, not by the simulation.
+    /// its side outputs (`io::side`): set by the runner, not by the simulation.
     pub run_id: u64,
     pub side_outputs: SideOutputs,
 }

@@ -3,8 +3,8 @@
 
 use super::contacts::{self, Chunk, Slots};
 use super::{Breakdown, Evaluation, ForceStats, Scratch};
-use crate::physics::contact::{lever_arm, pair_velocity, Body};
 use crate::engine::NeighborList;
+use crate::physics::contact::{lever_arm, pair_velocity, Body};
 use crate::physics::{ContactLaw, Dashpot, Geom, History, Real, Vec3, F4, LANES, V3};
 use crate::state::Store;
 use std::ops::Range;

@@ -3,13 +3,13 @@
 //! integrator's second half kick, and the next step's first half into the rows.
 
 use super::contacts::Acc;
-use super::pairs::{HotV, HotX};
 use super::contacts::{self, Chunk, Slots};
+use super::pairs::{HotV, HotX};
 use super::{Block, Breakdown, Eval, Evaluation, ForceParams, ForceStats, Scratch};
-use crate::physics::contact::{lever_arm, wall_velocity, Body};
 use crate::engine::integrate::{drift, half_kick, Kick};
 use crate::engine::neighbor::{moved_far, moved_far_limit};
 use crate::engine::NeighborList;
+use crate::physics::contact::{lever_arm, wall_velocity, Body};
 use crate::physics::{ContactLaw, Dashpot, Geom, History, Real, Vec3, F4, LANES, V3};
 use crate::state::{Store, N_WALLS};
 use std::ops::Range;

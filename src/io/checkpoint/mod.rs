@@ -19,7 +19,7 @@ mod read;
 mod write;
 
 pub use read::{read, validate};
-pub use write::{estimated_bytes, write};
+pub use write::write;
 
 use std::path::{Path, PathBuf};
 

@@ -131,7 +131,7 @@ const NON_NEGATIVE: [&str; 1] = ["damp_rate"];
 /// Read a checkpoint and check everything it says about itself (every rank reads the
 /// whole file). Bad files are input errors naming the dataset.
 pub fn read(path: &Path) -> Result<Snapshot> {
-    crate::io::input::regular_file(path, "checkpoint", None)?;
+    crate::files::input::regular_file(path, "checkpoint", None)?;
     let file = hdf5::File::open(path).map_err(|e| {
         // HDF5's own reason tells a truncated file from a locked or unreadable one.
         let reason = e.to_string();

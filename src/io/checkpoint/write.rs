@@ -7,8 +7,9 @@
 
 use super::{fault, name, particle_set, FORMAT_VERSION, LATEST};
 use crate::error::{Error, Result};
-use crate::io::collective::{self, METADATA_BYTES};
-use crate::io::{space, temp_path};
+use crate::files::space;
+use crate::io::collective;
+use crate::io::temp_path;
 use crate::parallel::Comm;
 use crate::state::{ColumnInfo, Kind, SideOutputs, SnapshotView, Store, COLUMNS};
 use hdf5::types::VarLenUnicode;
@@ -23,20 +24,6 @@ fn written(store: &Store) -> impl Iterator<Item = &'static ColumnInfo> + '_ {
     COLUMNS
         .iter()
         .filter(move |c| c.checkpoint && (c.get)(store).width() > 0)
-}
-
-/// Size of a checkpoint of `particles` particles and `pairs` pair histories of a law
-/// with `history_width` values per contact, whose config text is `config_len` bytes long.
-pub fn estimated_bytes(particles: u64, pairs: u64, history_width: usize, config_len: usize) -> u64 {
-    particles * 8 * row_width(&Store::new(history_width)) as u64
-        + pairs * 8 * (2 + history_width) as u64
-        + 2 * config_len as u64
-        + METADATA_BYTES
-}
-
-/// f64 values per particle row of a checkpoint of `store`.
-fn row_width(store: &Store) -> usize {
-    store.row_width(|c| c.checkpoint)
 }
 
 /// What this rank writes, and where its rows start.
@@ -66,7 +53,7 @@ impl Layout {
             total,
             poffset: pcounts[..r].iter().sum::<u64>() as usize,
             ptotal,
-            bytes: estimated_bytes(
+            bytes: crate::state::snapshot::checkpoint_file_bytes(
                 total as u64,
                 ptotal as u64,
                 snap.pairs.width,

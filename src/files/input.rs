@@ -4,7 +4,7 @@
 //! symlink loop is named as one rather than as a missing file.
 
 use crate::error::{Error, Result};
-use crate::io::space::human;
+use crate::files::space::human;
 use std::io::Read;
 use std::path::Path;
 
@@ -89,7 +89,7 @@ mod tests {
 
     #[test]
     fn devices_folders_loops_and_large_files_are_refused() {
-        let dir = crate::io::test_folder("input");
+        let dir = crate::files::test_folder("input");
         let err = |p: &Path, max: u64| read_bytes(p, "config file", max).unwrap_err().to_string();
         assert!(err(Path::new("/dev/zero"), 1 << 20).contains("not a regular file"));
         assert!(err(&dir, 1 << 20).contains("a folder, not a file"));
