@@ -572,7 +572,7 @@ fn explicit_energies(s: &str, rows: &[[f64; 10]], material: &Material) -> Result
     for (i, r) in rows.iter().enumerate() {
         let radius = 0.5 * r[0];
         let m = material.mass(radius);
-        let inertia = 0.4 * m * radius * radius;
+        let inertia = crate::physics::material::sphere_inertia(m, radius);
         let (v, w) = (length(r[4], r[5], r[6]), length(r[7], r[8], r[9]));
         let ke = 0.5 * m * v * v + 0.5 * inertia * w * w;
         total += ke;

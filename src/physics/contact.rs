@@ -82,25 +82,23 @@ pub struct Share<F> {
 }
 
 impl<F: Real> Forces<F> {
-    /// The share of particle i of a contact of normal `n` (from j or the wall to i).
+    /// The shares of particle i and of its partner j (None: a wall) of a contact of
+    /// normal `n` (from j or the wall to i). j gets the opposite force and its own lever
+    /// arm and radius; its torque has i's sign (both the force and the normal reverse).
     #[inline(always)]
-    pub fn share_i(&self, n: &V3<F>, i: &Body<F>) -> Share<F> {
-        Share {
-            force: self.total(),
+    pub fn shares(
+        &self,
+        n: &V3<F>,
+        i: &Body<F>,
+        j: Option<&Body<F>>,
+    ) -> (Share<F>, Option<Share<F>>) {
+        let (total, nxf) = (self.total(), n.cross(&self.tangential));
+        let share = |force: V3<F>, b: &Body<F>| Share {
+            force,
             damping: self.damping,
-            torque: -n.cross(&self.tangential).scale(i.lever),
-            rolling_load: i.radius * self.normal_mag,
-        }
-    }
-    /// The share of particle j: the opposite force, its own lever arm and radius (the
-    /// torque has i's sign: both the force and the normal are reversed).
-    #[inline(always)]
-    pub fn share_j(&self, n: &V3<F>, j: &Body<F>) -> Share<F> {
-        Share {
-            force: -self.total(),
-            damping: self.damping,
-            torque: -n.cross(&self.tangential).scale(j.lever),
-            rolling_load: j.radius * self.normal_mag,
-        }
+            torque: -nxf.scale(b.lever),
+            rolling_load: b.radius * self.normal_mag,
+        };
+        (share(total, i), j.map(|j| share(-total, j)))
     }
 }

@@ -72,6 +72,7 @@ impl Material {
         }
     }
 
+    /// Mass of a sphere of `radius`.
     pub fn mass(&self, radius: f64) -> f64 {
         4.0 / 3.0 * PI * radius.powi(3) * self.density
     }
@@ -80,4 +81,16 @@ impl Material {
     pub fn rayleigh_time(&self, radius: f64) -> f64 {
         PI * radius * (self.density / self.shear).sqrt() / (0.1631 * self.poisson + 0.8766)
     }
+}
+
+/// Moment of inertia 0.4 m r² of a solid sphere of mass `m` and radius `r`.
+#[inline]
+pub fn sphere_inertia(m: f64, r: f64) -> f64 {
+    0.4 * m * r * r
+}
+
+/// Kinetic energy of a solid sphere: ½ m |v|² + ½ I |ω|², from |v|² and |ω|².
+#[inline]
+pub fn sphere_kinetic_energy(m: f64, r: f64, v2: f64, w2: f64) -> f64 {
+    0.5 * m * v2 + 0.5 * sphere_inertia(m, r) * w2
 }

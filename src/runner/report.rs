@@ -3,12 +3,14 @@
 
 use super::results;
 use crate::analysis::{self, AnalysisParams, BedInput, ExactSum};
+use crate::engine::forces::Breakdown;
 use crate::engine::timers::Timers;
 use crate::engine::Simulation;
 use crate::error::{Error, Result};
 use crate::files::space;
 use crate::io::{self, hdf5_out, stats};
 use crate::parallel::{bed, Comm, TrafficStats};
+use crate::physics::material::sphere_kinetic_energy;
 use std::path::Path;
 use std::time::Instant;
 
@@ -60,19 +62,20 @@ pub(super) fn finish(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
     comm.agree(local)
 }
 
+/// The end of a run as measure → pack → write. Collective, every step in the same order
+/// on every rank.
 fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Result<()> {
-    let scene = sim.scene.clone();
-    let out = info.out;
     let n_total = comm.sum_u64(sim.store.n_owned as u64);
-    let eq = sim.equilibrium;
     let breakdown = sim.final_breakdown(comm);
-    let contacts = comm.sum_u64(sim.totals.last.contacts);
-    let wall_contacts = comm.sum_u64(sim.totals.last.wall_contacts);
-    let timers = Timers::from_phases(sim.timers.phases().map(|(_, t)| comm.max(t)));
-    let communication = communication_report(comm, &sim.traffic);
-    let n = sim.store.n_owned;
-    let st = &sim.store;
-    let bed = results::OwnedBed {
+    let report = measure(comm, sim, info, &breakdown, n_total)?;
+    let rows = pack(comm, &owned_bed(sim, &breakdown), &breakdown);
+    write(comm, sim, info, &report, &rows)
+}
+
+/// The owned particles' state and force split, as the end of a run reads them.
+fn owned_bed<'a>(sim: &'a Simulation, breakdown: &'a Breakdown) -> results::OwnedBed<'a> {
+    let (st, n) = (&sim.store, sim.store.n_owned);
+    results::OwnedBed {
         id: &st.id[..n],
         radius: &st.radius[..n],
         x: &st.x[..n],
@@ -80,11 +83,26 @@ fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
         omega: &st.omega[..n],
         vdw: &breakdown.vdw[..n],
         contact: &breakdown.contact[..n],
-    };
-    comm.agree(results::check_finite(&bed, sim.step))?;
+    }
+}
 
-    // Every measure from this rank's particles (and ghosts), reduced exactly: the same
-    // bits on any rank count, and no rank holds the whole bed.
+/// Every measure of the settled bed and of the run, as stats.json holds them: from this
+/// rank's particles (and ghosts), reduced exactly (the same bits on any rank count, and no
+/// rank holds the whole bed).
+fn measure(
+    comm: &Comm,
+    sim: &Simulation,
+    info: &RunInfo,
+    breakdown: &Breakdown,
+    n_total: u64,
+) -> Result<stats::RunStats> {
+    let scene = &sim.scene;
+    let contacts = comm.sum_u64(sim.totals.last.contacts);
+    let wall_contacts = comm.sum_u64(sim.totals.last.wall_contacts);
+    let timers = Timers::from_phases(sim.timers.phases().map(|(_, t)| comm.max(t)));
+    let communication = communication_report(comm, &sim.traffic);
+    let bed = owned_bed(sim, breakdown);
+    comm.agree(results::check_finite(&bed, sim.step))?;
     let t_analysis = Instant::now();
     let params = AnalysisParams::from_config(&scene.config.analysis);
     let r_max = comm.max(bed.radius.iter().copied().fold(0.0, f64::max));
@@ -93,9 +111,12 @@ fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
     let reach = 1.01 * analysis::ghost_reach(&params, r_max);
     let (ghost_x, ghost_r) = bed::analysis_ghosts(comm, scene.slab_axis, bed.x, bed.radius, reach);
     let unit = params.unit_force;
-    let normals: Vec<f64> = breakdown.pair_normal.iter().map(|(_, f)| *f).collect();
     let normal_per_contact = analysis::histogram_among(
-        &normals.iter().map(|f| f / unit).collect::<Vec<f64>>(),
+        &breakdown
+            .pair_normal
+            .iter()
+            .map(|(_, f)| *f / unit)
+            .collect::<Vec<f64>>(),
         params.force_bins,
         comm,
     );
@@ -115,10 +136,14 @@ fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
     );
     drop((ghost_x, ghost_r));
     let mut ke = ExactSum::new();
-    for k in 0..n {
-        let m = scene.material.mass(bed.radius[k]);
-        let inertia = 0.4 * m * bed.radius[k] * bed.radius[k];
-        ke.add(0.5 * m * bed.v[k].norm_squared() + 0.5 * inertia * bed.omega[k].norm_squared());
+    for k in 0..bed.id.len() {
+        let (r, m) = (bed.radius[k], scene.material.mass(bed.radius[k]));
+        ke.add(sphere_kinetic_energy(
+            m,
+            r,
+            bed.v[k].norm_squared(),
+            bed.omega[k].norm_squared(),
+        ));
     }
     let ke = analysis::exact_value(comm, &ke);
     let diameters = size_report(comm, &scene.config.particles.distribution, bed.radius);
@@ -126,7 +151,8 @@ fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
         setup: comm.max(info.setup),
         analysis: comm.max(t_analysis.elapsed().as_secs_f64()),
     };
-    let report = stats::RunStats {
+    let eq = sim.equilibrium;
+    Ok(stats::RunStats {
         granpack_version: env!("CARGO_PKG_VERSION").into(),
         config: info.config.into(),
         run_id: crate::io::side::run_id_text(info.run_id),
@@ -174,9 +200,17 @@ fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
         time_breakdown_s: timers,
         communication,
         stage_times_s,
-    };
+    })
+}
 
-    // final.h5: the rows move to the rank that writes their block of ids.
+/// final.h5's rows, moved to the rank that writes their block of ids: per particle, its
+/// radius and state and force split; per touching pair, its normal force.
+struct FinalRows {
+    particles: bed::KeyBlock,
+    pairs: bed::KeyBlock,
+}
+
+fn pack(comm: &Comm, bed: &results::OwnedBed, breakdown: &Breakdown) -> FinalRows {
     let max_id = comm.max(bed.id.iter().copied().max().unwrap_or(0) as f64) as u64;
     let particles = bed::by_id_blocks(
         comm,
@@ -203,21 +237,34 @@ fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
         comm,
         &pair_keys,
         1,
-        |k, row| row[0] = normals[k],
+        |k, row| row[0] = breakdown.pair_normal[k].1,
         |k| k >> 32,
         max_id,
     );
+    FinalRows { particles, pairs }
+}
+
+/// final.h5 and stats.json into the results folder, together or not at all, after a
+/// check that they fit; the summary on rank 0.
+fn write(
+    comm: &Comm,
+    sim: &Simulation,
+    info: &RunInfo,
+    report: &stats::RunStats,
+    rows: &FinalRows,
+) -> Result<()> {
+    let (scene, out) = (&sim.scene, info.out);
     let final_bed = hdf5_out::FinalBed {
-        particles: &particles,
-        contacts: &pairs,
+        particles: &rows.particles,
+        contacts: &rows.pairs,
         config_text: &scene.config_text,
         box_size: scene.box_size.into(),
         step: sim.step,
         time: sim.time,
     };
     let bytes = hdf5_out::estimated_bytes(
-        particles.total as u64,
-        pairs.total as u64,
+        rows.particles.total as u64,
+        rows.pairs.total as u64,
         scene.config_text.len(),
     );
     let skip_check = io::checkpoint::fault("no-space-check").is_some();
@@ -241,13 +288,20 @@ fn measure_and_write(comm: &Comm, sim: &mut Simulation, info: &RunInfo) -> Resul
                 io::checkpoint::FAULT_ENV
             )));
         }
-        stats::check_finite(&report)?;
-        stats::write(tmp, &report)
+        stats::check_finite(report)?;
+        stats::write(tmp, report)
     };
     let side = info.side.clone();
-    results::write_results(comm, out, particles.total, side, write_final, write_stats)?;
+    results::write_results(
+        comm,
+        out,
+        rows.particles.total,
+        side,
+        write_final,
+        write_stats,
+    )?;
     if comm.is_root() {
-        print_summary(&report, out);
+        print_summary(report, out);
     }
     Ok(())
 }

@@ -12,6 +12,7 @@
 //! lists its own datasets, `io::hdf5_out`).
 
 use super::column::{Column, Flat};
+use crate::physics::material::{sphere_inertia, sphere_kinetic_energy};
 use crate::physics::Vec3;
 
 /// Number of planar walls (x-, x+, y-, y+, z-, z+).
@@ -139,7 +140,7 @@ impl Store {
         for k in lo..self.len() {
             let (m, r) = (self.mass[k], self.radius[k]);
             self.inv_mass[k] = 1.0 / m;
-            self.inv_inertia[k] = 1.0 / (0.4 * m * r * r);
+            self.inv_inertia[k] = 1.0 / sphere_inertia(m, r);
         }
     }
 
@@ -244,9 +245,12 @@ impl Store {
     pub fn kinetic_energy(&self) -> f64 {
         (0..self.n_owned)
             .map(|k| {
-                let inertia = 0.4 * self.mass[k] * self.radius[k] * self.radius[k];
-                0.5 * self.mass[k] * self.v[k].norm_squared()
-                    + 0.5 * inertia * self.omega[k].norm_squared()
+                sphere_kinetic_energy(
+                    self.mass[k],
+                    self.radius[k],
+                    self.v[k].norm_squared(),
+                    self.omega[k].norm_squared(),
+                )
             })
             .sum()
     }

@@ -28,16 +28,18 @@ pub(super) struct Slots {
 
 /// The law on `c`: histories from and (unless `frozen`) back to `history`, each real
 /// lane's shares into `sums`, i's before j's, lane by lane (the order every particle adds
-/// its contacts in). Returns the law's forces, for the caller's counts and breakdown.
+/// its contacts in), then `after(lane, forces)` for the caller's counts and breakdown (a
+/// callback rather than a returned value: the forces of four lanes are 60 numbers, which
+/// a return copied every chunk).
 #[inline(always)]
 pub(super) fn evaluate<L: ContactLaw>(
     law: &L,
     c: &Chunk,
     at: &Slots,
-    history: &mut [f64],
-    frozen: bool,
+    (history, frozen): (&mut [f64], bool),
     sums: &mut Sums,
-) -> Forces<F4> {
+    mut after: impl FnMut(usize, &Forces<F4>),
+) {
     let hw = L::History::WIDTH;
     let mut h = if hw > 0 {
         L::History::lanes(at.history.map(|o| L::History::load(&history[o..o + hw])))
@@ -53,15 +55,14 @@ pub(super) fn evaluate<L: ContactLaw>(
             L::History::lane(&h, l).save(&mut history[o..o + hw]);
         }
     }
-    let share_i = cf.share_i(&c.g.n, &c.i);
-    let share_j = c.j.as_ref().map(|j| cf.share_j(&c.g.n, j));
+    let (share_i, share_j) = cf.shares(&c.g.n, &c.i, c.j.as_ref());
     for l in 0..at.real {
         sums.add(at.i[l], &line::<L>(&share_i, l));
         if let Some(s) = &share_j {
             sums.add(at.j[l], &line::<L>(s, l));
         }
+        after(l, &cf);
     }
-    cf
 }
 
 /// Lane `l` of a share as the sums add it: force, dashpot coefficient, torque, rolling

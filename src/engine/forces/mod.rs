@@ -225,6 +225,22 @@ pub struct Evaluation<'a> {
     pub timers: &'a mut Timers,
 }
 
+/// What the passes of an evaluation add to: its counts and extremes, and the per-particle
+/// split of a frozen evaluation. (The passes take the store, the list and the scratch as
+/// separate parameters, not in a struct of references: as parameters the optimiser knows
+/// they do not alias one another, and keeps their fields in registers across the stores
+/// of the hot loops; through a struct it reloaded them, 12% of a Hertz-history step.)
+struct Tally<'a> {
+    stats: &'a mut ForceStats,
+    breakdown: Option<&'a mut Breakdown>,
+}
+
+/// A block's per-particle pass: the counts it adds to and the block.
+struct Pass<'a> {
+    stats: &'a mut ForceStats,
+    block: &'a Block,
+}
+
 /// Evaluate all forces and torques on the owned particles, for what `mode` says.
 pub fn compute<L: ContactLaw>(law: &L, w: Evaluation, mut mode: Eval) -> ForceStats {
     let Evaluation {
@@ -263,31 +279,32 @@ pub fn compute<L: ContactLaw>(law: &L, w: Evaluation, mut mode: Eval) -> ForceSt
         .sums
         .start(store.n_owned, plan.len() > 1, p.sum_window);
     let gap_cut = law.gap_cutoff();
-    let mut w = Evaluation {
-        params: p,
-        store,
-        nl,
-        scratch,
-        timers,
-    };
     for b in &plan {
-        let first_active = w.scratch.n_active;
+        let first_active = scratch.n_active;
         if plan.len() > 1 {
-            pairs::prefetch_block(w.scratch, b.owned.clone());
+            pairs::prefetch_block(scratch, b.owned.clone());
         }
-        pairs::in_reach::<L::History>(w.nl, w.scratch, b.pairs.clone(), gap_cut, frozen_history);
-        lap.lap(&mut w.timers.pairs_reach);
-        let active = first_active..w.scratch.n_active;
-        pairs::evaluate(law, &mut w, mode.breakdown(), active, &mut stats);
-        lap.lap(&mut w.timers.pairs_law);
-        moved |= particles::evaluate(law, &mut w, &mut mode, &mut stats, b);
-        w.scratch.sums.advance(b.owned.end);
-        lap.lap(&mut w.timers.particles);
+        pairs::in_reach::<L::History>(nl, scratch, b.pairs.clone(), gap_cut, frozen_history);
+        lap.lap(&mut timers.pairs_reach);
+        let active = first_active..scratch.n_active;
+        let tally = Tally {
+            stats: &mut stats,
+            breakdown: mode.breakdown(),
+        };
+        pairs::evaluate(law, p, store, nl, scratch, active, tally);
+        lap.lap(&mut timers.pairs_law);
+        let pass = Pass {
+            stats: &mut stats,
+            block: b,
+        };
+        moved |= particles::evaluate(law, p, store, nl, scratch, &mut mode, pass);
+        scratch.sums.advance(b.owned.end);
+        lap.lap(&mut timers.particles);
     }
-    w.scratch.blocks = plan;
+    scratch.blocks = plan;
     if mode.kick().is_some() {
-        w.scratch.rows_of = Some(w.nl.generation);
-        w.scratch.ahead = Some((w.nl.generation, moved));
+        scratch.rows_of = Some(nl.generation);
+        scratch.ahead = Some((nl.generation, moved));
     }
     stats
 }

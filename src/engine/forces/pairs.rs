@@ -2,7 +2,7 @@
 //! evaluated LANES pairs at a time and added pair by pair in list order.
 
 use super::contacts::{self, Chunk, Slots};
-use super::{Breakdown, Evaluation, ForceStats, Scratch};
+use super::{ForceParams, Scratch, Tally};
 use crate::engine::NeighborList;
 use crate::physics::contact::{lever_arm, pair_velocity, Body};
 use crate::physics::{ContactLaw, Dashpot, Geom, History, Real, Vec3, F4, LANES, V3};
@@ -243,18 +243,17 @@ fn gather<R>(rows: &[&R; LANES], group: impl Fn(&R) -> &[f64; 4]) -> (V3<F4>, F4
 #[inline(never)]
 pub(super) fn evaluate<L: ContactLaw>(
     law: &L,
-    w: &mut Evaluation,
-    mut breakdown: Option<&mut Breakdown>,
+    p: &ForceParams,
+    store: &mut Store,
+    nl: &mut NeighborList,
+    scratch: &mut Scratch,
     active: Range<usize>,
-    stats: &mut ForceStats,
+    tally: Tally,
 ) {
-    let Evaluation {
-        params: p,
-        store,
-        nl,
-        scratch,
-        ..
-    } = w;
+    let Tally {
+        stats,
+        mut breakdown,
+    } = tally;
     let hw = L::History::WIDTH;
     let frozen_history = breakdown.is_some();
     let owned = store.n_owned;
@@ -333,8 +332,8 @@ pub(super) fn evaluate<L: ContactLaw>(
             i: is,
             j: js,
         };
-        let cf = contacts::evaluate(law, &chunk, &at, &mut nl.history, frozen_history, sums);
-        for l in 0..m {
+        let history = (&mut nl.history[..], frozen_history);
+        contacts::evaluate(law, &chunk, &at, history, sums, |l, cf| {
             let (i, j) = (is[l], js[l]);
             let touching = gap.0[l] < 0.0 && i < owned;
             // Counted without a branch: with a gap cutoff, touching is a coin toss.
@@ -351,6 +350,6 @@ pub(super) fn evaluate<L: ContactLaw>(
                     b.pair_normal.push(((store.id[i], store.id[j]), normal));
                 }
             }
-        }
+        });
     }
 }

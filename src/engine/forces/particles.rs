@@ -5,7 +5,7 @@
 use super::contacts::Acc;
 use super::contacts::{self, Chunk, Slots};
 use super::pairs::{HotV, HotX};
-use super::{Block, Breakdown, Eval, Evaluation, ForceParams, ForceStats, Scratch};
+use super::{Eval, ForceParams, Pass, Scratch, Tally};
 use crate::engine::integrate::{drift, half_kick, Kick};
 use crate::engine::neighbor::{moved_far, moved_far_limit};
 use crate::engine::NeighborList;
@@ -40,25 +40,25 @@ fn wall_gaps(x: &Vec3, r: f64, size: &Vec3) -> [f64; N_WALLS] {
 #[inline(never)]
 pub(super) fn evaluate<L: ContactLaw>(
     law: &L,
-    w: &mut Evaluation,
+    p: &ForceParams,
+    store: &mut Store,
+    nl: &NeighborList,
+    scratch: &mut Scratch,
     mode: &mut Eval,
-    stats: &mut ForceStats,
-    block: &Block,
+    pass: Pass,
 ) -> bool {
     let frozen_history = mode.frozen();
-    if w.params.walls {
-        walls(law, w, mode.breakdown(), stats, block.walls.clone());
+    if p.walls {
+        let tally = Tally {
+            stats: &mut *pass.stats,
+            breakdown: mode.breakdown(),
+        };
+        walls(law, p, store, scratch, tally, pass.block.walls.clone());
     }
-    let owned = block.owned.clone();
     if let Some(k) = mode.kick() {
-        return step_and_half(law, w, k, stats, owned);
+        return step_and_half(law, p, store, nl, scratch, k, pass);
     }
-    let Evaluation {
-        params: p,
-        store,
-        scratch,
-        ..
-    } = w;
+    let (stats, owned) = (pass.stats, pass.block.owned.clone());
     // The stability numbers go to the store, or aside when the state must not change.
     let numbers = if frozen_history {
         scratch.damp_number.resize(store.n_owned, 0.0);
@@ -120,18 +120,14 @@ fn sums_to_force<L: ContactLaw>(
 /// them then lies more than skin / 2 from where it was at the list build.
 fn step_and_half<L: ContactLaw>(
     law: &L,
-    w: &mut Evaluation,
+    p: &ForceParams,
+    store: &mut Store,
+    nl: &NeighborList,
+    scratch: &mut Scratch,
     kick: Kick,
-    stats: &mut ForceStats,
-    owned: Range<usize>,
+    pass: Pass,
 ) -> bool {
-    let Evaluation {
-        params: p,
-        store,
-        nl,
-        scratch,
-        ..
-    } = w;
+    let (stats, owned) = (pass.stats, pass.block.owned.clone());
     let (h, dt) = (kick.half_dt, p.dt);
     let x_at_build = nl.positions_at_build();
     let lim = moved_far_limit(p.skin);
@@ -295,17 +291,16 @@ pub(super) fn near_walls<H: History>(
 /// added contact by contact in order (by particle, then wall x-, x+, y-, y+, z-, z+).
 fn walls<L: ContactLaw>(
     law: &L,
-    w: &mut Evaluation,
-    mut breakdown: Option<&mut Breakdown>,
-    stats: &mut ForceStats,
+    p: &ForceParams,
+    store: &mut Store,
+    scratch: &mut Scratch,
+    tally: Tally,
     in_reach: Range<usize>,
 ) {
-    let Evaluation {
-        params: p,
-        store,
-        scratch,
-        ..
-    } = w;
+    let Tally {
+        stats,
+        mut breakdown,
+    } = tally;
     let hw = L::History::WIDTH;
     let frozen_history = breakdown.is_some();
     let Scratch {
@@ -368,15 +363,22 @@ fn walls<L: ContactLaw>(
             j: [0; LANES],
         };
         let history = &mut store.wall_history.data;
-        let cf = contacts::evaluate(law, &chunk, &at, history, frozen_history, sums);
-        for (l, &(k, _)) in c[..m].iter().enumerate() {
-            if gap.0[l] < 0.0 {
-                stats.wall_contacts += 1;
-            }
-            if let Some(b) = breakdown.as_deref_mut() {
-                b.vdw[k] += Vec3::from(cf.vdw.lane(l));
-                b.contact[k] += Vec3::from((cf.normal + cf.tangential).lane(l));
-            }
-        }
+        contacts::evaluate(
+            law,
+            &chunk,
+            &at,
+            (history, frozen_history),
+            sums,
+            |l, cf| {
+                let k = c[l].0;
+                if gap.0[l] < 0.0 {
+                    stats.wall_contacts += 1;
+                }
+                if let Some(b) = breakdown.as_deref_mut() {
+                    b.vdw[k] += Vec3::from(cf.vdw.lane(l));
+                    b.contact[k] += Vec3::from((cf.normal + cf.tangential).lane(l));
+                }
+            },
+        );
     }
 }
