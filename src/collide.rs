@@ -116,13 +116,12 @@ struct End {
 /// The scene of the impact: the scene's physics without gravity, walls only for `wall`.
 fn impact_scene(scene: &Scene, spec: &ImpactSpec) -> Scene {
     let mut s = scene.clone();
-    s.gravity = Vec3::zeros();
-    s.components.gravity = false;
-    s.components.walls = spec.wall;
-    s.stop_at_equilibrium = false;
-    s.trace_ids.clear();
-    s.max_diameter = s.max_diameter.max(spec.diameter);
-    s.min_diameter = s.min_diameter.min(spec.diameter);
+    s.run.gravity = Vec3::zeros();
+    s.law.walls = spec.wall;
+    s.run.stop_at_equilibrium = false;
+    s.run.trace_ids.clear();
+    s.particles.max_diameter = s.particles.max_diameter.max(spec.diameter);
+    s.particles.min_diameter = s.particles.min_diameter.min(spec.diameter);
     s
 }
 
@@ -159,10 +158,10 @@ impl ImpactSpec {
         }
         let sc = impact_scene(scene, self);
         let r = 0.5 * self.diameter;
-        if let Some(why) =
-            sc.law
-                .normal_info(&sc.parts)
-                .time_step_error(sc.dt, r, sc.material.mass(r))
+        if let Some(why) = sc
+            .law
+            .normal_info()
+            .time_step_error(sc.dt(), r, sc.material().mass(r))
         {
             return bad(format!("--diameter {}: run.dt {why}", num(self.diameter)));
         }
@@ -196,7 +195,7 @@ impl ImpactSpec {
 
     /// Steps until the surfaces meet on a straight approach (attraction only shortens it).
     fn steps_to_touch(&self, sc: &Scene) -> f64 {
-        start_gap(sc) / (self.speed * self.angle_deg.to_radians().cos()) / sc.dt
+        start_gap(sc) / (self.speed * self.angle_deg.to_radians().cos()) / sc.dt()
     }
 }
 
@@ -476,13 +475,13 @@ pub fn collide(
     let sc = impact_scene(scene, spec);
     let r = 0.5 * spec.diameter;
     let gap0 = start_gap(&sc);
-    let store = start(&sc, spec, r, sc.material.mass(r));
+    let store = start(&sc, spec, r, sc.material().mass(r));
     // The normal of the impact is z (a pair meets with its line of centres along z).
     let n0 = if spec.wall { Vec3::z() } else { -Vec3::z() };
     let before = End::of(&store, spec.wall, n0, 0);
     let vn0 = before.v_rel.dot(&n0);
     let vt0 = before.v_rel.x;
-    let (dt, t_r) = (sc.dt, sc.material.rayleigh_time(r));
+    let (dt, t_r) = (sc.dt(), sc.material().rayleigh_time(r));
     let probe = step_impact(Simulation::from_store(sc, store), spec, n0, vn0)?;
     if let Some(out) = trace {
         write_trace(out, &probe.samples, dt)?;
@@ -499,7 +498,7 @@ pub fn collide(
     let nan_if_zero = |a: f64, b: f64| if b != 0.0 { a / b } else { f64::NAN };
     let samples = &probe.samples;
     Ok(ImpactResult {
-        model: scene.model_name.clone(),
+        model: scene.law.model_name.clone(),
         dt_s: dt,
         dt_over_rayleigh: dt / t_r,
         speed_m_s: spec.speed,

@@ -15,7 +15,7 @@ const R: f64 = 25e-6;
 fn sphere_settles_where_hertz_vdw_and_weight_balance() {
     // Present model, all components; the sphere starts 0.5 µm above the floor.
     let sc = scene(&["run.stop_at_equilibrium=false"]);
-    let mat = sc.material;
+    let mat = *sc.material();
     let m = mat.mass(R);
     let mut sim = sim_with(sc, &[p(R, [5e-4, 5e-4, R + 0.5e-6], [0.0, 0.0, 0.0])]);
     steps(&mut sim, 20_000, |_| {});
@@ -36,7 +36,7 @@ fn rolling_sphere_stops_without_reversing_spin() {
     // Rolling without slip on the floor, decelerated by rolling friction only:
     // (m + I/R²) dv/dt = -μ_r |F_n|, so dv/dt = -μ_r |F_n| / (1.4 m), t_stop = 1.4 m v0 / (μ_r |F_n|).
     let sc = scene(&["run.stop_at_equilibrium=false"]);
-    let mat = sc.material;
+    let mat = *sc.material();
     let m = mat.mass(R);
     let load = m * 9.81 + vdw::sphere_wall(10e-9, R, mat.hamaker);
     let delta = (load / (4.0 / 3.0 * mat.y_eff * R.sqrt())).powf(2.0 / 3.0);

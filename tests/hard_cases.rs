@@ -126,7 +126,7 @@ fn spheres_overlapping_the_walls_at_start_are_pushed_out_gently() {
         "run.gravity=[0.0, 0.0, 0.0]",
         "run.stop_at_equilibrium=false",
     ]);
-    let mat = sc.material;
+    let mat = *sc.material();
     let delta = 0.01 * R;
     let mut parts = Vec::new();
     let mut stored = 0.0;
@@ -177,7 +177,7 @@ fn impacts_up_to_5_m_s_stay_below_the_elastic_hertz_overlap() {
     // dashpot takes 5% of the energy); the rebound ratio stays within 2% of e even at
     // 5 m/s, where a contact lasts only ~20 steps.
     let sc = scene(&["contact.model=hertz_history"]);
-    let mat = sc.material;
+    let mat = *sc.material();
     let m = mat.mass(R);
     for v in [1.0, 3.0, 5.0] {
         for wall in [false, true] {
@@ -263,15 +263,19 @@ fn components_of_zero_strength_equal_components_switched_off() {
     // out, and zero dashpots (γ = 0, e = 1) against damping off.
     let off = run_tweaked(&["contact.van_der_waals=false"], |_| {});
     let zero_ha = run_tweaked(&["material.hamaker=0.0"], |s| {
-        assert_eq!(s.law.cohesion, Cohesion::None, "Ha = 0 switches vdW off");
-        s.law.cohesion = Cohesion::Hamaker;
+        assert_eq!(
+            s.law.spec.cohesion,
+            Cohesion::None,
+            "Ha = 0 switches vdW off"
+        );
+        s.law.spec.cohesion = Cohesion::Hamaker;
     });
     assert!(off == zero_ha, "vdW with Ha = 0 differs from vdW off");
 
     let off = run_tweaked(&["contact.rolling_friction=false"], |_| {});
     let zero = run_tweaked(&["material.rolling_friction=0.0"], |s| {
-        assert_eq!(s.law.rolling, Rolling::None);
-        s.law.rolling = Rolling::ConstantTorque;
+        assert_eq!(s.law.spec.rolling, Rolling::None);
+        s.law.spec.rolling = Rolling::ConstantTorque;
     });
     assert!(off == zero, "rolling with μ_r = 0 differs from rolling off");
 
@@ -305,7 +309,10 @@ fn dense_bed_at_the_largest_dt_granpack_accepts_stays_bounded() {
     for model in ["present", "hertz_history"] {
         let probe = granpack::config::load(&path, &[format!("contact.model={model}")]).unwrap();
         let probe = granpack::config::Scene::new(&probe).unwrap();
-        let dt = 0.95 * probe.material.rayleigh_time(0.5 * probe.min_diameter);
+        let dt = 0.95
+            * probe
+                .material()
+                .rayleigh_time(0.5 * probe.particles.min_diameter);
         let sets = [format!("contact.model={model}"), format!("run.dt={dt:e}")];
         let scene =
             granpack::config::Scene::new(&granpack::config::load(&path, &sets).unwrap()).unwrap();
@@ -388,11 +395,11 @@ fn held_ten_times_its_settling_time(model: &str) {
     let (b0, b1) = (read(&settled), read(&held));
     assert_eq!(b0.id, b1.id);
     let sc = scene(&sets);
-    let d = sc.mean_diameter;
+    let d = sc.particles.mean_diameter;
     let ke_bound: f64 = b0
         .radius
         .iter()
-        .map(|&r| 0.5 * sc.material.mass(r) * sc.eq_max_speed.powi(2))
+        .map(|&r| 0.5 * sc.material().mass(r) * sc.equilibrium.max_speed.powi(2))
         .sum();
     let moves: Vec<f64> =
         b0.x.iter()

@@ -89,7 +89,7 @@ fn impact(model: &str, v: f64, wall: bool, dt: f64, damping: bool) -> Impact {
 #[test]
 fn elastic_hertz_sphere_sphere_and_sphere_wall() {
     let sc = scene(&[]);
-    let mat = sc.material;
+    let mat = *sc.material();
     let m = mat.mass(R);
     for &v in &[0.01, 0.1, 1.0] {
         for &wall in &[false, true] {
@@ -140,7 +140,7 @@ const LIGGGHTS_E: [(f64, f64, f64); 5] = [
 #[test]
 fn hertz_history_restitution_equals_input_and_liggghts() {
     let sc = scene(&["contact.model=hertz_history"]);
-    let e = sc.material.restitution;
+    let e = sc.material().restitution;
     for &(v, lig_pair, lig_wall) in &LIGGGHTS_E {
         for &wall in &[false, true] {
             // The paper's dt, as in the LIGGGHTS runs.

@@ -107,12 +107,12 @@ fn placement_of_the_paper_scenes_has_no_contact_and_is_reproducible() {
             s.v.iter().chain(&s.omega).all(|v| *v == Vec3::zeros()),
             "at rest"
         );
-        let again = place(&s.radius, sc.box_size, sc.seed).unwrap();
+        let again = place(&s.radius, sc.box_size, sc.run.seed).unwrap();
         assert!(
             again.iter().zip(&s.x).all(|(a, b)| a == b),
             "same seed, same positions"
         );
-        let other = place(&s.radius, sc.box_size, sc.seed + 1).unwrap();
+        let other = place(&s.radius, sc.box_size, sc.run.seed + 1).unwrap();
         assert!(other.iter().zip(&s.x).any(|(a, b)| a != b));
     }
 }

@@ -217,7 +217,7 @@ impl LawUser for Compare {
 }
 
 fn context(clip: bool) -> PartContext {
-    part_context(&scene(&[]).material, true, clip, 2e-7, 10e-9, 2.5e-6)
+    part_context(scene(&[]).material(), true, clip, 2e-7, 10e-9, 2.5e-6)
 }
 
 #[test]

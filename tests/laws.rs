@@ -83,15 +83,15 @@ fn geom(gap: f64, ri: f64, rj: f64, v_rel: Vec3, wall: bool) -> ContactGeom {
 
 fn present() -> PresentLaw {
     let sc = scene(&[]);
-    PresentLaw::new(&ctx(&sc.material, true, false, 2e-7))
+    PresentLaw::new(&ctx(sc.material(), true, false, 2e-7))
 }
 
 #[test]
 fn normal_force_follows_eq2() {
     let sc = scene(&[]);
     let y_eff = 1e7 / (2.0 * (1.0 - 0.09));
-    assert!((sc.material.y_eff - y_eff).abs() < 1e-9 * y_eff);
-    let law = PresentContact::new(&ctx(&sc.material, true, false, 2e-7));
+    assert!((sc.material().y_eff - y_eff).abs() < 1e-9 * y_eff);
+    let law = PresentContact::new(&ctx(sc.material(), true, false, 2e-7));
     for &(ri, rj) in &[(R, R), (20e-6, 35e-6)] {
         for &delta in &[1e-9, 1e-8, 1e-7, 1e-6] {
             for &vn in &[-0.1, -1e-3, 0.0, 1e-3] {
@@ -202,7 +202,7 @@ fn van_der_waals_matches_hamaker_potentials() {
 #[test]
 fn mindlin_deresiewicz_stick_slip_loading() {
     let sc = scene(&[]);
-    let mat = sc.material;
+    let mat = *sc.material();
     let dt = 2e-7;
     let law = PresentContact::new(&ctx(&mat, false, false, dt));
     let delta = 1e-7;
@@ -251,7 +251,7 @@ fn mindlin_deresiewicz_stick_slip_loading() {
 fn tangential_history_rotates_with_the_contact() {
     // ξ stored in one tangent plane is turned into the new one with its length kept.
     let sc = scene(&[]);
-    let law = PresentContact::new(&ctx(&sc.material, false, false, 2e-7));
+    let law = PresentContact::new(&ctx(sc.material(), false, false, 2e-7));
     let mut xi = Vec3::new(0.0, 1e-9, 0.0);
     let mut g = geom(-1e-7, R, R, Vec3::zeros(), false);
     let a: f64 = 0.3;
@@ -264,7 +264,7 @@ fn tangential_history_rotates_with_the_contact() {
 #[test]
 fn hertz_history_coulomb_limit_and_reset() {
     let sc = scene(&["contact.model=hertz_history"]);
-    let mat = sc.material;
+    let mat = *sc.material();
     let dt = 2e-7;
     let law = HertzHistoryLaw::new(&ctx(&mat, true, false, dt));
     let delta = 1e-7;
@@ -353,7 +353,7 @@ fn clipped_normal_force_never_pulls() {
     // (and then so is the Coulomb limit of the tangential force); below that speed the
     // two laws agree exactly.
     let sc = scene(&["contact.model=present"]);
-    let mat = sc.material;
+    let mat = *sc.material();
     let delta = 1e-9;
     let v_cross = delta / (1.5 * mat.gamma);
     for clip in [false, true] {

@@ -34,7 +34,7 @@ fn impact(v: f64, wall: bool, dt: f64) -> Impact {
             &format!("contact.walls={wall}"),
         ],
     ));
-    assert_eq!(sc.model_name, "linear+none+none+none");
+    assert_eq!(sc.law.model_name, "linear+none+none+none");
     let parts = if wall {
         vec![p(R, [5e-4, 5e-4, R + GAP0], [0.0, 0.0, -v])]
     } else {

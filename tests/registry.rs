@@ -41,10 +41,10 @@ fn every_combination_of_parts_makes_a_scene() {
                         "run.dt=2e-8".to_string(),
                     ];
                     let s = scene_s(&sets);
-                    assert_eq!((s.law.normal, s.law.tangential), (*n, *t));
-                    assert_eq!((s.law.cohesion, s.law.rolling), (*c, *r));
+                    assert_eq!((s.law.spec.normal, s.law.spec.tangential), (*n, *t));
+                    assert_eq!((s.law.spec.cohesion, s.law.spec.rolling), (*c, *r));
                     let name = format!("{}+{}+{}+{}", n.name(), t.name(), c.name(), r.name());
-                    assert_eq!(s.model_name, name);
+                    assert_eq!(s.law.model_name, name);
                     // A short run of each compiled kernel stays finite.
                     let mut sim = sim_with(
                         s,
@@ -64,16 +64,16 @@ fn every_combination_of_parts_makes_a_scene() {
 #[test]
 fn presets_keep_their_names_and_switches_keep_working() {
     let s = scene(&[]);
-    assert_eq!(s.model_name, "present");
-    assert_eq!(s.law, registry::PRESETS[0].parts);
+    assert_eq!(s.law.model_name, "present");
+    assert_eq!(s.law.spec, registry::PRESETS[0].parts);
     let s = scene(&["contact.model=hertz_history"]);
-    assert_eq!(s.model_name, "hertz_history");
-    assert_eq!(s.law, registry::PRESETS[1].parts);
+    assert_eq!(s.law.model_name, "hertz_history");
+    assert_eq!(s.law.spec, registry::PRESETS[1].parts);
     // The switches of before parts had names: still the preset's name.
     let s = scene(&["contact.tangential=false", "contact.van_der_waals=false"]);
-    assert_eq!(s.model_name, "present");
-    assert_eq!(s.law.tangential, Tangential::None);
-    assert_eq!(s.law.cohesion, Cohesion::None);
+    assert_eq!(s.law.model_name, "present");
+    assert_eq!(s.law.spec.tangential, Tangential::None);
+    assert_eq!(s.law.spec.cohesion, Cohesion::None);
     // A mixed law: Hertz history with the paper's cohesion and rolling.
     let s = scene(&[
         "contact.model=hertz_history",
@@ -81,7 +81,7 @@ fn presets_keep_their_names_and_switches_keep_working() {
         "contact.rolling=constant_torque",
     ]);
     assert_eq!(
-        s.model_name,
+        s.law.model_name,
         "hertz_restitution+history_spring+hamaker+constant_torque"
     );
     assert!(s.gap_cutoff() > 0.0, "cohesion widens the neighbor reach");
@@ -177,7 +177,7 @@ fn check_shows_the_parts_and_their_figures() {
 /// coefficient a part checks is refused with its key when out of range.
 #[test]
 fn every_part_reads_and_checks_keys_of_the_schema() {
-    let ctx = scene(&[]).parts;
+    let ctx = scene(&[]).law.parts;
     macro_rules! slot {
         ($Slot:ident) => {
             for p in $Slot::ALL {

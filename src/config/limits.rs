@@ -94,9 +94,9 @@ pub fn check(s: &Scene) -> Result<()> {
 /// The grids, the neighbor reach and the Gaussian redraws the sizes and the box give.
 fn grids_and_draws(s: &Scene) -> Result<()> {
     let cells: f64 = (0..3)
-        .map(|k| (s.box_size[k] / s.max_diameter).floor().max(1.0))
+        .map(|k| (s.box_size[k] / s.particles.max_diameter).floor().max(1.0))
         .product();
-    let limit = MIN_GRID_CELL_LIMIT.max(GRID_CELLS_PER_PARTICLE * s.count as f64);
+    let limit = MIN_GRID_CELL_LIMIT.max(GRID_CELLS_PER_PARTICLE * s.particles.count as f64);
     if cells > limit {
         return Err(bad(
             s,
@@ -107,16 +107,16 @@ fn grids_and_draws(s: &Scene) -> Result<()> {
             ),
         ));
     }
-    let reach = s.gap_cutoff() + s.skin;
-    if reach > MAX_REACH_DIAMETERS * s.max_diameter {
+    let reach = s.gap_cutoff() + s.neighbor.skin;
+    if reach > MAX_REACH_DIAMETERS * s.particles.max_diameter {
         return Err(bad(
             s,
             "neighbor.skin",
             format!(
                 "skin {:e} m + vdW cutoff {:e} m reach {reach:.3e} m, more than {MAX_REACH_DIAMETERS} largest diameters ({:.3e} m): the neighbor lists would grow with its cube",
-                s.skin,
+                s.neighbor.skin,
                 s.gap_cutoff(),
-                MAX_REACH_DIAMETERS * s.max_diameter
+                MAX_REACH_DIAMETERS * s.particles.max_diameter
             ),
         ));
     }
@@ -153,8 +153,8 @@ fn histograms_and_length_unit(s: &Scene) -> Result<()> {
         ));
     }
     let (lo, hi) = (
-        s.mean_diameter / UNIT_LENGTH_FACTOR,
-        s.mean_diameter * UNIT_LENGTH_FACTOR,
+        s.particles.mean_diameter / UNIT_LENGTH_FACTOR,
+        s.particles.mean_diameter * UNIT_LENGTH_FACTOR,
     );
     if !(a.unit_length >= lo && a.unit_length <= hi) {
         return Err(bad(
@@ -162,7 +162,7 @@ fn histograms_and_length_unit(s: &Scene) -> Result<()> {
             "analysis.unit_length",
             format!(
                 "{:e} m is not within a factor {UNIT_LENGTH_FACTOR:e} of the mean diameter {:.3e} m (allowed {lo:.3e} to {hi:.3e} m): the RDF is binned and the forces are scaled in this unit",
-                a.unit_length, s.mean_diameter
+                a.unit_length, s.particles.mean_diameter
             ),
         ));
     }
@@ -173,7 +173,7 @@ fn histograms_and_length_unit(s: &Scene) -> Result<()> {
 fn force_unit_and_contacts(s: &Scene) -> Result<()> {
     let a = &s.config.analysis;
     let unit_force = a.unit_energy / a.unit_length;
-    let weight = s.material.mass(s.mean_diameter / 2.0) * STANDARD_GRAVITY;
+    let weight = s.material().mass(s.particles.mean_diameter / 2.0) * STANDARD_GRAVITY;
     let (lo, hi) = (weight / UNIT_FORCE_FACTOR, weight * UNIT_FORCE_FACTOR);
     if !(unit_force >= lo && unit_force <= hi) {
         return Err(bad(
@@ -240,13 +240,18 @@ fn run_settings(s: &Scene) -> Result<()> {
             ),
         ));
     }
-    if let Some(id) = s.trace_ids.iter().find(|&&id| id >= s.count as u64) {
+    if let Some(id) = s
+        .run
+        .trace_ids
+        .iter()
+        .find(|&&id| id >= s.particles.count as u64)
+    {
         return Err(bad(
             s,
             "run.trace_ids",
             format!(
                 "no particle has id {id}: ids run from 0 to {} (particles.count - 1)",
-                s.count - 1
+                s.particles.count - 1
             ),
         ));
     }
@@ -256,7 +261,7 @@ fn run_settings(s: &Scene) -> Result<()> {
 /// Size of a checkpoint of the scene with about three pair histories per particle (a
 /// settled bed's contacts).
 pub fn checkpoint_bytes(s: &Scene) -> u64 {
-    let n = s.count as u64;
+    let n = s.particles.count as u64;
     crate::state::snapshot::checkpoint_file_bytes(n, 3 * n, s.history_width(), s.config_text.len())
 }
 
@@ -272,11 +277,12 @@ pub fn min_checkpoint_timeout(s: &Scene) -> f64 {
 /// radius, what presses the contact: "an impact at ... presses a mean sphere into the
 /// floor").
 pub fn largest_overlap(s: &Scene) -> (f64, f64, String) {
-    let r = s.mean_diameter / 2.0;
-    let m = s.material.mass(r);
-    let normal = s.law.normal_info(&s.parts);
+    let r = s.particles.mean_diameter / 2.0;
+    let m = s.material().mass(r);
+    let normal = s.law.normal_info();
     let (weight, vdw) = s.bottom_bed_load(s.expected_bed_height());
     let row_speed = s
+        .particles
         .explicit
         .iter()
         .map(|row| super::scene::length(row[4], row[5], row[6]))
@@ -286,7 +292,7 @@ pub fn largest_overlap(s: &Scene) -> (f64, f64, String) {
     let speed = row_speed.hypot(fall.sqrt());
     // The floor (a wall of the same material: R* = R, m* = m) takes a harder impact than
     // another sphere (R/2, m/2).
-    let (m_eff, r_eff, target) = if s.components.walls {
+    let (m_eff, r_eff, target) = if s.law.walls {
         (m, r, "into the floor")
     } else {
         (0.5 * m, 0.5 * r, "into another sphere")
@@ -304,7 +310,7 @@ pub fn largest_overlap(s: &Scene) -> (f64, f64, String) {
         (impact, r, cause)
     } else {
         let what = if vdw > weight {
-            s.law.cohesion_info(&s.parts).pull_cause(vdw)
+            s.law.cohesion_info().pull_cause(vdw)
         } else {
             format!("the weight of the settled bed ({weight:.3e} N on a bottom contact)")
         };
@@ -341,7 +347,7 @@ fn contact_loads(s: &Scene) -> Result<()> {
         "material.youngs_modulus",
         format!(
             "{:e} Pa is too soft for this scene's contact loads: {cause} by {overlap:.3e} m, {} (at most {:.0}%: the contact law holds for overlaps small against the radius, and beyond half of it spheres pass through each other and the walls); use a stiffer material or smaller loads (particles.density, run.gravity, material.hamaker, particle speeds)",
-            s.material.youngs,
+            s.material().youngs,
             overlap_share(overlap, r),
             100.0 * MAX_OVERLAP_FRACTION
         ),

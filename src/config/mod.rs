@@ -6,10 +6,12 @@
 //! physical parameter. Validation into typed, derived quantities is in [`scene`].
 
 mod contact;
+mod figures;
 mod limits;
 mod load;
 pub mod scene;
 mod schema;
+mod sizes;
 
 pub use limits::checkpoint_bytes;
 pub use load::{from_text, load, Loaded};

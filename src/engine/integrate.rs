@@ -38,26 +38,8 @@ pub fn drift(x: &Vec3, v_new: &Vec3, dt: f64) -> Vec3 {
     x + dt * v_new
 }
 
-/// A particle as the first half step left it, for a caller that keeps its own copy.
-#[derive(Debug, Clone, Copy)]
-pub struct Drifted<'a> {
-    pub x: &'a Vec3,
-    pub v: &'a Vec3,
-    pub omega: &'a Vec3,
-    pub radius: f64,
-    pub inv_mass: f64,
-    pub damp_rate: f64,
-}
-
-/// First half kick and drift of the owned particles, handing each particle's new state to
-/// `write` with its item of `out` (at least `n_owned` of them) as it goes.
-#[inline(always)]
-pub fn first_half_into<T>(
-    s: &mut Store,
-    dt: f64,
-    out: impl IntoIterator<Item = T>,
-    mut write: impl FnMut(T, Drifted),
-) {
+/// First half kick and drift of the owned particles.
+pub fn first_half(s: &mut Store, dt: f64) {
     let h = 0.5 * dt;
     let n = s.n_owned;
     let rows = s.v[..n]
@@ -65,23 +47,10 @@ pub fn first_half_into<T>(
         .zip(&mut s.x[..n])
         .zip(&mut s.omega[..n])
         .zip(s.force[..n].iter().zip(&s.torque[..n]))
-        .zip(s.inv_mass[..n].iter().zip(&s.inv_inertia[..n]))
-        .zip(s.radius[..n].iter().zip(&s.damp_rate[..n]))
-        .zip(out);
-    for ((((((v, x), omega), (f, t)), (&inv_m, &inv_i)), (&radius, &damp_rate)), o) in rows {
+        .zip(s.inv_mass[..n].iter().zip(&s.inv_inertia[..n]));
+    for ((((v, x), omega), (f, t)), (&inv_m, &inv_i)) in rows {
         let v_new = half_kick(v, omega, f, t, h, inv_m, inv_i);
         *x = drift(x, &v_new, dt);
-        write(
-            o,
-            Drifted {
-                x,
-                v,
-                omega,
-                radius,
-                inv_mass: inv_m,
-                damp_rate,
-            },
-        );
     }
 }
 

@@ -103,17 +103,17 @@ impl Simulation {
     /// The initial state: sizes and positions from the seed, all at rest. Every rank
     /// generates the same global state and keeps the particles of its slab.
     pub fn new(scene: Scene, comm: &Comm) -> Result<Simulation> {
-        let (radii, pos): (Vec<f64>, Vec<Vec3>) = if scene.explicit.is_empty() {
+        let (radii, pos): (Vec<f64>, Vec<Vec3>) = if scene.particles.explicit.is_empty() {
             let d = init::diameters(
-                scene.distribution,
-                scene.mean_diameter,
-                scene.count,
-                scene.seed,
+                scene.particles.distribution,
+                scene.particles.mean_diameter,
+                scene.particles.count,
+                scene.run.seed,
             );
             let radii: Vec<f64> = d.iter().map(|x| 0.5 * x).collect();
-            let pos = init::place(&radii, scene.box_size, scene.seed)?;
-            if scene.spatial_ids {
-                let cell = scene.max_diameter + scene.gap_cutoff() + scene.skin;
+            let pos = init::place(&radii, scene.box_size, scene.run.seed)?;
+            if scene.particles.spatial_ids {
+                let cell = scene.particles.max_diameter + scene.gap_cutoff() + scene.neighbor.skin;
                 let order = init::number_spatially(&pos, cell);
                 (
                     order.iter().map(|&i| radii[i]).collect(),
@@ -123,17 +123,17 @@ impl Simulation {
                 (radii, pos)
             }
         } else {
-            let e = &scene.explicit;
+            let e = &scene.particles.explicit;
             let pos = e.iter().map(|r| Vec3::new(r[1], r[2], r[3])).collect();
             (e.iter().map(|r| 0.5 * r[0]).collect(), pos)
         };
-        let axis = scene.slab_axis;
+        let axis = scene.parallel.axis;
         let slabs = Slabs::uniform(axis, scene.box_size[axis], comm.size as usize);
         let mut store = Store::new(scene.history_width());
         for (i, (r, x)) in radii.iter().zip(&pos).enumerate() {
             if slabs.owner(x[axis]) == comm.rank as usize {
-                store.push_owned(i as u64, *r, scene.material.mass(*r), *x);
-                if let Some(row) = scene.explicit.get(i) {
+                store.push_owned(i as u64, *r, scene.material().mass(*r), *x);
+                if let Some(row) = scene.particles.explicit.get(i) {
                     let k = store.n_owned - 1;
                     store.v[k] = Vec3::new(row[4], row[5], row[6]);
                     store.omega[k] = Vec3::new(row[7], row[8], row[9]);
@@ -204,10 +204,10 @@ impl Simulation {
         SnapshotView {
             header: Header {
                 config: self.scene.config_text.clone(),
-                model: self.scene.model_name.clone(),
+                model: self.scene.law.model_name.clone(),
                 step: self.step,
                 time: self.time,
-                dt: self.scene.dt,
+                dt: self.scene.dt(),
                 slab_axis: self.slabs.axis as u64,
                 slab_bounds: self.slabs.bounds.clone(),
                 equilibrium: self.equilibrium,
@@ -229,14 +229,14 @@ impl Simulation {
     /// A simulation of the particles in `store` (owned by this rank, for one rank or for a
     /// test), with equal slabs until the first rebuild balances them.
     pub fn from_store(scene: Scene, mut store: Store) -> Simulation {
-        let axis = scene.slab_axis;
+        let axis = scene.parallel.axis;
         let slabs = Slabs::uniform(axis, scene.box_size[axis], 1);
         let width = scene.history_width();
         if store.wall_history_width() != width {
             store.reset_wall_history(width);
         }
         Simulation {
-            kernel: forces::kernel(&scene.law, &scene.parts),
+            kernel: forces::kernel(&scene.law.spec, &scene.law.parts),
             nlist: NeighborList::new(width),
             slabs,
             balance: Balance::default(),
@@ -264,24 +264,20 @@ impl Simulation {
     pub fn force_params(&self) -> ForceParams {
         let s = &self.scene;
         ForceParams {
-            dt: s.dt,
-            gravity: if s.components.gravity {
-                s.gravity
-            } else {
-                Vec3::zeros()
-            },
-            walls: s.components.walls,
+            dt: s.dt(),
+            gravity: s.run.gravity,
+            walls: s.law.walls,
             box_size: s.box_size,
-            stabilise: s.damping == DampingIntegration::Stabilised,
-            half_overlap_lever: s.half_overlap_lever,
-            skin: s.skin,
-            block: s.config.neighbor.block_size as usize,
-            sum_window: s.config.neighbor.sum_window as usize,
+            stabilise: s.law.damping == DampingIntegration::Stabilised,
+            half_overlap_lever: s.law.half_overlap_lever,
+            skin: s.neighbor.skin,
+            block: s.neighbor.block_size,
+            sum_window: s.neighbor.sum_window,
         }
     }
 
     fn reach(&self) -> f64 {
-        self.scene.gap_cutoff() + self.scene.skin
+        self.scene.gap_cutoff() + self.scene.neighbor.skin
     }
 
     /// Neighbor list rebuild, with what belongs to it: the checks for finite positions and
@@ -322,7 +318,7 @@ impl Simulation {
         carried.append(&mut arrived);
         self.balance.migrations += comm.sum_u64(moved);
         let mut imbalance = Slabs::imbalance(&Slabs::counts(comm, &self.store));
-        if imbalance > self.scene.rebalance_tolerance {
+        if imbalance > self.scene.parallel.rebalance_tolerance {
             self.slabs = self.slabs.balanced(comm, &self.store);
             // Histories that arrived a moment ago may have to move on with their particle.
             let mut known = self.nlist.histories();
@@ -371,9 +367,9 @@ impl Simulation {
     /// called after each step with the simulation (for progress output).
     pub fn run(&mut self, comm: &Comm, n: u64, mut on_step: impl FnMut(&Simulation)) -> Result<()> {
         let p = self.force_params();
-        let dt = self.scene.dt;
-        let kick = integrate::Kick::new(dt, self.scene.eq_max_speed);
-        let skin = self.scene.skin;
+        let dt = self.scene.dt();
+        let kick = integrate::Kick::new(dt, self.scene.equilibrium.max_speed);
+        let skin = self.scene.neighbor.skin;
         if self.nlist.builds == 0 {
             // The first list build is a list build too (at a million spheres, seconds).
             let mut first = Lap::start();
@@ -398,7 +394,7 @@ impl Simulation {
         }
         self.interrupted = false;
         for k in 0..n {
-            if self.equilibrium.reached_at.is_some() && self.scene.stop_at_equilibrium {
+            if self.equilibrium.reached_at.is_some() && self.scene.run.stop_at_equilibrium {
                 break;
             }
             let sent_before = comm.traffic();
@@ -464,14 +460,15 @@ impl Simulation {
                 damp_max: self.local.damp_max.max(fs.max_damp_number),
             };
             self.totals.last = fs;
-            if self.scene.damping == DampingIntegration::Explicit {
+            if self.scene.law.damping == DampingIntegration::Explicit {
                 self.check_damping(comm.max(fs.max_damp_number))?;
             }
-            if self.equilibrium.reached_at.is_none() && self.time >= self.scene.eq_min_time {
+            if self.equilibrium.reached_at.is_none() && self.time >= self.scene.equilibrium.min_time
+            {
                 let moving = comm.sum_u64(moving);
                 self.update_equilibrium(moving);
             }
-            let done = self.equilibrium.reached_at.is_some() && self.scene.stop_at_equilibrium;
+            let done = self.equilibrium.reached_at.is_some() && self.scene.run.stop_at_equilibrium;
             // Also on the last step of this call: on_step may report the run's last step,
             // which must show the totals stats.json will hold.
             if self.step % self.report_every.max(1) == 0 || done || k + 1 == n {
@@ -504,7 +501,7 @@ impl Simulation {
     }
 
     fn check_damping(&mut self, number: f64) -> Result<()> {
-        if self.scene.damping != DampingIntegration::Explicit {
+        if self.scene.law.damping != DampingIntegration::Explicit {
             return Ok(());
         }
         if number >= 2.0 {
@@ -530,7 +527,7 @@ impl Simulation {
     fn store_full_step(&self, last: bool) -> bool {
         let next = self.step + 1;
         let may_settle = self.equilibrium.reached_at.is_none()
-            && self.equilibrium.calm_steps + 1 >= self.scene.eq_hold_steps;
+            && self.equilibrium.calm_steps + 1 >= self.scene.equilibrium.hold_steps;
         !self.reports_only
             || last
             || self.interrupted
@@ -539,9 +536,9 @@ impl Simulation {
     }
 
     fn update_equilibrium(&mut self, moving: u64) {
-        if moving <= self.scene.eq_moving_allowed {
+        if moving <= self.scene.equilibrium.moving_allowed {
             self.equilibrium.calm_steps += 1;
-            if self.equilibrium.calm_steps >= self.scene.eq_hold_steps {
+            if self.equilibrium.calm_steps >= self.scene.equilibrium.hold_steps {
                 self.equilibrium.reached_at = Some(self.step);
             }
         } else {
@@ -554,7 +551,7 @@ impl Simulation {
     /// must be fresh (a rebuild just made them).
     fn totals_of_restored_state(&mut self) {
         self.totals.last = self.frozen_evaluation().0;
-        let speeds = integrate::speeds(&self.store, self.scene.eq_max_speed);
+        let speeds = integrate::speeds(&self.store, self.scene.equilibrium.max_speed);
         self.local.vmax2 = speeds.vmax2;
         self.local.moving = speeds.moving;
     }

@@ -67,7 +67,7 @@ fn check_ranks(comm: &Comm, scene: &Scene, source: &str) -> Result<()> {
         return Err(Error::input(format!(
             "{source}: {} ranks are more than the box can be cut into along {} ({max_ranks} slabs: one mean diameter each); use at most {max_ranks} ranks or another parallel.slab_axis",
             comm.size,
-            ["x", "y", "z"][scene.slab_axis]
+            ["x", "y", "z"][scene.parallel.axis]
         )));
     }
     Ok(())
@@ -151,10 +151,10 @@ pub fn restart(
     }
     let loaded = config::from_text(&ck.header.config, checkpoint, sets)?;
     let scene = Scene::new(&loaded)?;
-    if scene.max_steps < ck.header.step {
+    if scene.run.max_steps < ck.header.step {
         return Err(Error::input(format!(
             "{checkpoint}: run.max_steps = {} is below the checkpoint's step {}: a restart runs on to run.max_steps (allowed: >= {}; equal writes the results of the checkpoint's state)",
-            scene.max_steps, ck.header.step, ck.header.step
+            scene.run.max_steps, ck.header.step, ck.header.step
         )));
     }
     comm.agree(checkpoint::validate(&ck, &scene, path))?;
@@ -289,7 +289,7 @@ impl<'a> Settling<'a> {
         );
         let t_run = Instant::now();
         let first_step = sim.step;
-        let progress = Progress::new(n_total, scene.max_steps, sim.step);
+        let progress = Progress::new(n_total, scene.run.max_steps, sim.step);
         let last_checkpoint = Instant::now();
         let (tracer, series) = open_side_outputs(comm, &scene, &folder)?;
         // The steps between reports read the state only to trace particles.
@@ -328,8 +328,9 @@ impl<'a> Settling<'a> {
 
     /// The step the next chunk ends at; `None` once the run is over.
     fn next_target(&self) -> Option<u64> {
-        let (step, max_steps) = (self.sim.step, self.scene.max_steps);
-        let stopped = self.sim.equilibrium.reached_at.is_some() && self.scene.stop_at_equilibrium;
+        let (step, max_steps) = (self.sim.step, self.scene.run.max_steps);
+        let stopped =
+            self.sim.equilibrium.reached_at.is_some() && self.scene.run.stop_at_equilibrium;
         if step >= max_steps || stopped {
             return None;
         }
@@ -343,7 +344,7 @@ impl<'a> Settling<'a> {
 
     /// Run to `target`, tracing every step and reporting progress every `log_every`.
     fn advance_to(&mut self, target: u64) -> Result<()> {
-        let (comm, log_every, max_steps) = (self.comm, self.log_every, self.scene.max_steps);
+        let (comm, log_every, max_steps) = (self.comm, self.log_every, self.scene.run.max_steps);
         let (tracer, progress, series) = (&mut self.tracer, &mut self.progress, &mut self.series);
         self.sim.run(comm, target - self.sim.step, |s| {
             tracer.record(comm, s.step, &traced(s));
@@ -378,7 +379,7 @@ impl<'a> Settling<'a> {
         let due_steps = run.checkpoint_every > 0 && step % run.checkpoint_every == 0;
         let due_clock = run.checkpoint_interval > 0.0
             && comm.max(self.last_checkpoint.elapsed().as_secs_f64()) >= run.checkpoint_interval;
-        if (due_steps || due_clock) && step < self.scene.max_steps {
+        if (due_steps || due_clock) && step < self.scene.run.max_steps {
             self.checkpoints.save(comm, &self.sim)?;
             self.last_checkpoint = Instant::now();
         }
@@ -441,10 +442,10 @@ fn log_start(comm: &Comm, sim: &Simulation, n_total: u64, path: &str, out_dir: &
             "{}: {} particles, model {}, dt {:.3e} s, steps {} to {}, output {}",
             path,
             n_total,
-            &scene.model_name,
-            scene.dt,
+            &scene.law.model_name,
+            scene.dt(),
             sim.step,
-            scene.max_steps,
+            scene.run.max_steps,
             out_dir.display()
         );
     }
@@ -453,10 +454,10 @@ fn log_start(comm: &Comm, sim: &Simulation, n_total: u64, path: &str, out_dir: &
 /// Steps between progress lines: `run.log_every`, or by default 50 lines a run (at most
 /// one per 1000 steps).
 fn log_every(scene: &Scene) -> u64 {
-    if scene.log_every > 0 {
-        scene.log_every
+    if scene.run.log_every > 0 {
+        scene.run.log_every
     } else {
-        (scene.max_steps / 50).max(1000)
+        (scene.run.max_steps / 50).max(1000)
     }
 }
 
@@ -479,7 +480,7 @@ fn stop_on_signals() -> Result<Arc<AtomicBool>> {
 fn open_side_outputs(comm: &Comm, scene: &Scene, folder: &Folder) -> Result<(Tracer, Series)> {
     // Rank 0 alone opens these: every rank learns whether it could.
     let plan = folder.side.as_ref();
-    let tracer = Tracer::new(comm, &scene.trace_ids, plan.map(|p| &p.trace));
+    let tracer = Tracer::new(comm, &scene.run.trace_ids, plan.map(|p| &p.trace));
     let series = Series::open(comm, plan.map(|p| &p.series));
     let both = tracer.as_ref().map(|_| ()).and(series.as_ref().map(|_| ()));
     comm.agree(both.map_err(Clone::clone))?;

@@ -109,7 +109,8 @@ fn measure(
     // 1% more than the analysis reaches: a pair at the reach is found by its distance,
     // the ghosts by one coordinate, each rounded on its own.
     let reach = 1.01 * analysis::ghost_reach(&params, r_max);
-    let (ghost_x, ghost_r) = bed::analysis_ghosts(comm, scene.slab_axis, bed.x, bed.radius, reach);
+    let (ghost_x, ghost_r) =
+        bed::analysis_ghosts(comm, scene.parallel.axis, bed.x, bed.radius, reach);
     let unit = params.unit_force;
     let normal_per_contact = analysis::histogram_among(
         &breakdown
@@ -125,7 +126,7 @@ fn measure(
             positions: bed.x,
             radii: bed.radius,
             box_size: scene.box_size,
-            mean_diameter: scene.mean_diameter,
+            mean_diameter: scene.particles.mean_diameter,
             vdw_force: bed.vdw,
             contact_force: bed.contact,
             ghost_positions: &ghost_x,
@@ -137,7 +138,7 @@ fn measure(
     drop((ghost_x, ghost_r));
     let mut ke = ExactSum::new();
     for k in 0..bed.id.len() {
-        let (r, m) = (bed.radius[k], scene.material.mass(bed.radius[k]));
+        let (r, m) = (bed.radius[k], scene.material().mass(bed.radius[k]));
         ke.add(sphere_kinetic_energy(
             m,
             r,
@@ -156,7 +157,7 @@ fn measure(
         granpack_version: env!("CARGO_PKG_VERSION").into(),
         config: info.config.into(),
         run_id: crate::io::side::run_id_text(info.run_id),
-        model: scene.model_name.clone(),
+        model: scene.law.model_name.clone(),
         particles: diameters,
         bed: bed_stats,
         steps: sim.step,
@@ -168,12 +169,12 @@ fn measure(
             step: eq.reached_at,
             criterion: format!(
                 "at most {} particles ({} of {}) faster than {:e} m/s for {} consecutive steps after t >= {:.4e} s",
-                scene.eq_moving_allowed,
+                scene.equilibrium.moving_allowed,
                 scene.config.equilibrium.moving_fraction,
                 n_total,
-                scene.eq_max_speed,
-                scene.eq_hold_steps,
-                scene.eq_min_time
+                scene.equilibrium.max_speed,
+                scene.equilibrium.hold_steps,
+                scene.equilibrium.min_time
             ),
             moving_particles: sim.totals.moving,
         },
@@ -185,7 +186,7 @@ fn measure(
         max_speed_m_s: sim.totals.max_speed,
         normal_force_per_contact: normal_per_contact,
         load_balance: stats::BalanceReport {
-            slab_axis: ["x", "y", "z"][scene.slab_axis].into(),
+            slab_axis: ["x", "y", "z"][scene.parallel.axis].into(),
             slab_bounds_m: sim.slabs.bounds.clone(),
             rebalances: sim.balance.rebalances,
             migrations: sim.balance.migrations,
@@ -194,7 +195,7 @@ fn measure(
             imbalance_final: sim.balance.imbalance_last,
         },
         damping: stats::DampingReport {
-            integration: format!("{:?}", scene.damping).to_lowercase(),
+            integration: format!("{:?}", scene.law.damping).to_lowercase(),
             max_stability_number: sim.totals.max_damp_number,
         },
         time_breakdown_s: timers,

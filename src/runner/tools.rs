@@ -39,7 +39,7 @@ pub fn analyse(comm: &Comm, path: &str, particles: &str, sets: &[String]) -> Res
             positions: &bed.x,
             radii: &bed.radius,
             box_size: scene.box_size,
-            mean_diameter: scene.mean_diameter,
+            mean_diameter: scene.particles.mean_diameter,
             vdw_force: bed.vdw.as_deref().unwrap_or(&none),
             contact_force: bed.contact.as_deref().unwrap_or(&zeros),
             ghost_positions: &[],
@@ -76,7 +76,7 @@ pub fn collide(comm: &Comm, path: &str, sets: &[String], a: &cli::CollideArgs) -
         angle_deg: a.angle_deg.unwrap_or(0.0),
         spin: a.spin.unwrap_or(0.0),
         wall: a.wall,
-        diameter: a.diameter.unwrap_or(scene.mean_diameter),
+        diameter: a.diameter.unwrap_or(scene.particles.mean_diameter),
         max_steps: a.max_steps.unwrap_or(200_000),
     };
     spec.validate(&scene)?;

@@ -43,7 +43,7 @@ pub fn p(r: f64, x: [f64; 3], v: [f64; 3]) -> P {
 pub fn sim_with(scene: Scene, parts: &[P]) -> Simulation {
     let mut store = Store::default();
     for (i, q) in parts.iter().enumerate() {
-        store.push_owned(i as u64, q.r, scene.material.mass(q.r), q.x);
+        store.push_owned(i as u64, q.r, scene.material().mass(q.r), q.x);
         store.v[i] = q.v;
         store.omega[i] = q.w;
     }
@@ -473,7 +473,7 @@ pub fn part_context(
     h_min: f64,
     h_cut: f64,
 ) -> granpack::physics::PartContext {
-    let mut c = scene(&[]).parts;
+    let mut c = scene(&[]).law.parts;
     c.material = *mat;
     c.damping = damping;
     c.clip = clip;

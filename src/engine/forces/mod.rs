@@ -36,6 +36,7 @@
 mod contacts;
 mod pairs;
 mod particles;
+mod rows;
 mod sums;
 
 use super::integrate::{self, Kick, Speeds};
@@ -94,8 +95,7 @@ pub struct Scratch {
     pairs: PairConstants,
     /// The particles as the pair loop reads them (position and radius; velocity, 1/m, ω,
     /// stability number), and what it adds to them.
-    hot_x: Vec<pairs::HotX>,
-    hot_v: Vec<pairs::HotV>,
+    rows: rows::Rows,
     sums: sums::Sums,
     /// The `NeighborList::generation` for which a first half step wrote the owned
     /// particles' rows since the last evaluation (None: copy them from the store).
@@ -148,18 +148,8 @@ impl Scratch {
 /// reordered the particles. Needed only where the last evaluation did not make it
 /// ([`Scratch::take_ahead`]): the first step of a run, or after a frozen evaluation.
 pub fn first_half(store: &mut Store, scratch: &mut Scratch, nl: &NeighborList, dt: f64) {
-    let n = store.n_owned;
-    scratch
-        .hot_x
-        .resize(n.max(scratch.hot_x.len()), pairs::HotX::default());
-    scratch
-        .hot_v
-        .resize(n.max(scratch.hot_v.len()), pairs::HotV::default());
-    let rows = scratch.hot_x.iter_mut().zip(scratch.hot_v.iter_mut());
-    integrate::first_half_into(store, dt, rows, |(hx, hv), d| {
-        *hx = pairs::HotX::new(d.x, d.radius);
-        *hv = pairs::HotV::new(d.v, d.inv_mass, d.omega, d.damp_rate);
-    });
+    integrate::first_half(store, dt);
+    scratch.rows.load_owned(store);
     scratch.rows_of = Some(nl.generation);
     scratch.ahead = None;
 }
@@ -172,15 +162,11 @@ pub fn commit_rows(store: &mut Store, scratch: &Scratch, which: Option<&[u32]>) 
     if scratch.rows_of.is_none() {
         return;
     }
-    let mut put = |k: usize| {
-        store.x[k] = scratch.hot_x[k].x();
-        store.v[k] = scratch.hot_v[k].v();
-        store.omega[k] = scratch.hot_v[k].omega();
-        store.damp_rate[k] = scratch.hot_v[k].w_s[3];
-    };
+    let n = store.n_owned;
+    let mut put = |k: usize| scratch.rows.commit(store, k);
     match which {
         Some(list) => list.iter().for_each(|&k| put(k as usize)),
-        None => (0..store.n_owned).for_each(put),
+        None => (0..n).for_each(put),
     }
 }
 
@@ -260,7 +246,11 @@ pub fn compute<L: ContactLaw>(law: &L, w: Evaluation, mut mode: Eval) -> ForceSt
     // Whatever the rows held ahead is used up (or overwritten) by this evaluation.
     scratch.ahead = None;
     scratch.pairs.update(nl, store);
-    pairs::load_rows(store, scratch, nl.generation);
+    // The owned particles' rows hold the half step if one was written for this list (the
+    // store may still hold the last full step).
+    let owned_fresh = scratch.rows_of == Some(nl.generation);
+    scratch.rows_of = None;
+    scratch.rows.load(store, owned_fresh);
     if p.walls {
         particles::near_walls::<L::History>(law, p, store, scratch, nl, frozen_history);
     }

@@ -4,7 +4,7 @@
 use super::contacts::{self, Chunk, Slots};
 use super::{ForceParams, Scratch, Tally};
 use crate::engine::NeighborList;
-use crate::physics::contact::{lever_arm, pair_velocity, Body};
+use crate::physics::contact::{lever_arm, pair_velocity};
 use crate::physics::{ContactLaw, Dashpot, Geom, History, Real, Vec3, F4, LANES, V3};
 use crate::state::Store;
 use std::ops::Range;
@@ -56,7 +56,7 @@ pub(super) fn in_reach<H: History>(
     frozen_history: bool,
 ) {
     // The positions of this step: the rows (the store may still hold the last full step).
-    let x = &scratch.hot_x[..];
+    let x = &scratch.rows.hot_x[..];
     let n_pairs = nl.pairs.len();
     let active = &mut scratch.active;
     // One spare entry: each pair is written at the count so far, then counted or not.
@@ -67,8 +67,8 @@ pub(super) fn in_reach<H: History>(
     // the position rows).
     let near = |i: u32, j: u32| {
         let (xi, xj) = (&x[i as usize], &x[j as usize]);
-        let reach = xi.0[3] + xj.0[3] + gap_cut;
-        (xi.x() - xj.x()).norm_squared() < reach * reach
+        let reach = xi.radius + xj.radius + gap_cut;
+        (Vec3::from(xi.x) - Vec3::from(xj.x)).norm_squared() < reach * reach
     };
     let hw = H::WIDTH;
     let mut n = scratch.n_active;
@@ -123,7 +123,7 @@ pub(super) fn in_reach<H: History>(
 /// hardware prefetcher could follow. Streamed in first, they are in cache for both.
 pub(super) fn prefetch_block(scratch: &Scratch, owned: Range<usize>) {
     for k in owned {
-        prefetch(&scratch.hot_v[k]);
+        prefetch(&scratch.rows.hot_v[k]);
     }
 }
 
@@ -145,96 +145,6 @@ pub(super) fn prefetch<T>(v: &T) {
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = v;
-}
-
-/// A particle's position and radius as the pair passes read them: 32 bytes, two to a
-/// cache line, so that the reach scan streams little more than the position column.
-#[derive(Debug, Clone, Copy, Default)]
-#[repr(C, align(32))]
-pub(super) struct HotX(pub(super) [f64; 4]);
-
-impl HotX {
-    #[inline(always)]
-    pub(super) fn new(x: &Vec3, radius: f64) -> HotX {
-        HotX([x[0], x[1], x[2], radius])
-    }
-
-    #[inline(always)]
-    pub(super) fn x(&self) -> Vec3 {
-        Vec3::new(self.0[0], self.0[1], self.0[2])
-    }
-}
-
-/// The rest of what the law reads of a particle, in one cache line: a pair's gathers touch
-/// two lines per particle (with [`HotX`]) instead of six columns of the store.
-#[derive(Debug, Clone, Copy, Default)]
-#[repr(C, align(64))]
-pub(super) struct HotV {
-    /// v, 1/m.
-    pub(super) v_im: [f64; 4],
-    /// ω, the stability number dt·Σc/m of the last step.
-    pub(super) w_s: [f64; 4],
-}
-
-impl HotV {
-    #[inline(always)]
-    pub(super) fn new(v: &Vec3, inv_mass: f64, omega: &Vec3, s: f64) -> HotV {
-        HotV {
-            v_im: [v[0], v[1], v[2], inv_mass],
-            w_s: [omega[0], omega[1], omega[2], s],
-        }
-    }
-
-    #[inline(always)]
-    pub(super) fn v(&self) -> Vec3 {
-        Vec3::new(self.v_im[0], self.v_im[1], self.v_im[2])
-    }
-
-    #[inline(always)]
-    pub(super) fn omega(&self) -> Vec3 {
-        Vec3::new(self.w_s[0], self.w_s[1], self.w_s[2])
-    }
-}
-
-/// Particle `k`'s rows as the store holds it.
-fn rows_of(store: &Store, k: usize) -> (HotX, HotV) {
-    (
-        HotX::new(&store.x[k], store.radius[k]),
-        HotV::new(
-            &store.v[k],
-            store.inv_mass[k],
-            &store.omega[k],
-            store.damp_rate[k],
-        ),
-    )
-}
-
-/// Rows ([`HotX`], [`HotV`]) for every particle held. The owned particles' rows are
-/// copied from the store only if no half step wrote them for this list
-/// (`scratch.rows_of`): the rows then hold the half step and the store may still hold the
-/// last full step.
-pub(super) fn load_rows(store: &Store, scratch: &mut Scratch, generation: u64) {
-    let n = store.len();
-    let fresh = scratch.rows_of == Some(generation)
-        && scratch.hot_x.len() >= store.n_owned
-        && scratch.hot_v.len() >= store.n_owned;
-    let from = if fresh { store.n_owned } else { 0 };
-    scratch.rows_of = None;
-    scratch.hot_x.truncate(from);
-    scratch.hot_v.truncate(from);
-    for k in from..n {
-        let (hx, hv) = rows_of(store, k);
-        scratch.hot_x.push(hx);
-        scratch.hot_v.push(hv);
-    }
-}
-
-/// A group of four rows as lanes: a vector and a number (a 4×4 transpose).
-#[inline(always)]
-fn gather<R>(rows: &[&R; LANES], group: impl Fn(&R) -> &[f64; 4]) -> (V3<F4>, F4) {
-    let g = rows.map(group);
-    let [x, y, z, w]: [F4; 4] = std::array::from_fn(|c| F4(std::array::from_fn(|l| g[l][c])));
-    (V3::new(x, y, z), w)
 }
 
 /// The law on the pairs in reach (`active`: entries of `scratch.active`), LANES at a time;
@@ -260,8 +170,7 @@ pub(super) fn evaluate<L: ContactLaw>(
     let Scratch {
         active: all_active,
         pairs: consts,
-        hot_x,
-        hot_v,
+        rows,
         sums,
         ..
     } = scratch;
@@ -282,8 +191,7 @@ pub(super) fn evaluate<L: ContactLaw>(
             }
             let (i, j) = nl.pairs[k];
             for p in [i as usize, j as usize] {
-                prefetch(&hot_x[p]);
-                prefetch(&hot_v[p]);
+                rows.prefetch(p);
                 sums.prefetch(p);
             }
         }
@@ -292,32 +200,21 @@ pub(super) fn evaluate<L: ContactLaw>(
         let ks: [usize; LANES] = std::array::from_fn(|l| chunk[l.min(m - 1)] as usize);
         let is = ks.map(|k| nl.pairs[k].0 as usize);
         let js = ks.map(|k| nl.pairs[k].1 as usize);
-        let (xri, xrj) = (is.map(|i| &hot_x[i]), js.map(|j| &hot_x[j]));
-        let ((xi, ri), (xj, rj)) = (gather(&xri, |h| &h.0), gather(&xrj, |h| &h.0));
-        let (hi, hj) = (is.map(|i| &hot_v[i]), js.map(|j| &hot_v[j]));
-        let ((vi, inv_mi), (vj, inv_mj)) = (gather(&hi, |h| &h.v_im), gather(&hj, |h| &h.v_im));
-        let ((wi, si), (wj, sj)) = (gather(&hi, |h| &h.w_s), gather(&hj, |h| &h.w_s));
-        let d = xi - xj;
+        let (a, b) = (rows.gather(is), rows.gather(js));
+        let d = a.x - b.x;
         let dist = d.norm_squared().sqrt();
         // Coincident centres have no normal: pick +z so that the result is finite and
         // deterministic (the overlap is then total and the run's checks report it).
         let nrm = V3::select(dist.gt(zero), d.div(dist), up);
-        let gap = dist - (ri + rj);
-        let body = |v, omega, radius, s, inv_mass| Body {
-            v,
-            omega,
-            radius,
-            lever: lever_arm(radius, gap, p.half_overlap_lever),
-            s,
-            inv_mass,
-        };
-        let (bi, bj) = (body(vi, wi, ri, si, inv_mi), body(vj, wj, rj, sj, inv_mj));
+        let gap = dist - (a.radius + b.radius);
+        let lever = |r| lever_arm(r, gap, p.half_overlap_lever);
+        let (bi, bj) = (a.body(lever(a.radius)), b.body(lever(b.radius)));
         let chunk = Chunk {
             g: Geom {
                 n: nrm,
                 gap,
-                r_i: ri,
-                r_j: rj,
+                r_i: a.radius,
+                r_j: b.radius,
                 r_eff: F4(ks.map(|k| consts.r_eff[k])),
                 m_eff: F4(ks.map(|k| consts.m_eff[k])),
                 v_rel: pair_velocity(&bi, &bj, &nrm),

@@ -4,12 +4,11 @@
 
 use super::contacts::Acc;
 use super::contacts::{self, Chunk, Slots};
-use super::pairs::{HotV, HotX};
 use super::{Eval, ForceParams, Pass, Scratch, Tally};
 use crate::engine::integrate::{drift, half_kick, Kick};
 use crate::engine::neighbor::{moved_far, moved_far_limit};
 use crate::engine::NeighborList;
-use crate::physics::contact::{lever_arm, wall_velocity, Body};
+use crate::physics::contact::{lever_arm, wall_velocity};
 use crate::physics::{ContactLaw, Dashpot, Geom, History, Real, Vec3, F4, LANES, V3};
 use crate::state::{Store, N_WALLS};
 use std::ops::Range;
@@ -70,7 +69,7 @@ pub(super) fn evaluate<L: ContactLaw>(
         .sums
         .block(owned.clone())
         .iter_mut()
-        .zip(&scratch.hot_v[owned.clone()])
+        .zip(&scratch.rows.hot_v[owned.clone()])
         .zip(
             store.force[owned.clone()]
                 .iter_mut()
@@ -84,7 +83,7 @@ pub(super) fn evaluate<L: ContactLaw>(
         )
         .zip(&store.inv_inertia[owned]);
     for (((((sum, hv), (force, torque)), s), (&m, &inv_m)), &inv_i) in rows {
-        (*force, *torque, *s) = sums_to_force(law, p, sum, m, inv_m, inv_i, hv.omega());
+        (*force, *torque, *s) = sums_to_force(law, p, sum, m, inv_m, inv_i, hv.omega.into());
         *sum = Acc::default();
     }
     stats.max_damp_number = largest(numbers, stats.max_damp_number);
@@ -155,9 +154,9 @@ fn step_and_half<L: ContactLaw>(
         .block(o.clone())
         .iter_mut()
         .zip(
-            scratch.hot_x[o.clone()]
+            scratch.rows.hot_x[o.clone()]
                 .iter_mut()
-                .zip(&mut scratch.hot_v[o.clone()]),
+                .zip(&mut scratch.rows.hot_v[o.clone()]),
         )
         .zip(force[o.clone()].iter_mut().zip(&mut torque[o.clone()]))
         .zip(&mut damp_rate[o.clone()])
@@ -172,8 +171,9 @@ fn step_and_half<L: ContactLaw>(
         o.zip(rows)
     {
         // 1/m from the row (the store's column holds the same bits), one stream less.
-        let inv_m = hv.v_im[3];
-        let (mut v_half, mut w_half, x_now) = (hv.v(), hv.omega(), hx.x());
+        let inv_m = hv.inv_mass;
+        let (mut v_half, mut w_half) = (Vec3::from(hv.v), Vec3::from(hv.omega));
+        let x_now = Vec3::from(hx.x);
         let (f, t, s) = sums_to_force(law, p, sum, m, inv_m, inv_i, w_half);
         *sum = Acc::default();
         // The stability number, like the state, goes to the store only when a step reads
@@ -192,8 +192,7 @@ fn step_and_half<L: ContactLaw>(
         // is written).
         let v_next = half_kick(&mut v_half, &mut w_half, &f, &t, h, inv_m, inv_i);
         let x_next = drift(&x_now, &v_next, dt);
-        *hx = HotX::new(&x_next, hx.0[3]);
-        *hv = HotV::new(&v_next, inv_m, &w_half, s);
+        (hx.x, hv.v, hv.omega, hv.s) = (x_next.into(), v_next.into(), w_half.into(), s);
         if let Some(x0) = x_at_build.get(k) {
             moved |= moved_far(&x_next, x0, lim);
         }
@@ -253,8 +252,8 @@ pub(super) fn near_walls<H: History>(
     near.clear();
     for &k in &scratch.wall_candidates {
         let k = k as usize;
-        let row = &scratch.hot_x[k];
-        let gaps = wall_gaps(&row.x(), row.0[3], &p.box_size);
+        let row = &scratch.rows.hot_x[k];
+        let gaps = wall_gaps(&row.x.into(), row.radius, &p.box_size);
         // Branch-free test first: many candidates are not within reach of any wall.
         if gaps.iter().fold(true, |far, &g| far & (g >= wall_cut)) {
             continue;
@@ -306,8 +305,7 @@ fn walls<L: ContactLaw>(
     let Scratch {
         sums,
         walls: near,
-        hot_x,
-        hot_v,
+        rows,
         ..
     } = scratch;
     for chunk in near[in_reach].chunks(LANES) {
@@ -317,31 +315,21 @@ fn walls<L: ContactLaw>(
             let (k, w) = chunk[l.min(m - 1)];
             (k as usize, w as usize)
         });
-        let lanes = |column: &[f64]| F4(c.map(|(k, _)| column[k]));
-        let r = lanes(&store.radius);
-        let gap = F4(c.map(|(k, w)| wall_gaps(&hot_x[k].x(), hot_x[k].0[3], &p.box_size)[w]));
+        let a = rows.gather(c.map(|(k, _)| k));
+        let gap = F4(std::array::from_fn(|l| {
+            let x = Vec3::from(a.x.lane(l));
+            wall_gaps(&x, a.radius.0[l], &p.box_size)[c[l].1]
+        }));
         let mut nrm = V3::<F4>::zeros();
         for (l, &(_, w)) in c.iter().enumerate() {
             let mut n = Vec3::zeros();
             n[w / 2] = if w % 2 == 0 { 1.0 } else { -1.0 };
             nrm.set_lane(l, n.into());
         }
-        let mut v = V3::<F4>::zeros();
-        let mut omega = V3::<F4>::zeros();
-        for (l, &(k, _)) in c.iter().enumerate() {
-            v.set_lane(l, hot_v[k].v().into());
-            omega.set_lane(l, hot_v[k].omega().into());
-        }
-        let bi = Body {
-            v,
-            omega,
-            radius: r,
-            lever: lever_arm(r, gap, p.half_overlap_lever),
-            // The stability number of the last step from the rows: the store holds it
-            // only after the steps that write it there.
-            s: F4(c.map(|(k, _)| hot_v[k].w_s[3])),
-            inv_mass: lanes(&store.inv_mass),
-        };
+        // The stability number of the last step comes from the rows: the store holds it
+        // only after the steps that write it there.
+        let bi = a.body(lever_arm(a.radius, gap, p.half_overlap_lever));
+        let r = a.radius;
         let chunk = Chunk {
             g: Geom {
                 n: nrm,
@@ -349,7 +337,7 @@ fn walls<L: ContactLaw>(
                 r_i: r,
                 r_j: F4::splat(f64::INFINITY),
                 r_eff: r,
-                m_eff: lanes(&store.mass),
+                m_eff: F4(c.map(|(k, _)| store.mass[k])),
                 v_rel: wall_velocity(&bi, &nrm),
             },
             dashpot: Dashpot::of_wall(p.stabilise, p.dt, &bi),

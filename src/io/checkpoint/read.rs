@@ -390,15 +390,15 @@ fn read_header(r: &Reader) -> Result<Header> {
 /// physics the config describes must be the physics of the stored state.
 pub fn validate(snap: &Snapshot, scene: &Scene, path: &Path) -> Result<()> {
     let h = &snap.header;
-    if scene.model_name != h.model || scene.dt != h.dt {
+    if scene.law.model_name != h.model || scene.dt() != h.dt {
         return Err(bad(
                 path,
                 format!(
                     "inconsistent checkpoint: it was written by model {} with dt {:e}, its config says model {} with dt {:e}",
                     h.model,
                     h.dt,
-                    scene.model_name,
-                    scene.dt
+                    scene.law.model_name,
+                    scene.dt()
                 ),
             ));
     }
@@ -413,17 +413,17 @@ pub fn validate(snap: &Snapshot, scene: &Scene, path: &Path) -> Result<()> {
                 format!(
                     "particles/wall_history: {} values per wall contact, its config's contact law ({}) keeps {width}",
                     st.wall_history_width(),
-                    scene.law.parts_name()
+                    scene.law.spec.parts_name()
                 ),
             ));
     }
     let n = st.id.len();
-    if n != scene.count {
+    if n != scene.particles.count {
         return Err(bad(
             path,
             format!(
                 "particles/id: {n} particles, its config says particles.count = {}",
-                scene.count
+                scene.particles.count
             ),
         ));
     }
@@ -482,12 +482,15 @@ fn validate_particles(st: &Store, scene: &Scene, path: &Path) -> Result<()> {
         }
         // The ghost layer is as wide as the largest particle needs: a larger radius
         // would miss contacts across slab boundaries.
-        let (lo, hi) = match scene.distribution {
+        let (lo, hi) = match scene.particles.distribution {
             Distribution::Explicit => {
-                let d = scene.explicit[st.id[k] as usize][0];
+                let d = scene.particles.explicit[st.id[k] as usize][0];
                 (d / 2.0, d / 2.0)
             }
-            _ => (scene.min_diameter / 2.0, scene.max_diameter / 2.0),
+            _ => (
+                scene.particles.min_diameter / 2.0,
+                scene.particles.max_diameter / 2.0,
+            ),
         };
         if r < lo * (1.0 - DERIVED_RTOL) || r > hi * (1.0 + DERIVED_RTOL) {
             return Err(bad(
@@ -498,13 +501,13 @@ fn validate_particles(st: &Store, scene: &Scene, path: &Path) -> Result<()> {
                     ),
                 ));
         }
-        let m = scene.material.mass(r);
+        let m = scene.material().mass(r);
         if (st.mass[k] - m).abs() > DERIVED_RTOL * m {
             return Err(bad(
                     path,
                     format!(
                         "particles/mass: row {k} (id {}) is {:e} kg, its radius {r:e} m and particles.density = {} give {m:e} kg",
-                        st.id[k], st.mass[k], scene.density
+                        st.id[k], st.mass[k], scene.material().density
                     ),
                 ));
         }

@@ -1,0 +1,257 @@
+//! `[particles]` validated: how many spheres, their size distribution and the diameter
+//! range it gives, listed rows, and how the placed spheres are numbered.
+
+use super::scene::{bad, length, non_negative, positive};
+use crate::error::{num, Result};
+use crate::physics::material::Material;
+use std::f64::consts::PI;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Distribution {
+    Monosized,
+    /// Diameters mean-half ... mean+half in steps of `step`, equal counts.
+    Uniform {
+        half: f64,
+        step: f64,
+    },
+    /// Normal with σ, redrawn outside mean ± trunc·σ.
+    Gaussian {
+        sigma: f64,
+        trunc: f64,
+    },
+    /// Sizes, positions and velocities listed in `particles.explicit`.
+    Explicit,
+}
+
+/// The particles of a scene.
+#[derive(Debug, Clone)]
+pub struct Particles {
+    pub count: usize,
+    pub distribution: Distribution,
+    pub mean_diameter: f64,
+    pub min_diameter: f64,
+    pub max_diameter: f64,
+    /// Rows of `particles.explicit` ([d, x, v, ω]).
+    pub explicit: Vec<[f64; 10]>,
+    /// `particles.numbering = "spatial"`: placed spheres are numbered along a Z-order
+    /// curve through the box (see `engine::init::number_spatially`).
+    pub spatial_ids: bool,
+}
+
+impl Particles {
+    /// `[particles]`: count, distribution, the diameter range it gives and the numbering;
+    /// also the density, which the material takes.
+    pub(super) fn new(s: &str, p: &super::ParticlesCfg) -> Result<(Particles, f64)> {
+        let count = p.count as usize;
+        if count == 0 {
+            return Err(bad(s, "particles.count", "must be >= 1, got 0"));
+        }
+        let mean_d = positive(s, "particles.mean_diameter", p.mean_diameter)?;
+        let density = positive(s, "particles.density", p.density)?;
+        let distribution = distribution(s, p, mean_d)?;
+        if distribution != Distribution::Explicit && !p.explicit.is_empty() {
+            return Err(bad(
+                s,
+                "particles.explicit",
+                format!(
+                    "{} rows are given but particles.distribution = \"{}\" places its own spheres; set particles.distribution = \"explicit\" to use the rows, or remove them",
+                    p.explicit.len(),
+                    p.distribution
+                ),
+            ));
+        }
+        let explicit: Vec<[f64; 10]> = if distribution == Distribution::Explicit {
+            p.explicit
+                .iter()
+                .map(|r| std::array::from_fn(|k| r[k]))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let (count, mean_d) = if explicit.is_empty() {
+            (count, mean_d)
+        } else {
+            let n = explicit.len();
+            (n, explicit.iter().map(|r| r[0]).sum::<f64>() / n as f64)
+        };
+        let (min_d, max_d) = match distribution {
+            Distribution::Monosized => (mean_d, mean_d),
+            Distribution::Uniform { half, step } => {
+                let k = (half / step + 1e-9).floor();
+                (mean_d - k * step, mean_d + k * step)
+            }
+            Distribution::Gaussian { sigma, trunc } => {
+                (mean_d - trunc * sigma, mean_d + trunc * sigma)
+            }
+            Distribution::Explicit => explicit
+                .iter()
+                .fold((f64::INFINITY, 0.0f64), |(lo, hi), r| {
+                    (lo.min(r[0]), hi.max(r[0]))
+                }),
+        };
+        let spatial_ids = numbering(s, &p.numbering, !explicit.is_empty())?;
+        let particles = Particles {
+            count,
+            distribution,
+            mean_diameter: mean_d,
+            min_diameter: min_d,
+            max_diameter: max_d,
+            explicit,
+            spatial_ids,
+        };
+        Ok((particles, density))
+    }
+
+    /// Expected volume of one particle (see [`mean_particle_volume`]).
+    pub fn mean_volume(&self) -> f64 {
+        mean_particle_volume(self.distribution, self.mean_diameter)
+    }
+}
+
+/// `particles.numbering`: whether placed spheres are numbered spatially.
+fn numbering(s: &str, v: &str, explicit: bool) -> Result<bool> {
+    match v {
+        "placement" => Ok(false),
+        "spatial" if explicit => Err(bad(
+            s,
+            "particles.numbering",
+            "`spatial` renumbers placed spheres; explicit rows keep their order as ids (use placement)",
+        )),
+        "spatial" => Ok(true),
+        other => Err(bad(
+            s,
+            "particles.numbering",
+            format!("unknown numbering `{other}` (allowed: placement, spatial)"),
+        )),
+    }
+}
+
+/// Every explicit row's kinetic energy, and their sum, must be finite: a row spinning at
+/// 1e300 rad/s would make the bed's kinetic energy infinite from the first step.
+pub(super) fn explicit_energies(s: &str, rows: &[[f64; 10]], material: &Material) -> Result<()> {
+    let mut total = 0.0;
+    for (i, r) in rows.iter().enumerate() {
+        let radius = 0.5 * r[0];
+        let m = material.mass(radius);
+        let inertia = crate::physics::material::sphere_inertia(m, radius);
+        let (v, w) = (length(r[4], r[5], r[6]), length(r[7], r[8], r[9]));
+        let ke = 0.5 * m * v * v + 0.5 * inertia * w * w;
+        total += ke;
+        if !ke.is_finite() || !total.is_finite() {
+            return Err(bad(
+                s,
+                "particles.explicit",
+                format!(
+                    "row {i}: a kinetic energy that is not a finite number (speed {} m/s, spin {} rad/s, mass {} kg){}",
+                    num(v),
+                    num(w),
+                    num(m),
+                    if ke.is_finite() { " summed with the rows before it" } else { "" }
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// `particles.distribution` and the keys it uses.
+fn distribution(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distribution> {
+    Ok(match p.distribution.as_str() {
+        "monosized" => Distribution::Monosized,
+        "uniform" => {
+            let half = non_negative(s, "particles.spread", p.spread)?;
+            let step = positive(s, "particles.diameter_step", p.diameter_step)?;
+            if mean_d - half <= 0.0 {
+                return Err(bad(
+                    s,
+                    "particles.spread",
+                    format!(
+                        "uniform sizes need spread < mean_diameter ({} >= {})",
+                        num(half),
+                        num(mean_d)
+                    ),
+                ));
+            }
+            if half > 0.0 && step > half {
+                return Err(bad(
+                    s,
+                    "particles.diameter_step",
+                    format!(
+                        "{} m is larger than particles.spread = {} m: the uniform sizes mean ± k·step would be the mean alone; use diameter_step <= spread (or spread = 0 for one size)",
+                        num(step),
+                        num(half)
+                    ),
+                ));
+            }
+            super::limits::size_classes(s, half, step)?;
+            Distribution::Uniform { half, step }
+        }
+        "gaussian" => {
+            let sigma = non_negative(s, "particles.spread", p.spread)?;
+            let trunc = positive(s, "particles.truncation_sigmas", p.truncation_sigmas)?;
+            if mean_d - trunc * sigma <= 0.0 {
+                return Err(bad(
+                    s,
+                    "particles.truncation_sigmas",
+                    format!(
+                        "mean - {}·sigma = {:.3e} m must be > 0 (diameters must stay positive)",
+                        num(trunc),
+                        mean_d - trunc * sigma
+                    ),
+                ));
+            }
+            Distribution::Gaussian { sigma, trunc }
+        }
+        "explicit" => {
+            if p.explicit.is_empty() {
+                return Err(bad(
+                    s,
+                    "particles.explicit",
+                    "distribution = \"explicit\" needs rows [d, x, y, z, vx, vy, vz, wx, wy, wz]",
+                ));
+            }
+            for (i, row) in p.explicit.iter().enumerate() {
+                if row.len() != 10
+                    || row[0].is_nan()
+                    || row[0] <= 0.0
+                    || !row.iter().all(|x| x.is_finite())
+                {
+                    return Err(bad(
+                        s,
+                        "particles.explicit",
+                        format!("row {i}: expected [d > 0, x, y, z, vx, vy, vz, wx, wy, wz], got {row:?}"),
+                    ));
+                }
+            }
+            Distribution::Explicit
+        }
+        other => {
+            return Err(bad(
+                s,
+                "particles.distribution",
+                format!(
+                "unknown distribution `{other}` (allowed: monosized, uniform, gaussian, explicit)"
+            ),
+            ))
+        }
+    })
+}
+
+/// Expected volume of one particle of the distribution (exact for monosized and uniform,
+/// untruncated for Gaussian: used only for fill checks and estimates).
+pub fn mean_particle_volume(d: Distribution, mean_d: f64) -> f64 {
+    let v = |dd: f64| PI / 6.0 * dd * dd * dd;
+    match d {
+        Distribution::Monosized => v(mean_d),
+        Distribution::Uniform { half, step } => {
+            let k = (half / step + 1e-9).floor() as i64;
+            let n = (2 * k + 1) as f64;
+            (-k..=k).map(|i| v(mean_d + i as f64 * step)).sum::<f64>() / n
+        }
+        // E[d^3] = μ^3 + 3 μ σ^2 for a normal distribution.
+        Distribution::Gaussian { sigma, .. } => {
+            PI / 6.0 * (mean_d.powi(3) + 3.0 * mean_d * sigma * sigma)
+        }
+        Distribution::Explicit => v(mean_d),
+    }
+}
