@@ -113,53 +113,92 @@ pub fn parse(args: &[String]) -> Result<Command> {
             "unknown command `{cmd}` (allowed: run, check, restart, collide, analyse; see granpack --help)"
         )));
     }
-    let analyse = cmd == "analyse";
-    let mut particles = None;
-    let writes = cmd == "run" || cmd == "restart";
-    let collide = cmd == "collide";
-    let mut impact = CollideArgs::default();
-    let mut config = None;
-    let mut out = None;
-    let mut overwrite = false;
-    let mut sets = Vec::new();
-    while let Some(a) = it.next() {
-        match a.as_str() {
-            "--set" => sets.push(
-                it.next()
-                    .ok_or_else(|| Error::input("--set needs key.path=value"))?
-                    .clone(),
-            ),
-            "--out" if writes => out = Some(path_value("--out", "a folder", it.next())?),
-            "--overwrite" if writes => overwrite = true,
-            "--overwrite" if collide => impact.overwrite = true,
-            "--speed" if collide => impact.speed = Some(number("--speed", it.next())?),
-            "--angle" if collide => impact.angle_deg = Some(number("--angle", it.next())?),
-            "--spin" if collide => impact.spin = Some(number("--spin", it.next())?),
-            "--diameter" if collide => impact.diameter = Some(number("--diameter", it.next())?),
-            "--max-steps" if collide => impact.max_steps = Some(number("--max-steps", it.next())?),
-            "--wall" if collide => impact.wall = true,
-            "--trace" if collide => {
-                impact.trace = Some(path_value("--trace", "a file", it.next())?)
-            }
-            s if s.starts_with("--set=") => sets.push(s["--set=".len()..].to_string()),
-            s if s.starts_with('-') => {
-                return Err(Error::input(format!(
-                    "unknown option `{s}` for `{cmd}` (see granpack --help)"
-                )))
-            }
-            s if analyse && config.is_some() && particles.is_none() => {
-                particles = Some(s.to_string())
-            }
-            s => {
-                if config.is_some() {
-                    return Err(Error::input(format!(
-                        "unexpected argument `{s}`: one config file only"
-                    )));
+    let words = Words::read(&cmd, it)?;
+    command(&cmd, words)
+}
+
+/// What follows a command on the line, sorted.
+struct Words {
+    config: Option<String>,
+    /// `analyse`'s particle file.
+    particles: Option<String>,
+    out: Option<String>,
+    overwrite: bool,
+    sets: Vec<String>,
+    impact: CollideArgs,
+}
+
+impl Words {
+    /// The options and arguments of `cmd`, each checked against what `cmd` takes.
+    fn read<'a>(cmd: &str, mut it: impl Iterator<Item = &'a String>) -> Result<Words> {
+        let analyse = cmd == "analyse";
+        let mut w = Words {
+            config: None,
+            particles: None,
+            out: None,
+            overwrite: false,
+            sets: Vec::new(),
+            impact: CollideArgs::default(),
+        };
+        let writes = cmd == "run" || cmd == "restart";
+        let collide = cmd == "collide";
+        while let Some(a) = it.next() {
+            match a.as_str() {
+                "--set" => w.sets.push(
+                    it.next()
+                        .ok_or_else(|| Error::input("--set needs key.path=value"))?
+                        .clone(),
+                ),
+                "--out" if writes => w.out = Some(path_value("--out", "a folder", it.next())?),
+                "--overwrite" if writes => w.overwrite = true,
+                "--overwrite" if collide => w.impact.overwrite = true,
+                "--speed" if collide => w.impact.speed = Some(number("--speed", it.next())?),
+                "--angle" if collide => w.impact.angle_deg = Some(number("--angle", it.next())?),
+                "--spin" if collide => w.impact.spin = Some(number("--spin", it.next())?),
+                "--diameter" if collide => {
+                    w.impact.diameter = Some(number("--diameter", it.next())?)
                 }
-                config = Some(s.to_string())
+                "--max-steps" if collide => {
+                    w.impact.max_steps = Some(number("--max-steps", it.next())?)
+                }
+                "--wall" if collide => w.impact.wall = true,
+                "--trace" if collide => {
+                    w.impact.trace = Some(path_value("--trace", "a file", it.next())?)
+                }
+                s if s.starts_with("--set=") => w.sets.push(s["--set=".len()..].to_string()),
+                s if s.starts_with('-') => {
+                    return Err(Error::input(format!(
+                        "unknown option `{s}` for `{cmd}` (see granpack --help)"
+                    )))
+                }
+                s if analyse && w.config.is_some() && w.particles.is_none() => {
+                    w.particles = Some(s.to_string())
+                }
+                s => {
+                    if w.config.is_some() {
+                        return Err(Error::input(format!(
+                            "unexpected argument `{s}`: one config file only"
+                        )));
+                    }
+                    w.config = Some(s.to_string())
+                }
             }
         }
+        Ok(w)
     }
+}
+
+/// The command `cmd` with its words.
+fn command(cmd: &str, w: Words) -> Result<Command> {
+    let Words {
+        config,
+        particles,
+        out,
+        overwrite,
+        sets,
+        impact,
+    } = w;
+    let (analyse, collide) = (cmd == "analyse", cmd == "collide");
     let what = if cmd == "restart" {
         "a checkpoint file"
     } else {

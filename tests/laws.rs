@@ -27,6 +27,17 @@ fn ctx(mat: &Material, damping: bool, clip: bool, dt: f64) -> PartContext {
 /// A law whose only history is the tangential displacement (the parts here).
 type TangentialOnly = Histories<(), Vec3, ()>;
 
+/// `eval` on a law history that holds only the tangential displacement `xi`.
+fn with_xi(xi: &mut Vec3, eval: impl FnOnce(&mut TangentialOnly) -> ContactForce) -> ContactForce {
+    let mut h = Histories {
+        tangential: *xi,
+        ..Default::default()
+    };
+    let f = eval(&mut h);
+    *xi = h.tangential;
+    f
+}
+
 /// `law` on one particle pair with tangential history `xi`.
 fn pair<L: ContactLaw<History = TangentialOnly>>(
     law: &L,
@@ -34,13 +45,7 @@ fn pair<L: ContactLaw<History = TangentialOnly>>(
     xi: &mut Vec3,
     d: &Dashpot,
 ) -> ContactForce {
-    let mut h = Histories {
-        tangential: *xi,
-        ..Default::default()
-    };
-    let f = law.pair(g, &mut h, d);
-    *xi = h.tangential;
-    f
+    with_xi(xi, |h| law.pair(g, h, d))
 }
 
 /// `law` on one particle–wall contact with tangential history `xi`.
@@ -50,13 +55,7 @@ fn wall<L: ContactLaw<History = TangentialOnly>>(
     xi: &mut Vec3,
     d: &Dashpot,
 ) -> ContactForce {
-    let mut h = Histories {
-        tangential: *xi,
-        ..Default::default()
-    };
-    let f = law.wall(g, &mut h, d);
-    *xi = h.tangential;
-    f
+    with_xi(xi, |h| law.wall(g, h, d))
 }
 
 const R: f64 = 25e-6;

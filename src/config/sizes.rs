@@ -158,34 +158,7 @@ pub(super) fn explicit_energies(s: &str, rows: &[[f64; 10]], material: &Material
 fn distribution(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distribution> {
     Ok(match p.distribution.as_str() {
         "monosized" => Distribution::Monosized,
-        "uniform" => {
-            let half = non_negative(s, "particles.spread", p.spread)?;
-            let step = positive(s, "particles.diameter_step", p.diameter_step)?;
-            if mean_d - half <= 0.0 {
-                return Err(bad(
-                    s,
-                    "particles.spread",
-                    format!(
-                        "uniform sizes need spread < mean_diameter ({} >= {})",
-                        num(half),
-                        num(mean_d)
-                    ),
-                ));
-            }
-            if half > 0.0 && step > half {
-                return Err(bad(
-                    s,
-                    "particles.diameter_step",
-                    format!(
-                        "{} m is larger than particles.spread = {} m: the uniform sizes mean ± k·step would be the mean alone; use diameter_step <= spread (or spread = 0 for one size)",
-                        num(step),
-                        num(half)
-                    ),
-                ));
-            }
-            super::limits::size_classes(s, half, step)?;
-            Distribution::Uniform { half, step }
-        }
+        "uniform" => uniform(s, p, mean_d)?,
         "gaussian" => {
             let sigma = non_negative(s, "particles.spread", p.spread)?;
             let trunc = positive(s, "particles.truncation_sigmas", p.truncation_sigmas)?;
@@ -235,6 +208,36 @@ fn distribution(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distrib
             ))
         }
     })
+}
+
+/// `particles.distribution = "uniform"`: the spread and the step of the sizes.
+fn uniform(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distribution> {
+    let half = non_negative(s, "particles.spread", p.spread)?;
+    let step = positive(s, "particles.diameter_step", p.diameter_step)?;
+    if mean_d - half <= 0.0 {
+        return Err(bad(
+            s,
+            "particles.spread",
+            format!(
+                "uniform sizes need spread < mean_diameter ({} >= {})",
+                num(half),
+                num(mean_d)
+            ),
+        ));
+    }
+    if half > 0.0 && step > half {
+        return Err(bad(
+            s,
+            "particles.diameter_step",
+            format!(
+                "{} m is larger than particles.spread = {} m: the uniform sizes mean ± k·step would be the mean alone; use diameter_step <= spread (or spread = 0 for one size)",
+                num(step),
+                num(half)
+            ),
+        ));
+    }
+    super::limits::size_classes(s, half, step)?;
+    Ok(Distribution::Uniform { half, step })
 }
 
 /// Expected volume of one particle of the distribution (exact for monosized and uniform,

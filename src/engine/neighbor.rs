@@ -85,83 +85,35 @@ impl NeighborList {
     ) {
         let n = store.len();
         let r_max = store.radius.iter().cloned().fold(0.0, f64::max);
-        let cell = (2.0 * r_max + reach).max(1e-30);
-        let ext = box_hi - box_lo;
-        let dims: [usize; 3] =
-            std::array::from_fn(|k| ((ext[k] / cell).floor() as usize).clamp(1, 1 << 20));
-        let cell_of = |p: &Vec3| -> [usize; 3] {
-            std::array::from_fn(|k| {
-                let f = (p[k] - box_lo[k]) / ext[k] * dims[k] as f64;
-                if f.is_finite() && f > 0.0 {
-                    (f as usize).min(dims[k] - 1)
-                } else {
-                    0
-                }
-            })
-        };
-        // Counting sort of particles into cells (CSR).
-        let ncell = dims[0] * dims[1] * dims[2];
-        let flat = |c: [usize; 3]| (c[0] * dims[1] + c[1]) * dims[2] + c[2];
-        let cells: Vec<usize> = store.x.iter().map(|p| flat(cell_of(p))).collect();
-        let mut start = vec![0u32; ncell + 1];
-        for &c in &cells {
-            start[c + 1] += 1;
-        }
-        for c in 0..ncell {
-            start[c + 1] += start[c];
-        }
-        let mut fill = start.clone();
-        let mut members = vec![0u32; n];
-        for (k, &c) in cells.iter().enumerate() {
-            members[fill[c] as usize] = k as u32;
-            fill[c] += 1;
-        }
-
+        let grid = CellGrid::new(store, box_lo, box_hi, (2.0 * r_max + reach).max(1e-30));
         // Local indices in ascending global id, so pairs come out sorted by (id_lo, id_hi).
         let mut by_id: Vec<u32> = (0..n as u32).collect();
         by_id.sort_unstable_by_key(|&k| store.id[k as usize]);
-
         let mut pairs = Vec::with_capacity(self.pairs.len().max(8 * n));
         let mut partners: Vec<u32> = Vec::with_capacity(64);
         for &i in &by_id {
             let iu = i as usize;
             let (xi, ri, idi) = (store.x[iu], store.radius[iu], store.id[iu]);
             let owned_i = iu < store.n_owned;
-            let c = cell_of(&xi);
             partners.clear();
-            for dx in -1i64..=1 {
-                let cx = c[0] as i64 + dx;
-                if cx < 0 || cx >= dims[0] as i64 {
+            for &j in grid.around(&xi).flat_map(|c| grid.members(c)) {
+                let ju = j as usize;
+                if store.id[ju] <= idi || (!owned_i && ju >= store.n_owned) {
                     continue;
                 }
-                for dy in -1i64..=1 {
-                    let cy = c[1] as i64 + dy;
-                    if cy < 0 || cy >= dims[1] as i64 {
-                        continue;
-                    }
-                    for dz in -1i64..=1 {
-                        let cz = c[2] as i64 + dz;
-                        if cz < 0 || cz >= dims[2] as i64 {
-                            continue;
-                        }
-                        let cc = flat([cx as usize, cy as usize, cz as usize]);
-                        for &j in &members[start[cc] as usize..start[cc + 1] as usize] {
-                            let ju = j as usize;
-                            if store.id[ju] <= idi || (!owned_i && ju >= store.n_owned) {
-                                continue;
-                            }
-                            let lim = ri + store.radius[ju] + reach;
-                            if (xi - store.x[ju]).norm_squared() < lim * lim {
-                                partners.push(j);
-                            }
-                        }
-                    }
+                let lim = ri + store.radius[ju] + reach;
+                if (xi - store.x[ju]).norm_squared() < lim * lim {
+                    partners.push(j);
                 }
             }
             partners.sort_unstable_by_key(|&j| store.id[j as usize]);
             pairs.extend(partners.iter().map(|&j| (i, j)));
         }
+        self.adopt(store, pairs, carried);
+    }
 
+    /// Take `pairs` as the list, each with its history from the old list or `carried`.
+    fn adopt(&mut self, store: &Store, pairs: Vec<(u32, u32)>, carried: &mut PairHistory) {
         let keys: Vec<(u64, u64)> = pairs
             .iter()
             .map(|&(i, j)| (store.id[i as usize], store.id[j as usize]))
@@ -183,6 +135,82 @@ impl NeighborList {
         self.owned_in_id_order = store.id[..store.n_owned].windows(2).all(|w| w[0] < w[1]);
         self.builds += 1;
         self.generation = GENERATIONS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+/// The store's particles sorted into cubic-ish cells of at least `cell` (a counting sort:
+/// each cell's members in store order).
+struct CellGrid {
+    lo: Vec3,
+    ext: Vec3,
+    dims: [usize; 3],
+    /// Members of cell c: `members[start[c]..start[c + 1]]`.
+    start: Vec<u32>,
+    members: Vec<u32>,
+}
+
+impl CellGrid {
+    fn new(store: &Store, lo: Vec3, hi: Vec3, cell: f64) -> CellGrid {
+        let ext = hi - lo;
+        let dims: [usize; 3] =
+            std::array::from_fn(|k| ((ext[k] / cell).floor() as usize).clamp(1, 1 << 20));
+        let mut grid = CellGrid {
+            lo,
+            ext,
+            dims,
+            start: Vec::new(),
+            members: vec![0u32; store.len()],
+        };
+        let ncell = dims[0] * dims[1] * dims[2];
+        let cells: Vec<usize> = store.x.iter().map(|p| grid.flat(grid.cell_of(p))).collect();
+        let mut start = vec![0u32; ncell + 1];
+        for &c in &cells {
+            start[c + 1] += 1;
+        }
+        for c in 0..ncell {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        for (k, &c) in cells.iter().enumerate() {
+            grid.members[fill[c] as usize] = k as u32;
+            fill[c] += 1;
+        }
+        grid.start = start;
+        grid
+    }
+
+    /// The cell of a position (outside the box or not finite: the nearest edge cell, 0).
+    fn cell_of(&self, p: &Vec3) -> [usize; 3] {
+        std::array::from_fn(|k| {
+            let f = (p[k] - self.lo[k]) / self.ext[k] * self.dims[k] as f64;
+            if f.is_finite() && f > 0.0 {
+                (f as usize).min(self.dims[k] - 1)
+            } else {
+                0
+            }
+        })
+    }
+
+    fn flat(&self, c: [usize; 3]) -> usize {
+        (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]
+    }
+
+    /// The cells around the cell of `x` (itself included) that exist, by x, y, z.
+    fn around(&self, x: &Vec3) -> impl Iterator<Item = usize> + '_ {
+        let c = self.cell_of(x);
+        let axis = move |k: usize| {
+            let (c, n) = (c[k] as i64, self.dims[k] as i64);
+            (c - 1..=c + 1).filter(move |&v| v >= 0 && v < n)
+        };
+        axis(0).flat_map(move |cx| {
+            axis(1).flat_map(move |cy| {
+                axis(2).map(move |cz| self.flat([cx as usize, cy as usize, cz as usize]))
+            })
+        })
+    }
+
+    fn members(&self, c: usize) -> &[u32] {
+        &self.members[self.start[c] as usize..self.start[c + 1] as usize]
     }
 }
 

@@ -157,59 +157,72 @@ fn read_line(file: &mut std::fs::File) -> String {
     text
 }
 
+fn cannot_lock(dir: &Path, path: &Path, e: std::io::Error) -> Error {
+    Error::input(format!(
+        "--out {}: cannot lock the folder ({}): {e}",
+        dir.display(),
+        path.display()
+    ))
+}
+
+fn not_ours(dir: &Path, path: &Path) -> Error {
+    Error::input(format!(
+        "--out {}: {} is not granpack's lock file (a link, a folder or a device); remove it",
+        dir.display(),
+        path.display()
+    ))
+}
+
+/// The lock file, created by this job (true) or opened as another left it (false); None
+/// if it went away between the two attempts (try again). A file this job creates is its
+/// own even where locks do not work (O_EXCL); a link is never followed (it would write the
+/// line into its target).
+fn open_or_create(dir: &Path, path: &Path) -> Result<Option<(std::fs::File, bool)>> {
+    match open_lock(path, true) {
+        Ok(f) => Ok(Some((f, true))),
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => match open_lock(path, false) {
+            Ok(f) => Ok(Some((f, false))),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) if matches!(e.raw_os_error(), Some(libc::ELOOP | libc::EISDIR)) => {
+                Err(not_ours(dir, path))
+            }
+            Err(e) => Err(cannot_lock(dir, path, e)),
+        },
+        Err(e) => Err(cannot_lock(dir, path, e)),
+    }
+}
+
+/// flock the file without waiting: Ok(false) once locked, Ok(true) on a file system
+/// without locks, an error naming the holder if another job has it.
+fn lock_now(file: &mut std::fs::File, dir: &Path, path: &Path) -> Result<bool> {
+    // SAFETY: a valid open descriptor.
+    let locked = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+    if locked == 0 {
+        return Ok(false);
+    }
+    let err = std::io::Error::last_os_error();
+    match err.raw_os_error() {
+        Some(libc::EWOULDBLOCK) => Err(held(dir, &read_line(file), false)),
+        Some(libc::ENOLCK) | Some(libc::ENOSYS) | Some(libc::EOPNOTSUPP) | Some(libc::EINVAL) => {
+            Ok(true)
+        }
+        _ => Err(cannot_lock(dir, path, err)),
+    }
+}
+
 impl FolderLock {
     /// Take the lock of `dir` (which exists) for `command`, or say who holds it (exit 2).
     pub fn acquire(dir: &Path, command: &str) -> Result<FolderLock> {
         let path = dir.join(LOCK_FILE);
-        let cannot = |e: std::io::Error| {
-            Error::input(format!(
-                "--out {}: cannot lock the folder ({}): {e}",
-                dir.display(),
-                path.display()
-            ))
-        };
-        let not_ours = || {
-            Error::input(format!(
-                "--out {}: {} is not granpack's lock file (a link, a folder or a device); remove it",
-                dir.display(),
-                path.display()
-            ))
-        };
+        let cannot = |e: std::io::Error| cannot_lock(dir, &path, e);
         loop {
-            // A file this job creates is its own even where locks do not work (O_EXCL);
-            // a link is never followed (it would write the line into its target).
-            let (mut file, created) = match open_lock(&path, true) {
-                Ok(f) => (f, true),
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    match open_lock(&path, false) {
-                        Ok(f) => (f, false),
-                        Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
-                        Err(e) if matches!(e.raw_os_error(), Some(libc::ELOOP | libc::EISDIR)) => {
-                            return Err(not_ours())
-                        }
-                        Err(e) => return Err(cannot(e)),
-                    }
-                }
-                Err(e) => return Err(cannot(e)),
+            let Some((mut file, created)) = open_or_create(dir, &path)? else {
+                continue;
             };
             if !file.metadata().is_ok_and(|m| m.is_file()) {
-                return Err(not_ours());
+                return Err(not_ours(dir, &path));
             }
-            // SAFETY: a valid open descriptor.
-            let locked = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
-            let without_flock = if locked == 0 {
-                false
-            } else {
-                let err = std::io::Error::last_os_error();
-                match err.raw_os_error() {
-                    Some(libc::EWOULDBLOCK) => return Err(held(dir, &read_line(&mut file), false)),
-                    Some(libc::ENOLCK)
-                    | Some(libc::ENOSYS)
-                    | Some(libc::EOPNOTSUPP)
-                    | Some(libc::EINVAL) => true,
-                    _ => return Err(cannot(err)),
-                }
-            };
+            let without_flock = lock_now(&mut file, dir, &path)?;
             // The holder before us may have removed the file between our open and our
             // lock (it ends by removing it): then this lock is on a file nobody sees.
             let same = file

@@ -234,27 +234,33 @@ fn read_text(path: &Path, text: &str) -> Result<ReadBed> {
             }
             None => continue,
         };
-        let get = |k: usize| -> Result<f64> {
-            nums.get(c[k])
-                .and_then(|s| s.parse::<f64>().ok())
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| bad(path, format!("line {}: not a particle row", no + 1)))
-        };
-        let id = get(0)?;
-        let r = get(1)?;
-        if id < 0.0 || id.fract() != 0.0 || r <= 0.0 {
-            return Err(bad(
-                path,
-                format!("line {}: id must be a whole number and radius > 0", no + 1),
-            ));
-        }
-        bed.id.push(id as u64);
-        bed.radius.push(r);
-        bed.x.push(Vec3::new(get(2)?, get(3)?, get(4)?));
+        push_row(path, no, &nums, c, &mut bed)?;
         snap.rows += 1;
     }
     snap.close(path)?;
     Ok(bed)
+}
+
+/// Line `no`'s numbers `nums` as a particle (columns `c`: id, radius, x, y, z) into `bed`.
+fn push_row(path: &Path, no: usize, nums: &[&str], c: [usize; 5], bed: &mut ReadBed) -> Result<()> {
+    let get = |k: usize| -> Result<f64> {
+        nums.get(c[k])
+            .and_then(|s| s.parse::<f64>().ok())
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| bad(path, format!("line {}: not a particle row", no + 1)))
+    };
+    let id = get(0)?;
+    let r = get(1)?;
+    if id < 0.0 || id.fract() != 0.0 || r <= 0.0 {
+        return Err(bad(
+            path,
+            format!("line {}: id must be a whole number and radius > 0", no + 1),
+        ));
+    }
+    bed.id.push(id as u64);
+    bed.radius.push(r);
+    bed.x.push(Vec3::new(get(2)?, get(3)?, get(4)?));
+    Ok(())
 }
 
 /// The value line an `ITEM:` line announces.

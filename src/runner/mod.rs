@@ -138,41 +138,10 @@ pub fn restart(
     comm.agree_on(&ck)?;
     let ck = ck?;
     let read_time = t0.elapsed().as_secs_f64();
-    for spec in sets {
-        let key = spec.split_once('=').map(|(k, _)| k.trim()).unwrap_or(spec);
-        if !RESTART_KEYS.contains(&key) {
-            // An unknown key or a malformed --set gets its own message first.
-            config::from_text(&ck.header.config, checkpoint, std::slice::from_ref(spec))?;
-            return Err(Error::input(format!(
-                "--set {key}: a restart cannot change `{key}`, it would change the physics of the run (allowed: {})",
-                RESTART_KEYS.join(", ")
-            )));
-        }
-    }
-    let loaded = config::from_text(&ck.header.config, checkpoint, sets)?;
-    let scene = Scene::new(&loaded)?;
-    if scene.run.max_steps < ck.header.step {
-        return Err(Error::input(format!(
-            "{checkpoint}: run.max_steps = {} is below the checkpoint's step {}: a restart runs on to run.max_steps (allowed: >= {}; equal writes the results of the checkpoint's state)",
-            scene.run.max_steps, ck.header.step, ck.header.step
-        )));
-    }
+    let scene = restart_scene(&ck, checkpoint, sets)?;
     comm.agree(checkpoint::validate(&ck, &scene, path))?;
     check_ranks(comm, &scene, checkpoint)?;
-    let own_dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let out_dir = out.map(PathBuf::from).unwrap_or_else(|| own_dir.clone());
-    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => false,
-    };
-    let usage = if same(&out_dir, &own_dir) {
-        FolderUse::Continue
-    } else {
-        FolderUse::Fresh
-    };
+    let (out_dir, usage) = restart_folder(path, out);
     let start = match usage {
         FolderUse::Continue => SideStart::Continue {
             step: ck.header.step,
@@ -216,6 +185,50 @@ pub fn restart(
         input: crate::files::space::file_id(path),
     };
     settle(comm, sim, job, folder, t0)
+}
+
+/// The scene of a checkpoint's stored config with the `--set`s a restart may make.
+fn restart_scene(ck: &crate::state::Snapshot, checkpoint: &str, sets: &[String]) -> Result<Scene> {
+    for spec in sets {
+        let key = spec.split_once('=').map(|(k, _)| k.trim()).unwrap_or(spec);
+        if !RESTART_KEYS.contains(&key) {
+            // An unknown key or a malformed --set gets its own message first.
+            config::from_text(&ck.header.config, checkpoint, std::slice::from_ref(spec))?;
+            return Err(Error::input(format!(
+                "--set {key}: a restart cannot change `{key}`, it would change the physics of the run (allowed: {})",
+                RESTART_KEYS.join(", ")
+            )));
+        }
+    }
+    let loaded = config::from_text(&ck.header.config, checkpoint, sets)?;
+    let scene = Scene::new(&loaded)?;
+    if scene.run.max_steps < ck.header.step {
+        return Err(Error::input(format!(
+            "{checkpoint}: run.max_steps = {} is below the checkpoint's step {}: a restart runs on to run.max_steps (allowed: >= {}; equal writes the results of the checkpoint's state)",
+            scene.run.max_steps, ck.header.step, ck.header.step
+        )));
+    }
+    Ok(scene)
+}
+
+/// Where a restart of the checkpoint at `path` writes (`--out`, or the checkpoint's own
+/// folder), and whether that continues the run's folder.
+fn restart_folder(path: &Path, out: Option<&str>) -> (PathBuf, FolderUse) {
+    let own_dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let out_dir = out.map(PathBuf::from).unwrap_or_else(|| own_dir.clone());
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    let usage = if same(&out_dir, &own_dir) {
+        FolderUse::Continue
+    } else {
+        FolderUse::Fresh
+    };
+    (out_dir, usage)
 }
 
 /// What a settling job is: its input (a config or a checkpoint) and its folder.

@@ -3,6 +3,7 @@
 
 use super::results;
 use crate::analysis::{self, AnalysisParams, BedInput, ExactSum};
+use crate::config::Scene;
 use crate::engine::forces::Breakdown;
 use crate::engine::timers::Timers;
 use crate::engine::Simulation;
@@ -104,6 +105,51 @@ fn measure(
     let bed = owned_bed(sim, breakdown);
     comm.agree(results::check_finite(&bed, sim.step))?;
     let t_analysis = Instant::now();
+    let (bed_stats, normal_per_contact) = analyse_bed(comm, scene, &bed, breakdown);
+    let ke = kinetic_energy(comm, scene, &bed);
+    let diameters = size_report(comm, &scene.config.particles.distribution, bed.radius);
+    let stage_times_s = stats::StageTimes {
+        setup: comm.max(info.setup),
+        analysis: comm.max(t_analysis.elapsed().as_secs_f64()),
+    };
+    Ok(stats::RunStats {
+        granpack_version: env!("CARGO_PKG_VERSION").into(),
+        config: info.config.into(),
+        run_id: crate::io::side::run_id_text(info.run_id),
+        model: scene.law.model_name.clone(),
+        particles: diameters,
+        bed: bed_stats,
+        steps: sim.step,
+        simulated_time_s: sim.time,
+        wall_time_s: info.t0.elapsed().as_secs_f64(),
+        particle_steps_per_second: info.steps_run as f64 * n_total as f64 / info.run_wall.max(1e-9),
+        equilibrium: equilibrium_report(sim, n_total),
+        ranks: comm.size,
+        contacts,
+        wall_contacts,
+        neighbor_rebuilds: sim.totals.rebuilds,
+        kinetic_energy_j: ke,
+        max_speed_m_s: sim.totals.max_speed,
+        normal_force_per_contact: normal_per_contact,
+        load_balance: balance_report(sim),
+        damping: stats::DampingReport {
+            integration: format!("{:?}", scene.law.damping).to_lowercase(),
+            max_stability_number: sim.totals.max_damp_number,
+        },
+        time_breakdown_s: timers,
+        communication,
+        stage_times_s,
+    })
+}
+
+/// The analysis of the settled bed (with the ghosts it reaches from the other ranks'
+/// slabs), and the histogram of the normal force per contact.
+fn analyse_bed(
+    comm: &Comm,
+    scene: &Scene,
+    bed: &results::OwnedBed,
+    breakdown: &Breakdown,
+) -> (analysis::BedStats, analysis::Histogram) {
     let params = AnalysisParams::from_config(&scene.config.analysis);
     let r_max = comm.max(bed.radius.iter().copied().fold(0.0, f64::max));
     // 1% more than the analysis reaches: a pair at the reach is found by its distance,
@@ -136,6 +182,11 @@ fn measure(
         comm,
     );
     drop((ghost_x, ghost_r));
+    (bed_stats, normal_per_contact)
+}
+
+/// The kinetic energy of the bed, summed exactly over ranks.
+fn kinetic_energy(comm: &Comm, scene: &Scene, bed: &results::OwnedBed) -> f64 {
     let mut ke = ExactSum::new();
     for k in 0..bed.id.len() {
         let (r, m) = (bed.radius[k], scene.material().mass(bed.radius[k]));
@@ -146,62 +197,40 @@ fn measure(
             bed.omega[k].norm_squared(),
         ));
     }
-    let ke = analysis::exact_value(comm, &ke);
-    let diameters = size_report(comm, &scene.config.particles.distribution, bed.radius);
-    let stage_times_s = stats::StageTimes {
-        setup: comm.max(info.setup),
-        analysis: comm.max(t_analysis.elapsed().as_secs_f64()),
-    };
-    let eq = sim.equilibrium;
-    Ok(stats::RunStats {
-        granpack_version: env!("CARGO_PKG_VERSION").into(),
-        config: info.config.into(),
-        run_id: crate::io::side::run_id_text(info.run_id),
-        model: scene.law.model_name.clone(),
-        particles: diameters,
-        bed: bed_stats,
-        steps: sim.step,
-        simulated_time_s: sim.time,
-        wall_time_s: info.t0.elapsed().as_secs_f64(),
-        particle_steps_per_second: info.steps_run as f64 * n_total as f64 / info.run_wall.max(1e-9),
-        equilibrium: stats::EquilibriumReport {
-            reached: eq.reached_at.is_some(),
-            step: eq.reached_at,
-            criterion: format!(
-                "at most {} particles ({} of {}) faster than {:e} m/s for {} consecutive steps after t >= {:.4e} s",
-                scene.equilibrium.moving_allowed,
-                scene.config.equilibrium.moving_fraction,
-                n_total,
-                scene.equilibrium.max_speed,
-                scene.equilibrium.hold_steps,
-                scene.equilibrium.min_time
-            ),
-            moving_particles: sim.totals.moving,
-        },
-        ranks: comm.size,
-        contacts,
-        wall_contacts,
-        neighbor_rebuilds: sim.totals.rebuilds,
-        kinetic_energy_j: ke,
-        max_speed_m_s: sim.totals.max_speed,
-        normal_force_per_contact: normal_per_contact,
-        load_balance: stats::BalanceReport {
-            slab_axis: ["x", "y", "z"][scene.parallel.axis].into(),
-            slab_bounds_m: sim.slabs.bounds.clone(),
-            rebalances: sim.balance.rebalances,
-            migrations: sim.balance.migrations,
-            imbalance_max: sim.balance.imbalance_max,
-            imbalance_mean: sim.balance.imbalance_sum / sim.balance.samples.max(1) as f64,
-            imbalance_final: sim.balance.imbalance_last,
-        },
-        damping: stats::DampingReport {
-            integration: format!("{:?}", scene.law.damping).to_lowercase(),
-            max_stability_number: sim.totals.max_damp_number,
-        },
-        time_breakdown_s: timers,
-        communication,
-        stage_times_s,
-    })
+    analysis::exact_value(comm, &ke)
+}
+
+/// Whether and when the bed settled, and by which criterion.
+fn equilibrium_report(sim: &Simulation, n_total: u64) -> stats::EquilibriumReport {
+    let (scene, eq) = (&sim.scene, sim.equilibrium);
+    stats::EquilibriumReport {
+        reached: eq.reached_at.is_some(),
+        step: eq.reached_at,
+        criterion: format!(
+            "at most {} particles ({} of {}) faster than {:e} m/s for {} consecutive steps after t >= {:.4e} s",
+            scene.equilibrium.moving_allowed,
+            scene.config.equilibrium.moving_fraction,
+            n_total,
+            scene.equilibrium.max_speed,
+            scene.equilibrium.hold_steps,
+            scene.equilibrium.min_time
+        ),
+        moving_particles: sim.totals.moving,
+    }
+}
+
+/// The slabs and how balanced they stayed.
+fn balance_report(sim: &Simulation) -> stats::BalanceReport {
+    let b = &sim.balance;
+    stats::BalanceReport {
+        slab_axis: ["x", "y", "z"][sim.scene.parallel.axis].into(),
+        slab_bounds_m: sim.slabs.bounds.clone(),
+        rebalances: b.rebalances,
+        migrations: b.migrations,
+        imbalance_max: b.imbalance_max,
+        imbalance_mean: b.imbalance_sum / b.samples.max(1) as f64,
+        imbalance_final: b.imbalance_last,
+    }
 }
 
 /// final.h5's rows, moved to the rank that writes their block of ids: per particle, its
@@ -370,7 +399,38 @@ fn summary(r: &stats::RunStats, out: &Path) -> String {
         "  diameters: mean {:.4e} m  std {:.4e} m",
         r.particles.mean_diameter_m, r.particles.std_diameter_m
     );
-    let b = &r.bed;
+    bed_summary(&mut s, &r.bed);
+    let pc = &r.normal_force_per_contact;
+    match pc.count {
+        0 => {
+            let _ = writeln!(s, "  normal force per contact: no contacts");
+        }
+        _ => {
+            let _ = writeln!(
+                s,
+                "  normal force per contact (E/L): mean {:.3} std {:.3}",
+                pc.mean, pc.std
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "  max damping stability number {:.3} ({})",
+        r.damping.max_stability_number, r.damping.integration
+    );
+    let _ = writeln!(
+        s,
+        "  wrote {}/final.h5 and {}/stats.json",
+        out.display(),
+        out.display()
+    );
+    s
+}
+
+/// The summary's lines of the settled bed: height, porosity, coordination, the RDF's first
+/// peak and the force distributions.
+fn bed_summary(s: &mut String, b: &crate::analysis::BedStats) {
+    use std::fmt::Write;
     let _ = writeln!(s, "  bed height {:.4e} m", b.bed_height);
     // An undefined measure (an empty bed or core window) is said in words, never NaN.
     let value = |v: f64, digits: usize, none: &str| {
@@ -413,29 +473,4 @@ fn summary(r: &stats::RunStats, out: &Path) -> String {
         h(&f.contact),
         h(&f.resultant)
     );
-    let pc = &r.normal_force_per_contact;
-    match pc.count {
-        0 => {
-            let _ = writeln!(s, "  normal force per contact: no contacts");
-        }
-        _ => {
-            let _ = writeln!(
-                s,
-                "  normal force per contact (E/L): mean {:.3} std {:.3}",
-                pc.mean, pc.std
-            );
-        }
-    }
-    let _ = writeln!(
-        s,
-        "  max damping stability number {:.3} ({})",
-        r.damping.max_stability_number, r.damping.integration
-    );
-    let _ = writeln!(
-        s,
-        "  wrote {}/final.h5 and {}/stats.json",
-        out.display(),
-        out.display()
-    );
-    s
 }

@@ -2,6 +2,8 @@
 //! evaluated LANES pairs at a time and added pair by pair in list order.
 
 use super::contacts::{self, Chunk, Slots};
+use super::rows::{Inputs, Rows};
+use super::sums::Sums;
 use super::{ForceParams, Scratch, Tally};
 use crate::engine::NeighborList;
 use crate::physics::contact::{lever_arm, pair_velocity};
@@ -174,55 +176,25 @@ pub(super) fn evaluate<L: ContactLaw>(
         sums,
         ..
     } = scratch;
-    let zero = F4::splat(0.0);
-    let up = V3::new(zero, zero, F4::splat(1.0));
     let active = &all_active[active];
     let ask_ahead = sums.beyond_cache();
     for (c, chunk) in active.chunks(LANES).enumerate() {
-        // The rows of both particles PREFETCH_PAIRS pairs ahead, and the pair's history:
-        // j is anywhere, and the pairs in reach are too sparse in the list for the
-        // hardware prefetcher to follow. (Where everything is in cache, the asking only
-        // costs.)
-        let ahead = active.iter().skip(c * LANES + PREFETCH_PAIRS).take(LANES);
-        for &k in ahead.filter(|_| ask_ahead) {
-            let k = k as usize;
-            if hw > 0 {
-                prefetch(&nl.history[k * hw]);
-            }
-            let (i, j) = nl.pairs[k];
-            for p in [i as usize, j as usize] {
-                rows.prefetch(p);
-                sums.prefetch(p);
-            }
+        if ask_ahead {
+            prefetch_ahead(
+                &active[(c * LANES + PREFETCH_PAIRS).min(active.len())..],
+                nl,
+                rows,
+                sums,
+                hw,
+            );
         }
         let m = chunk.len();
         // A short last chunk repeats its last pair in the spare lanes (results dropped).
         let ks: [usize; LANES] = std::array::from_fn(|l| chunk[l.min(m - 1)] as usize);
         let is = ks.map(|k| nl.pairs[k].0 as usize);
         let js = ks.map(|k| nl.pairs[k].1 as usize);
-        let (a, b) = (rows.gather(is), rows.gather(js));
-        let d = a.x - b.x;
-        let dist = d.norm_squared().sqrt();
-        // Coincident centres have no normal: pick +z so that the result is finite and
-        // deterministic (the overlap is then total and the run's checks report it).
-        let nrm = V3::select(dist.gt(zero), d.div(dist), up);
-        let gap = dist - (a.radius + b.radius);
-        let lever = |r| lever_arm(r, gap, p.half_overlap_lever);
-        let (bi, bj) = (a.body(lever(a.radius)), b.body(lever(b.radius)));
-        let chunk = Chunk {
-            g: Geom {
-                n: nrm,
-                gap,
-                r_i: a.radius,
-                r_j: b.radius,
-                r_eff: F4(ks.map(|k| consts.r_eff[k])),
-                m_eff: F4(ks.map(|k| consts.m_eff[k])),
-                v_rel: pair_velocity(&bi, &bj, &nrm),
-            },
-            dashpot: Dashpot::of_pair(p.stabilise, p.dt, &bi, &bj),
-            i: bi,
-            j: Some(bj),
-        };
+        let chunk = pair_chunk(p, rows.gather(is), rows.gather(js), consts, ks);
+        let gap = chunk.g.gap;
         let at = Slots {
             real: m,
             history: ks.map(|k| k * hw),
@@ -248,5 +220,63 @@ pub(super) fn evaluate<L: ContactLaw>(
                 }
             }
         });
+    }
+}
+
+/// Ask for the rows, sums and history of the next LANES pairs of `next`: j is anywhere,
+/// and the pairs in reach are too sparse in the list for the hardware prefetcher to
+/// follow. (Where everything is in cache, the asking only costs: the caller asks only
+/// beyond the caches.)
+#[inline(always)]
+fn prefetch_ahead(next: &[u32], nl: &NeighborList, rows: &Rows, sums: &Sums, hw: usize) {
+    for &k in next.iter().take(LANES) {
+        let k = k as usize;
+        if hw > 0 {
+            prefetch(&nl.history[k * hw]);
+        }
+        let (i, j) = nl.pairs[k];
+        for p in [i as usize, j as usize] {
+            rows.prefetch(p);
+            sums.prefetch(p);
+        }
+    }
+}
+
+/// The pairs `ks` (particles `a`, `b`) as the contact path takes them: the normal, the
+/// gap, both bodies with their lever arms, the per-pair constants, the dashpot.
+#[inline(always)]
+fn pair_chunk(
+    p: &ForceParams,
+    a: Inputs,
+    b: Inputs,
+    consts: &PairConstants,
+    ks: [usize; LANES],
+) -> Chunk {
+    let zero = F4::splat(0.0);
+    let d = a.x - b.x;
+    let dist = d.norm_squared().sqrt();
+    // Coincident centres have no normal: pick +z so that the result is finite and
+    // deterministic (the overlap is then total and the run's checks report it).
+    let nrm = V3::select(
+        dist.gt(zero),
+        d.div(dist),
+        V3::new(zero, zero, F4::splat(1.0)),
+    );
+    let gap = dist - (a.radius + b.radius);
+    let lever = |r| lever_arm(r, gap, p.half_overlap_lever);
+    let (bi, bj) = (a.body(lever(a.radius)), b.body(lever(b.radius)));
+    Chunk {
+        g: Geom {
+            n: nrm,
+            gap,
+            r_i: a.radius,
+            r_j: b.radius,
+            r_eff: F4(ks.map(|k| consts.r_eff[k])),
+            m_eff: F4(ks.map(|k| consts.m_eff[k])),
+            v_rel: pair_velocity(&bi, &bj, &nrm),
+        },
+        dashpot: Dashpot::of_pair(p.stabilise, p.dt, &bi, &bj),
+        i: bi,
+        j: Some(bj),
     }
 }

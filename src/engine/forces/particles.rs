@@ -4,6 +4,7 @@
 
 use super::contacts::Acc;
 use super::contacts::{self, Chunk, Slots};
+use super::rows::{HotV, HotX, Inputs};
 use super::{Eval, ForceParams, Pass, Scratch, Tally};
 use crate::engine::integrate::{drift, half_kick, Kick};
 use crate::engine::neighbor::{moved_far, moved_far_limit};
@@ -171,34 +172,52 @@ fn step_and_half<L: ContactLaw>(
         o.zip(rows)
     {
         // 1/m from the row (the store's column holds the same bits), one stream less.
-        let inv_m = hv.inv_mass;
-        let (mut v_half, mut w_half) = (Vec3::from(hv.v), Vec3::from(hv.omega));
-        let x_now = Vec3::from(hx.x);
-        let (f, t, s) = sums_to_force(law, p, sum, m, inv_m, inv_i, w_half);
+        let fts = sums_to_force(law, p, sum, m, hv.inv_mass, inv_i, Vec3::from(hv.omega));
         *sum = Acc::default();
         // The stability number, like the state, goes to the store only when a step reads
         // it there; until then the rows hold it (the walls and the pairs read it there).
         if kick.store_full_step {
-            (*f_out, *t_out, *s_out) = (f, t, s);
+            (*f_out, *t_out, *s_out) = fts;
         }
-        damp_max = if s > damp_max { s } else { damp_max };
-        // The full step: second half kick.
-        let v_new = half_kick(&mut v_half, &mut w_half, &f, &t, h, inv_m, inv_i);
+        damp_max = if fts.2 > damp_max { fts.2 } else { damp_max };
+        let (x_now, v_new, w_full) = full_step_and_next_half(hx, hv, &fts, inv_i, h, dt);
         speeds.add(&v_new, kick.slow2);
         if kick.store_full_step {
-            (*x, *v, *w) = (x_now, v_new, w_half);
+            (*x, *v, *w) = (x_now, v_new, w_full);
         }
-        // The next step's first half, from the full step (what the store holds when it
-        // is written).
-        let v_next = half_kick(&mut v_half, &mut w_half, &f, &t, h, inv_m, inv_i);
-        let x_next = drift(&x_now, &v_next, dt);
-        (hx.x, hv.v, hv.omega, hv.s) = (x_next.into(), v_next.into(), w_half.into(), s);
+        let x_next = Vec3::from(hx.x);
         if let Some(x0) = x_at_build.get(k) {
             moved |= moved_far(&x_next, x0, lim);
         }
     }
     stats.max_damp_number = damp_max;
     moved
+}
+
+/// A particle's full step from the half step its rows hold (the second half kick under
+/// force, torque and stability number `fts`), then the next step's first half kick and
+/// drift into its rows; returns the full step's x, v, ω.
+#[inline(always)]
+fn full_step_and_next_half(
+    hx: &mut HotX,
+    hv: &mut HotV,
+    fts: &(Vec3, Vec3, f64),
+    inv_i: f64,
+    h: f64,
+    dt: f64,
+) -> (Vec3, Vec3, Vec3) {
+    let (f, t, s) = fts;
+    let inv_m = hv.inv_mass;
+    let (mut v_half, mut w_half) = (Vec3::from(hv.v), Vec3::from(hv.omega));
+    let x_now = Vec3::from(hx.x);
+    let v_new = half_kick(&mut v_half, &mut w_half, f, t, h, inv_m, inv_i);
+    let w_full = w_half;
+    // The next step's first half, from the full step (what the store holds when it is
+    // written).
+    let v_next = half_kick(&mut v_half, &mut w_half, f, t, h, inv_m, inv_i);
+    let x_next = drift(&x_now, &v_next, dt);
+    (hx.x, hv.v, hv.omega, hv.s) = (x_next.into(), v_next.into(), w_half.into(), *s);
+    (x_now, v_new, w_full)
 }
 
 /// The largest of `start` and the numbers in `s`, NaN ignored as by `f64::max` (the
@@ -315,35 +334,8 @@ fn walls<L: ContactLaw>(
             let (k, w) = chunk[l.min(m - 1)];
             (k as usize, w as usize)
         });
-        let a = rows.gather(c.map(|(k, _)| k));
-        let gap = F4(std::array::from_fn(|l| {
-            let x = Vec3::from(a.x.lane(l));
-            wall_gaps(&x, a.radius.0[l], &p.box_size)[c[l].1]
-        }));
-        let mut nrm = V3::<F4>::zeros();
-        for (l, &(_, w)) in c.iter().enumerate() {
-            let mut n = Vec3::zeros();
-            n[w / 2] = if w % 2 == 0 { 1.0 } else { -1.0 };
-            nrm.set_lane(l, n.into());
-        }
-        // The stability number of the last step comes from the rows: the store holds it
-        // only after the steps that write it there.
-        let bi = a.body(lever_arm(a.radius, gap, p.half_overlap_lever));
-        let r = a.radius;
-        let chunk = Chunk {
-            g: Geom {
-                n: nrm,
-                gap,
-                r_i: r,
-                r_j: F4::splat(f64::INFINITY),
-                r_eff: r,
-                m_eff: F4(c.map(|(k, _)| store.mass[k])),
-                v_rel: wall_velocity(&bi, &nrm),
-            },
-            dashpot: Dashpot::of_wall(p.stabilise, p.dt, &bi),
-            i: bi,
-            j: None,
-        };
+        let chunk = wall_chunk(p, rows.gather(c.map(|(k, _)| k)), c, &store.mass);
+        let gap = chunk.g.gap;
         let at = Slots {
             real: m,
             history: c.map(|(k, w)| (k * N_WALLS + w) * hw),
@@ -368,5 +360,38 @@ fn walls<L: ContactLaw>(
                 }
             },
         );
+    }
+}
+
+/// The (particle, wall) contacts `c` (the particles' inputs `a`) as the contact path takes
+/// them: the wall's normal, the gap, the body with its lever arm, the dashpot.
+#[inline(always)]
+fn wall_chunk(p: &ForceParams, a: Inputs, c: [(usize, usize); LANES], mass: &[f64]) -> Chunk {
+    let gap = F4(std::array::from_fn(|l| {
+        let x = Vec3::from(a.x.lane(l));
+        wall_gaps(&x, a.radius.0[l], &p.box_size)[c[l].1]
+    }));
+    let mut nrm = V3::<F4>::zeros();
+    for (l, &(_, w)) in c.iter().enumerate() {
+        let mut n = Vec3::zeros();
+        n[w / 2] = if w % 2 == 0 { 1.0 } else { -1.0 };
+        nrm.set_lane(l, n.into());
+    }
+    // The stability number of the last step comes from the rows: the store holds it only
+    // after the steps that write it there.
+    let bi = a.body(lever_arm(a.radius, gap, p.half_overlap_lever));
+    Chunk {
+        g: Geom {
+            n: nrm,
+            gap,
+            r_i: a.radius,
+            r_j: F4::splat(f64::INFINITY),
+            r_eff: a.radius,
+            m_eff: F4(c.map(|(k, _)| mass[k])),
+            v_rel: wall_velocity(&bi, &nrm),
+        },
+        dashpot: Dashpot::of_wall(p.stabilise, p.dt, &bi),
+        i: bi,
+        j: None,
     }
 }

@@ -322,21 +322,29 @@ fn read_header(r: &Reader) -> Result<Header> {
         } else {
             0
         },
-        // Written only by a run whose side outputs are pending.
-        side_outputs: if r.file.attr(SIDE_OUTPUTS).is_err() {
-            SideOutputs::InPlace
-        } else {
-            match r.text(SIDE_OUTPUTS)?.as_str() {
-                PENDING => SideOutputs::Pending,
-                REPLACING => SideOutputs::Replacing,
-                other => {
-                    return Err(r.corrupt(format!(
-                        "attribute `{SIDE_OUTPUTS}` is `{other}` (allowed: {PENDING}, {REPLACING})"
-                    )))
-                }
-            }
-        },
+        side_outputs: side_outputs(r)?,
     };
+    check_header(path, &h, &eq)?;
+    Ok(h)
+}
+
+/// Whether the run that wrote the file had side outputs pending (written only then).
+fn side_outputs(r: &Reader) -> Result<SideOutputs> {
+    if r.file.attr(SIDE_OUTPUTS).is_err() {
+        return Ok(SideOutputs::InPlace);
+    }
+    match r.text(SIDE_OUTPUTS)?.as_str() {
+        PENDING => Ok(SideOutputs::Pending),
+        REPLACING => Ok(SideOutputs::Replacing),
+        other => Err(r.corrupt(format!(
+            "attribute `{SIDE_OUTPUTS}` is `{other}` (allowed: {PENDING}, {REPLACING})"
+        ))),
+    }
+}
+
+/// The header's numbers agree with each other: dt > 0, time = step × dt, equilibrium
+/// `eq` within the steps run, a slab axis and ordered slab bounds.
+fn check_header(path: &Path, h: &Header, eq: &[u64]) -> Result<()> {
     if h.dt <= 0.0 {
         return Err(bad(
             path,
@@ -383,7 +391,7 @@ fn read_header(r: &Reader) -> Result<Header> {
     if h.max_damp_number < 0.0 {
         return Err(bad(path, "attribute `max_damp_number` must be >= 0"));
     }
-    Ok(h)
+    Ok(())
 }
 
 /// Check the file's `snap` against `scene`, the scene of its own stored config: the
