@@ -80,7 +80,7 @@ impl Simulation {
     /// else the ghost update; notes a pending signal.
     fn first_half_and_exchange(&mut self, comm: &Comm) -> Result<()> {
         let mut lap = Lap::start();
-        let moved_far = match self.scratch.take_ahead(self.nlist.generation) {
+        let moved_far = match self.scratch.take_ahead(&self.nlist) {
             Some(moved) => moved,
             None => {
                 let dt = self.scene.dt();

@@ -82,22 +82,10 @@ impl<N: NormalPart, T: TangentialPart, C: CohesionPart, R: RollingPart> Law<N, T
         out
     }
 
-    /// The contact forces, then the cohesion part's attraction (`pull`: its magnitude,
-    /// for a pair or a wall) along the normal, zero where there is none.
+    /// The attraction `f` (magnitude) along the normal, zero where there is none.
     #[inline(always)]
-    fn contact_and_pull<F: Real>(
-        &self,
-        g: &Geom<F>,
-        h: &mut Lanes<LawHistory<N, T, C>, F>,
-        dashpot: &Dashpot<F>,
-        pull: impl FnOnce(&mut Lanes<LawHistory<N, T, C>, F>) -> F,
-    ) -> Forces<F> {
-        let mut out = self.contact(g, h, dashpot);
-        if C::ACTIVE {
-            let f = pull(h);
-            out.vdw = V3::select(!f.eq(F::splat(0.0)), g.n.scale(-f), V3::zeros());
-        }
-        out
+    fn cohesion_force<F: Real>(out: &mut Forces<F>, f: F, n: &V3<F>) {
+        out.vdw = V3::select(!f.eq(F::splat(0.0)), n.scale(-f), V3::zeros());
     }
 }
 
@@ -119,6 +107,9 @@ impl<N: NormalPart, T: TangentialPart, C: CohesionPart, R: RollingPart> ContactL
         self.normal.reach().max(self.cohesion.cutoff())
     }
 
+    // pair_lanes and wall_lanes differ only in the cohesion call; written once through a
+    // closure, the Hertz-history pair loop ran 11% more instructions (callgrind), so they
+    // stay apart.
     #[inline(always)]
     fn pair_lanes<F: Real>(
         &self,
@@ -126,9 +117,15 @@ impl<N: NormalPart, T: TangentialPart, C: CohesionPart, R: RollingPart> ContactL
         h: &mut Lanes<Self::History, F>,
         dashpot: &Dashpot<F>,
     ) -> Forces<F> {
-        self.contact_and_pull(g, h, dashpot, |h| {
-            self.cohesion.pair(g.gap, g.r_i, g.r_j, &mut h.cohesion)
-        })
+        let mut out = self.contact(g, h, dashpot);
+        if C::ACTIVE {
+            Self::cohesion_force(
+                &mut out,
+                self.cohesion.pair(g.gap, g.r_i, g.r_j, &mut h.cohesion),
+                &g.n,
+            );
+        }
+        out
     }
 
     #[inline(always)]
@@ -138,9 +135,15 @@ impl<N: NormalPart, T: TangentialPart, C: CohesionPart, R: RollingPart> ContactL
         h: &mut Lanes<Self::History, F>,
         dashpot: &Dashpot<F>,
     ) -> Forces<F> {
-        self.contact_and_pull(g, h, dashpot, |h| {
-            self.cohesion.wall(g.gap, g.r_i, &mut h.cohesion)
-        })
+        let mut out = self.contact(g, h, dashpot);
+        if C::ACTIVE {
+            Self::cohesion_force(
+                &mut out,
+                self.cohesion.wall(g.gap, g.r_i, &mut h.cohesion),
+                &g.n,
+            );
+        }
+        out
     }
 
     #[inline(always)]

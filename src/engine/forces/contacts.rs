@@ -41,6 +41,8 @@ pub(super) fn evaluate<L: ContactLaw>(
     mut after: impl FnMut(usize, &Forces<F4>),
 ) {
     let hw = L::History::WIDTH;
+    // At most LANES, said so that the lane indices below need no bounds checks.
+    let real = at.real.min(LANES);
     let mut h = if hw > 0 {
         L::History::lanes(at.history.map(|o| L::History::load(&history[o..o + hw])))
     } else {
@@ -51,12 +53,12 @@ pub(super) fn evaluate<L: ContactLaw>(
         None => law.wall_lanes(&c.g, &mut h, &c.dashpot),
     };
     if hw > 0 && !frozen {
-        for (l, &o) in at.history[..at.real].iter().enumerate() {
+        for (l, &o) in at.history[..real].iter().enumerate() {
             L::History::lane(&h, l).save(&mut history[o..o + hw]);
         }
     }
     let (share_i, share_j) = cf.shares(&c.g.n, &c.i, c.j.as_ref());
-    for l in 0..at.real {
+    for l in 0..real {
         sums.add(at.i[l], &line::<L>(&share_i, l));
         if let Some(s) = &share_j {
             sums.add(at.j[l], &line::<L>(s, l));

@@ -81,46 +81,55 @@ pub struct ForceStats {
 
 /// What the loop keeps between steps so that the hot path does not allocate: the pairs in
 /// reach, per-pair constants, the particle rows and their sums, the wall contacts.
+///
+/// Between the steps of one list the rows are the authoritative state of the owned
+/// particles (`rows_fresh`: they hold the half step, the store the step before);
+/// [`commit_rows`] is the one way that state goes into the store. Everything here that
+/// depends on the list is made for one list epoch (`epoch`, the list's
+/// `NeighborList::generation`) and dropped together when the list changes
+/// ([`Scratch::follow`]).
 #[derive(Debug, Clone, Default)]
 pub struct Scratch {
+    /// The `NeighborList::generation` the list-dependent fields below were made for.
+    epoch: u64,
     /// Indices of the listed pairs within the law's reach this step: the first
     /// `n_active` entries.
     active: Vec<u32>,
     n_active: usize,
-    /// Per listed pair: 1 if within reach at the last step that changed histories.
+    /// Per listed pair: 1 if within reach at the last step that changed histories (empty
+    /// for a new list: then any pair may hold a carried history).
     was_near: Vec<u8>,
-    /// `NeighborList::generation` of the list `was_near` follows.
-    near_generation: u64,
     /// What does not change between list builds, per listed pair.
     pairs: PairConstants,
     /// The particles as the pair loop reads them (position and radius; velocity, 1/m, ω,
     /// stability number), and what it adds to them.
     rows: rows::Rows,
     sums: sums::Sums,
-    /// The `NeighborList::generation` for which a first half step wrote the owned
-    /// particles' rows since the last evaluation (None: copy them from the store).
-    rows_of: Option<u64>,
-    /// Set by an evaluation that kicked: the rows hold the next step's first half for this
-    /// `NeighborList::generation`, and whether an owned particle then moved far enough
-    /// from where it was at the list build to need a rebuild.
-    ahead: Option<(u64, bool)>,
-    /// The blocks of the last evaluation, and the `NeighborList::generation`, owned count
-    /// and block size their particle and pair ranges were found for (those change only at
-    /// a list build; the wall ranges are found every evaluation).
+    /// A first half step wrote the owned particles' rows since the last evaluation
+    /// (false: copy them from the store).
+    rows_fresh: bool,
+    /// Set by an evaluation that kicked: the rows hold the next step's first half, and
+    /// whether an owned particle then moved far enough from where it was at the list
+    /// build to need a rebuild.
+    ahead: Option<bool>,
+    /// The blocks of the last evaluation, and the owned count and block size their
+    /// particle and pair ranges were found for (None: to be found; the wall ranges are
+    /// found every evaluation).
     blocks: Vec<Block>,
-    blocks_for: (u64, usize, usize),
+    blocks_for: Option<(usize, usize)>,
     /// Per owned particle, the stability number dt·Σc/m of an evaluation that must not
     /// change the state (the store's `damp_rate` takes it otherwise).
     damp_number: Vec<f64>,
     /// (particle, wall) contacts within the law's reach this step, and the step before.
     walls: Vec<(u32, u32)>,
     was_walls: Vec<(u32, u32)>,
-    /// `NeighborList::generation` (the particle order) `walls` refers to.
-    walls_generation: u64,
+    /// `walls` is in this list's particle order (false after a list build reordered the
+    /// particles).
+    walls_same_order: bool,
     /// The owned particles that can come within reach of a wall before the next list
-    /// build, and the `NeighborList::generation` they were found for.
+    /// build (valid if `candidates_found`).
     wall_candidates: Vec<u32>,
-    candidates_generation: u64,
+    candidates_found: bool,
 }
 
 /// Per-particle split of the forces, for the analysis of the final bed.
@@ -134,11 +143,29 @@ pub struct Breakdown {
 }
 
 impl Scratch {
-    /// If the last evaluation already made this step's first half (for the list of
-    /// `generation`): whether an owned particle moved far enough to need a rebuild. The
-    /// step then skips [`first_half`]. Taken once.
-    pub fn take_ahead(&mut self, generation: u64) -> Option<bool> {
-        self.ahead.take().filter(|a| a.0 == generation).map(|a| a.1)
+    /// If the last evaluation already made this step's first half (for the list `nl`):
+    /// whether an owned particle moved far enough to need a rebuild. The step then skips
+    /// [`first_half`]. Taken once.
+    pub fn take_ahead(&mut self, nl: &NeighborList) -> Option<bool> {
+        self.follow(nl);
+        self.ahead.take()
+    }
+
+    /// Make the list-dependent fields those of `nl`: when its epoch is not theirs, drop
+    /// them all (the pair constants, the reach flags, the blocks, the wall candidates and
+    /// order, whatever the rows held of the last list).
+    fn follow(&mut self, nl: &NeighborList) {
+        if self.epoch == nl.generation {
+            return;
+        }
+        self.epoch = nl.generation;
+        self.pairs.clear();
+        self.was_near.clear();
+        self.rows_fresh = false;
+        self.ahead = None;
+        self.blocks_for = None;
+        self.walls_same_order = false;
+        self.candidates_found = false;
     }
 }
 
@@ -149,8 +176,9 @@ impl Scratch {
 /// ([`Scratch::take_ahead`]): the first step of a run, or after a frozen evaluation.
 pub fn first_half(store: &mut Store, scratch: &mut Scratch, nl: &NeighborList, dt: f64) {
     integrate::first_half(store, dt);
+    scratch.follow(nl);
     scratch.rows.load_owned(store);
-    scratch.rows_of = Some(nl.generation);
+    scratch.rows_fresh = true;
     scratch.ahead = None;
 }
 
@@ -159,7 +187,7 @@ pub fn first_half(store: &mut Store, scratch: &mut Scratch, nl: &NeighborList, d
 /// None): a list build and a ghost update read the store. The per-particle pass later
 /// overwrites them with the full step.
 pub fn commit_rows(store: &mut Store, scratch: &Scratch, which: Option<&[u32]>) {
-    if scratch.rows_of.is_none() {
+    if !scratch.rows_fresh {
         return;
     }
     let n = store.n_owned;
@@ -243,14 +271,14 @@ pub fn compute<L: ContactLaw>(law: &L, w: Evaluation, mut mode: Eval) -> ForceSt
         b.contact = vec![Vec3::zeros(); n];
     }
     let frozen_history = mode.frozen();
+    scratch.follow(nl);
     // Whatever the rows held ahead is used up (or overwritten) by this evaluation.
     scratch.ahead = None;
     scratch.pairs.update(nl, store);
     // The owned particles' rows hold the half step if one was written for this list (the
     // store may still hold the last full step).
-    let owned_fresh = scratch.rows_of == Some(nl.generation);
-    scratch.rows_of = None;
-    scratch.rows.load(store, owned_fresh);
+    scratch.rows.load(store, scratch.rows_fresh);
+    scratch.rows_fresh = false;
     if p.walls {
         particles::near_walls::<L::History>(law, p, store, scratch, nl, frozen_history);
     }
@@ -293,8 +321,8 @@ pub fn compute<L: ContactLaw>(law: &L, w: Evaluation, mut mode: Eval) -> ForceSt
     }
     scratch.blocks = plan;
     if mode.kick().is_some() {
-        scratch.rows_of = Some(nl.generation);
-        scratch.ahead = Some((nl.generation, moved));
+        scratch.rows_fresh = true;
+        scratch.ahead = Some(moved);
     }
     stats
 }
@@ -322,10 +350,11 @@ struct Block {
 /// their order, so the sums are the same bits as in one block. One block if the owned
 /// particles are not in id order (the list build says). `walls`: the wall contacts in
 /// reach, by particle. The particle and pair ranges are kept from the last plan if it was
-/// made for the same list (`made_for`: its generation, owned count and block size).
+/// made for the same list (`made_for`: its owned count and block size, None after a new
+/// list).
 fn plan_blocks(
     plan: &mut Vec<Block>,
-    made_for: &mut (u64, usize, usize),
+    made_for: &mut Option<(usize, usize)>,
     (store, nl, block): (&Store, &NeighborList, usize),
     walls: &[(u32, u32)],
 ) {
@@ -335,8 +364,8 @@ fn plan_blocks(
     } else {
         n.max(1)
     };
-    if *made_for != (nl.generation, n, size) {
-        *made_for = (nl.generation, n, size);
+    if *made_for != Some((n, size)) {
+        *made_for = Some((n, size));
         plan.clear();
         let (mut lo, mut pair_at) = (0, 0);
         loop {

@@ -18,21 +18,18 @@ use std::ops::Range;
 /// the two additions and one multiplication.)
 #[derive(Debug, Clone, Default)]
 pub(super) struct PairConstants {
-    /// `NeighborList::generation` they were computed for.
-    generation: u64,
     r_eff: Vec<f64>,
     m_eff: Vec<f64>,
 }
 
 impl PairConstants {
-    /// Recompute after a list build (or for another list).
+    /// Compute for the list unless they are (dropped with the list's epoch,
+    /// [`PairConstants::clear`]).
     pub(super) fn update(&mut self, nl: &NeighborList, store: &Store) {
-        if self.generation == nl.generation && self.r_eff.len() == nl.pairs.len() {
+        if self.r_eff.len() == nl.pairs.len() {
             return;
         }
-        self.generation = nl.generation;
-        self.r_eff.clear();
-        self.m_eff.clear();
+        self.clear();
         for &(i, j) in &nl.pairs {
             let (i, j) = (i as usize, j as usize);
             let (ri, rj) = (store.radius[i], store.radius[j]);
@@ -40,6 +37,12 @@ impl PairConstants {
             self.r_eff.push(ri * rj / (ri + rj));
             self.m_eff.push(mi * mj / (mi + mj));
         }
+    }
+
+    /// Drop them (a new list).
+    pub(super) fn clear(&mut self) {
+        self.r_eff.clear();
+        self.m_eff.clear();
     }
 }
 
@@ -96,9 +99,8 @@ pub(super) fn in_reach<H: History>(
         return;
     }
     let was_near = &mut scratch.was_near;
-    if scratch.near_generation != nl.generation || was_near.len() != n_pairs {
+    if was_near.len() != n_pairs {
         // A new list: every pair out of reach may hold a carried history.
-        scratch.near_generation = nl.generation;
         was_near.clear();
         was_near.resize(n_pairs, 1);
     }

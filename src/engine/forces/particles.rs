@@ -248,14 +248,14 @@ pub(super) fn near_walls<H: History>(
     nl: &NeighborList,
     frozen_history: bool,
 ) {
-    let (generation, x_at_build) = (nl.generation, nl.positions_at_build());
+    let x_at_build = nl.positions_at_build();
     let hw = H::WIDTH;
     let wall_cut = law.gap_cutoff().max(0.0);
-    if scratch.candidates_generation != generation {
+    if !scratch.candidates_found {
         // Between builds a particle moves at most skin / 2 from where it was at the build;
         // a whole skin of margin covers the rounding of the distances the rebuild test
         // measures.
-        scratch.candidates_generation = generation;
+        scratch.candidates_found = true;
         let margin = wall_cut + p.skin;
         let cands = &mut scratch.wall_candidates;
         cands.clear();
@@ -286,8 +286,8 @@ pub(super) fn near_walls<H: History>(
     if hw == 0 || frozen_history {
         return;
     }
-    let same_order = scratch.walls_generation == generation;
-    scratch.walls_generation = generation;
+    let same_order = scratch.walls_same_order;
+    scratch.walls_same_order = true;
     let history = &mut store.wall_history.data;
     let reset = |(k, w): (u32, u32)| {
         let at = (k as usize * N_WALLS + w as usize) * hw;

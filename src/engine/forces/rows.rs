@@ -5,8 +5,9 @@
 //! writes a newer value into the row than the store holds between steps, and
 //! [`Rows::commit`] puts it back). The rows, their copy from the store, the commit and the
 //! gather of LANES particles into [`Inputs`] are all generated from that list, so a new
-//! input is one line there (beside its column in `state::store`) and the part that reads
-//! it. The split into rows is for the caches: the reach scan streams only [`HotX`].
+//! input is one line there beside its column in `state::store`; the parts read it as a
+//! field of `physics::contact::Body` (one more line in [`Inputs::body`]). The split into
+//! rows is for the caches: the reach scan streams only [`HotX`].
 
 use super::pairs::prefetch;
 use crate::physics::contact::Body;
