@@ -20,6 +20,25 @@ pub struct Body<F> {
     pub inv_mass: F,
 }
 
+impl<F: Copy> Body<F> {
+    /// What a share of the contact's force needs of the particle.
+    #[inline(always)]
+    pub fn arm(&self) -> Arm<F> {
+        Arm {
+            radius: self.radius,
+            lever: self.lever,
+        }
+    }
+}
+
+/// Where a contact's force acts on a particle: its radius (for the rolling load) and the
+/// lever arm of the contact point (for the torque).
+#[derive(Debug, Clone, Copy)]
+pub struct Arm<F> {
+    pub radius: F,
+    pub lever: F,
+}
+
 /// The lever arm of the contact point at surface gap `gap`: the radius (the paper), or
 /// R - δ/2 while overlapping (LIGGGHTS 3.8, `half_overlap`).
 #[inline(always)]
@@ -89,11 +108,11 @@ impl<F: Real> Forces<F> {
     pub fn shares(
         &self,
         n: &V3<F>,
-        i: &Body<F>,
-        j: Option<&Body<F>>,
+        i: &Arm<F>,
+        j: Option<&Arm<F>>,
     ) -> (Share<F>, Option<Share<F>>) {
         let (total, nxf) = (self.total(), n.cross(&self.tangential));
-        let share = |force: V3<F>, b: &Body<F>| Share {
+        let share = |force: V3<F>, b: &Arm<F>| Share {
             force,
             damping: self.damping,
             torque: -nxf.scale(b.lever),

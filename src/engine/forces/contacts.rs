@@ -4,26 +4,29 @@
 //! (pairs.rs, particles.rs) and in what they count.
 
 use super::sums::Sums;
-use crate::physics::contact::{Body, Share};
+use crate::physics::contact::{Arm, Share};
 use crate::physics::{ContactLaw, Dashpot, Forces, Geom, History, F4, LANES, V3};
 
-/// A chunk of gathered contacts: their geometry, particle i of each, and for pairs the
-/// partner j (None: walls).
+/// A chunk of gathered contacts: their geometry, their dashpot, and where their force acts
+/// on particle i and, for pairs, on the partner j (None: walls). Only what the law and the
+/// shares read is kept: the particles' velocities are in `g.v_rel` and the dashpot.
 pub(super) struct Chunk {
     pub g: Geom<F4>,
-    pub i: Body<F4>,
-    pub j: Option<Body<F4>>,
+    pub i: Arm<F4>,
+    pub j: Option<Arm<F4>>,
     pub dashpot: Dashpot<F4>,
 }
 
 /// Where a chunk's contacts are: how many of its lanes are real (a short last chunk
-/// repeats its last contact in the spare lanes, whose results are dropped), the offset of
-/// each one's history, and the particles whose sums they add to (j for pairs only).
-pub(super) struct Slots {
+/// repeats its last contact in the spare lanes, whose results are dropped), the index of
+/// each one's history (its values at index × the law's width), and the particles whose
+/// sums they add to (j for pairs only). References to the caller's arrays: copies of
+/// them cost a dozen stores a chunk.
+pub(super) struct Slots<'a> {
     pub real: usize,
-    pub history: [usize; LANES],
-    pub i: [usize; LANES],
-    pub j: [usize; LANES],
+    pub history: &'a [usize; LANES],
+    pub i: &'a [usize; LANES],
+    pub j: &'a [usize; LANES],
 }
 
 /// The law on `c`: histories from and (unless `frozen`) back to `history`, each real
@@ -44,7 +47,10 @@ pub(super) fn evaluate<L: ContactLaw>(
     // At most LANES, said so that the lane indices below need no bounds checks.
     let real = at.real.min(LANES);
     let mut h = if hw > 0 {
-        L::History::lanes(at.history.map(|o| L::History::load(&history[o..o + hw])))
+        L::History::lanes(
+            at.history
+                .map(|k| L::History::load(&history[k * hw..(k + 1) * hw])),
+        )
     } else {
         L::History::zero()
     };
@@ -53,15 +59,20 @@ pub(super) fn evaluate<L: ContactLaw>(
         None => law.wall_lanes(&c.g, &mut h, &c.dashpot),
     };
     if hw > 0 && !frozen {
-        for (l, &o) in at.history[..real].iter().enumerate() {
-            L::History::lane(&h, l).save(&mut history[o..o + hw]);
+        for (l, &k) in at.history[..real].iter().enumerate() {
+            L::History::lane(&h, l).save(&mut history[k * hw..(k + 1) * hw]);
         }
     }
     let (share_i, share_j) = cf.shares(&c.g.n, &c.i, c.j.as_ref());
     for l in 0..real {
-        sums.add(at.i[l], &line::<L>(&share_i, l));
+        let on_i = line::<L>(&share_i, l);
+        sums.add(at.i[l], &on_i);
         if let Some(s) = &share_j {
-            sums.add(at.j[l], &line::<L>(s, l));
+            // j's force is i's negated (Share::force): taken from i's lane rather than
+            // from a negated vector, which would be one more to keep and read back.
+            let mut on_j = line::<L>(s, l);
+            on_j[..3].copy_from_slice(&[-on_i[0], -on_i[1], -on_i[2]]);
+            sums.add(at.j[l], &on_j);
         }
         after(l, &cf);
     }

@@ -199,9 +199,9 @@ pub(super) fn evaluate<L: ContactLaw>(
         let gap = chunk.g.gap;
         let at = Slots {
             real: m,
-            history: ks.map(|k| k * hw),
-            i: is,
-            j: js,
+            history: &ks,
+            i: &is,
+            j: &js,
         };
         let history = (&mut nl.history[..], frozen_history);
         contacts::evaluate(law, &chunk, &at, history, sums, |l, cf| {
@@ -278,7 +278,7 @@ fn pair_chunk(
             v_rel: pair_velocity(&bi, &bj, &nrm),
         },
         dashpot: Dashpot::of_pair(p.stabilise, p.dt, &bi, &bj),
-        i: bi,
-        j: Some(bj),
+        i: bi.arm(),
+        j: Some(bj.arm()),
     }
 }

@@ -319,7 +319,6 @@ fn walls<L: ContactLaw>(
         stats,
         mut breakdown,
     } = tally;
-    let hw = L::History::WIDTH;
     let frozen_history = breakdown.is_some();
     let Scratch {
         sums,
@@ -338,9 +337,9 @@ fn walls<L: ContactLaw>(
         let gap = chunk.g.gap;
         let at = Slots {
             real: m,
-            history: c.map(|(k, w)| (k * N_WALLS + w) * hw),
-            i: c.map(|(k, _)| k),
-            j: [0; LANES],
+            history: &c.map(|(k, w)| k * N_WALLS + w),
+            i: &c.map(|(k, _)| k),
+            j: &[0; LANES],
         };
         let history = &mut store.wall_history.data;
         contacts::evaluate(
@@ -391,7 +390,7 @@ fn wall_chunk(p: &ForceParams, a: Inputs, c: [(usize, usize); LANES], mass: &[f6
             v_rel: wall_velocity(&bi, &nrm),
         },
         dashpot: Dashpot::of_wall(p.stabilise, p.dt, &bi),
-        i: bi,
+        i: bi.arm(),
         j: None,
     }
 }
