@@ -96,16 +96,16 @@ impl NeighborList {
             let (xi, ri, idi) = (store.x[iu], store.radius[iu], store.id[iu]);
             let owned_i = iu < store.n_owned;
             partners.clear();
-            for &j in grid.around(&xi).flat_map(|c| grid.members(c)) {
+            grid.for_each_near(&xi, |j| {
                 let ju = j as usize;
                 if store.id[ju] <= idi || (!owned_i && ju >= store.n_owned) {
-                    continue;
+                    return;
                 }
                 let lim = ri + store.radius[ju] + reach;
                 if (xi - store.x[ju]).norm_squared() < lim * lim {
                     partners.push(j);
                 }
-            }
+            });
             partners.sort_unstable_by_key(|&j| store.id[j as usize]);
             pairs.extend(partners.iter().map(|&j| (i, j)));
         }
@@ -195,18 +195,25 @@ impl CellGrid {
         (c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]
     }
 
-    /// The cells around the cell of `x` (itself included) that exist, by x, y, z.
-    fn around(&self, x: &Vec3) -> impl Iterator<Item = usize> + '_ {
+    /// `f` on each member of the cells around the cell of `x` (itself included) that
+    /// exist, cell by cell along x, y, z. (Nested loops: through an iterator of cells the
+    /// first list build of a 10^6 bed on 2 ranks took 0.63 s, against 0.32-0.46 s.)
+    #[inline(always)]
+    fn for_each_near(&self, x: &Vec3, mut f: impl FnMut(u32)) {
         let c = self.cell_of(x);
-        let axis = move |k: usize| {
+        let near = |k: usize| {
             let (c, n) = (c[k] as i64, self.dims[k] as i64);
-            (c - 1..=c + 1).filter(move |&v| v >= 0 && v < n)
+            ((c - 1).max(0) as usize)..=((c + 1).min(n - 1) as usize)
         };
-        axis(0).flat_map(move |cx| {
-            axis(1).flat_map(move |cy| {
-                axis(2).map(move |cz| self.flat([cx as usize, cy as usize, cz as usize]))
-            })
-        })
+        for cx in near(0) {
+            for cy in near(1) {
+                for cz in near(2) {
+                    for &j in self.members(self.flat([cx, cy, cz])) {
+                        f(j);
+                    }
+                }
+            }
+        }
     }
 
     fn members(&self, c: usize) -> &[u32] {
