@@ -170,10 +170,11 @@ impl Scratch {
 }
 
 /// The integrator's first half step over the store (kick and drift of the owned
-/// particles), writing each particle's rows for the next force evaluation as it goes:
-/// that evaluation then copies only the ghosts' rows, unless a list build in between
-/// reordered the particles. Needed only where the last evaluation did not make it
-/// ([`Scratch::take_ahead`]): the first step of a run, or after a frozen evaluation.
+/// particles), then the owned particles' rows from it: the next force evaluation copies
+/// only the ghosts' rows, unless a list build in between reordered the particles. Needed
+/// only where the last evaluation did not make it ([`Scratch::take_ahead`]): the first
+/// step of a run, or after a frozen evaluation (a second pass over the particles is no
+/// cost there).
 pub fn first_half(store: &mut Store, scratch: &mut Scratch, nl: &NeighborList, dt: f64) {
     integrate::first_half(store, dt);
     scratch.follow(nl);
