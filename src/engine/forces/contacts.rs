@@ -65,32 +65,30 @@ pub(super) fn evaluate<L: ContactLaw>(
     }
     let (share_i, share_j) = cf.shares(&c.g.n, &c.i, c.j.as_ref());
     for l in 0..real {
-        let on_i = line::<L>(&share_i, l);
-        sums.add(at.i[l], &on_i);
+        let f = share_i.force.lane(l);
+        sums.add(at.i[l], &line::<L>([f.x, f.y, f.z], &share_i, l));
         if let Some(s) = &share_j {
-            // j's force is i's negated (Share::force): taken from i's lane rather than
-            // from a negated vector, which would be one more to keep and read back.
-            let mut on_j = line::<L>(s, l);
-            on_j[..3].copy_from_slice(&[-on_i[0], -on_i[1], -on_i[2]]);
-            sums.add(at.j[l], &on_j);
+            // j's force is i's negated (Share::force), taken from i's lane: the negated
+            // vector would be one more to keep and read back.
+            sums.add(at.j[l], &line::<L>([-f.x, -f.y, -f.z], s, l));
         }
         after(l, &cf);
     }
 }
 
-/// Lane `l` of a share as the sums add it: force, dashpot coefficient, torque, rolling
-/// load. A law without a tangential part or rolling friction adds zeros there (not the
-/// -0.0 a negated zero torque would be).
+/// Lane `l` of a share as the sums add it, with its force `f` (that lane of the share's
+/// force, or for j the negation of i's): force, dashpot coefficient, torque, rolling load.
+/// A law without a tangential part or rolling friction adds zeros there (not the -0.0 a
+/// negated zero torque would be).
 #[inline(always)]
-fn line<L: ContactLaw>(s: &Share<F4>, l: usize) -> [f64; 8] {
-    let f = s.force.lane(l);
+fn line<L: ContactLaw>(f: [f64; 3], s: &Share<F4>, l: usize) -> [f64; 8] {
     let t = if L::TANGENTIAL {
         s.torque.lane(l)
     } else {
         V3::zeros()
     };
     let roll = if L::ROLLING { s.rolling_load.0[l] } else { 0.0 };
-    [f.x, f.y, f.z, s.damping.0[l], t.x, t.y, t.z, roll]
+    [f[0], f[1], f[2], s.damping.0[l], t.x, t.y, t.z, roll]
 }
 
 /// What the pairs and walls add to a particle, in one cache line: force, dashpot coefficient,
