@@ -43,15 +43,12 @@ pub struct Arm<F> {
 /// R - δ/2 while overlapping (LIGGGHTS 3.8, `half_overlap`).
 #[inline(always)]
 pub fn lever_arm<F: Real>(radius: F, gap: F, half_overlap: bool) -> F {
-    // The setting as a mask, not an `if`: around an `if` the compiled pair loop branched
-    // on the overlap itself, a coin toss in a dense bed (0.8 M mispredicted branches per
-    // 200 steps of the settled 4500-sphere bed).
-    let on = F::splat(if half_overlap { 1.0 } else { 0.0 }).gt(F::splat(0.0));
-    F::select(
-        gap.lt(F::splat(0.0)) & on,
-        radius + F::splat(0.5) * gap,
-        radius,
-    )
+    // The setting as a factor on the overlap (0 adds -0.0, which leaves the radius as it
+    // is), not an `if`: around an `if` the compiled pair loop branched on the overlap
+    // itself, a coin toss in a dense bed (0.8 M mispredicted branches per 200 steps of
+    // the settled 4500-sphere bed).
+    let share = F::splat(if half_overlap { 0.5 } else { 0.0 });
+    F::select(gap.lt(F::splat(0.0)), radius + share * gap, radius)
 }
 
 /// Velocity of i's contact point relative to j's, normal `n` from j to i:

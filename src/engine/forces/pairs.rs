@@ -255,7 +255,8 @@ fn pair_chunk(
     ks: [usize; LANES],
 ) -> Chunk {
     let zero = F4::splat(0.0);
-    let d = a.x - b.x;
+    let (ra, rb) = (a.radius(), b.radius());
+    let d = a.x() - b.x();
     let dist = d.norm_squared().sqrt();
     // Coincident centres have no normal: pick +z so that the result is finite and
     // deterministic (the overlap is then total and the run's checks report it).
@@ -264,15 +265,15 @@ fn pair_chunk(
         d.div(dist),
         V3::new(zero, zero, F4::splat(1.0)),
     );
-    let gap = dist - (a.radius + b.radius);
+    let gap = dist - (ra + rb);
     let lever = |r| lever_arm(r, gap, p.half_overlap_lever);
-    let (bi, bj) = (a.body(lever(a.radius)), b.body(lever(b.radius)));
+    let (bi, bj) = (a.body(ra, lever(ra)), b.body(rb, lever(rb)));
     Chunk {
         g: Geom {
             n: nrm,
             gap,
-            r_i: a.radius,
-            r_j: b.radius,
+            r_i: ra,
+            r_j: rb,
             r_eff: F4(ks.map(|k| consts.r_eff[k])),
             m_eff: F4(ks.map(|k| consts.m_eff[k])),
             v_rel: pair_velocity(&bi, &bj, &nrm),

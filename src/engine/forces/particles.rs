@@ -366,9 +366,10 @@ fn walls<L: ContactLaw>(
 /// them: the wall's normal, the gap, the body with its lever arm, the dashpot.
 #[inline(always)]
 fn wall_chunk(p: &ForceParams, a: Inputs, c: [(usize, usize); LANES], mass: &[f64]) -> Chunk {
+    let (x, radius) = (a.x(), a.radius());
     let gap = F4(std::array::from_fn(|l| {
-        let x = Vec3::from(a.x.lane(l));
-        wall_gaps(&x, a.radius.0[l], &p.box_size)[c[l].1]
+        let x = Vec3::from(x.lane(l));
+        wall_gaps(&x, radius.0[l], &p.box_size)[c[l].1]
     }));
     let mut nrm = V3::<F4>::zeros();
     for (l, &(_, w)) in c.iter().enumerate() {
@@ -378,14 +379,14 @@ fn wall_chunk(p: &ForceParams, a: Inputs, c: [(usize, usize); LANES], mass: &[f6
     }
     // The stability number of the last step comes from the rows: the store holds it only
     // after the steps that write it there.
-    let bi = a.body(lever_arm(a.radius, gap, p.half_overlap_lever));
+    let bi = a.body(radius, lever_arm(radius, gap, p.half_overlap_lever));
     Chunk {
         g: Geom {
             n: nrm,
             gap,
-            r_i: a.radius,
+            r_i: radius,
             r_j: F4::splat(f64::INFINITY),
-            r_eff: a.radius,
+            r_eff: radius,
             m_eff: F4(c.map(|(k, _)| mass[k])),
             v_rel: wall_velocity(&bi, &nrm),
         },

@@ -4,10 +4,11 @@
 //! shape, the store column it is copied from, and whether it is `state` (the integrator
 //! writes a newer value into the row than the store holds between steps, and
 //! [`Rows::commit`] puts it back). The rows, their copy from the store, the commit and the
-//! gather of LANES particles into [`Inputs`] are all generated from that list, so a new
-//! input is one line there beside its column in `state::store`; the parts read it as a
-//! field of `physics::contact::Body` (one more line in [`Inputs::body`]). The split into
-//! rows is for the caches: the reach scan streams only [`HotX`].
+//! gather of LANES particles ([`Inputs`], one method per input returning its lanes) are
+//! all generated from that list, so a new input is one line there beside its column in
+//! `state::store`; the parts read it as a field of `physics::contact::Body` (one more
+//! line in [`Inputs::body`]). The split into rows is for the caches: the reach scan
+//! streams only [`HotX`].
 
 use super::pairs::prefetch;
 use crate::physics::contact::Body;
@@ -27,10 +28,24 @@ macro_rules! law_rows {
             }
         )*
 
-        /// Every input of LANES particles, one lane each, as the contact path reads them.
+        /// The rows of LANES particles, one lane each. Each input is gathered into lanes
+        /// by its method, where the contact path reads it: gathered all at once, before
+        /// the gap that decides the lever arm, the inputs outnumbered the registers and
+        /// were stored on the stack and read back (10% more stores in the pair loop; the
+        /// 10^6 bed's pouring 4% slower).
         #[derive(Debug, Clone, Copy)]
-        pub(super) struct Inputs {
-            $( $( pub(super) $field: law_rows!(@lanes $shape), )* )*
+        pub(super) struct Inputs<'a> {
+            $( $vec: [&'a $row; LANES], )*
+        }
+
+        impl Inputs<'_> {
+            $( $(
+                $(#[doc = $fdoc])*
+                #[inline(always)]
+                pub(super) fn $field(&self) -> law_rows!(@lanes $shape) {
+                    law_rows!(@gather $shape, self.$vec, $field)
+                }
+            )* )*
         }
 
         /// The rows of every particle held, one vector per row.
@@ -73,9 +88,8 @@ macro_rules! law_rows {
 
             /// The inputs of particles `idx`, one per lane.
             #[inline(always)]
-            pub(super) fn gather(&self, idx: [usize; LANES]) -> Inputs {
-                $( let $vec = idx.map(|k| &self.$vec[k]); )*
-                Inputs { $( $( $field: law_rows!(@gather $shape, $vec, $field), )* )* }
+            pub(super) fn gather(&self, idx: [usize; LANES]) -> Inputs<'_> {
+                Inputs { $( $vec: idx.map(|k| &self.$vec[k]), )* }
             }
         }
     };
@@ -86,14 +100,14 @@ macro_rules! law_rows {
     (@from vector, $v:expr) => { [$v[0], $v[1], $v[2]] };
     (@from scalar, $v:expr) => { $v };
     (@commit state, $to:expr, $v:expr) => { $to = $v.into() };
-    (@gather vector, $rows:ident, $f:ident) => {
+    (@gather vector, $rows:expr, $f:ident) => {
         V3::new(
             F4($rows.map(|r| r.$f[0])),
             F4($rows.map(|r| r.$f[1])),
             F4($rows.map(|r| r.$f[2])),
         )
     };
-    (@gather scalar, $rows:ident, $f:ident) => { F4($rows.map(|r| r.$f)) };
+    (@gather scalar, $rows:expr, $f:ident) => { F4($rows.map(|r| r.$f)) };
 }
 
 law_rows! {
@@ -141,17 +155,17 @@ impl Rows {
     }
 }
 
-impl Inputs {
+impl Inputs<'_> {
     /// The particle as the physics side reads it, with the lever arm of its contact.
     #[inline(always)]
-    pub(super) fn body(&self, lever: F4) -> Body<F4> {
+    pub(super) fn body(&self, radius: F4, lever: F4) -> Body<F4> {
         Body {
-            v: self.v,
-            omega: self.omega,
-            radius: self.radius,
+            v: self.v(),
+            omega: self.omega(),
+            radius,
             lever,
-            s: self.s,
-            inv_mass: self.inv_mass,
+            s: self.s(),
+            inv_mass: self.inv_mass(),
         }
     }
 }
