@@ -9,7 +9,8 @@
 //! - coordination numbers by the paper's criterion `|D| < 1.01 (d₁+d₂)/2` ([`contacts`]);
 //! - the radial distribution function, paper Eq 15 ([`rdf`]);
 //! - histograms of per-particle van der Waals, contact and resultant force magnitudes
-//!   ([`force_stats`]).
+//!   ([`force_stats`]);
+//! - the realised size distribution by number and by volume ([`psd::realised`]).
 //!
 //! It only reads particle data: it knows nothing of the engine, the force laws or I/O.
 //! Neighbour searches use a cell grid, so [`analyse`] is O(N): measured 0.4 s for 1e5 and
@@ -21,6 +22,7 @@ mod forces;
 mod grid;
 mod porosity;
 mod profile;
+pub mod psd;
 mod rdf;
 mod reduce;
 mod volume;

@@ -117,10 +117,7 @@ impl Scene {
             ),
             (
                 "particles".into(),
-                format!(
-                    "{} ({:?})",
-                    self.particles.count, self.particles.distribution
-                ),
+                format!("{} ({})", self.particles.count, self.particles.describe()),
             ),
             (
                 "diameter range".into(),

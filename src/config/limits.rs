@@ -121,7 +121,9 @@ fn grids_and_draws(s: &Scene) -> Result<()> {
         ));
     }
     let p = &s.config.particles;
-    if p.distribution == "gaussian" && p.truncation_sigmas < MIN_TRUNCATION_SIGMAS {
+    if (p.distribution == "gaussian" || p.distribution == "lognormal")
+        && p.truncation_sigmas < MIN_TRUNCATION_SIGMAS
+    {
         return Err(bad(
             s,
             "particles.truncation_sigmas",

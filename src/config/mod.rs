@@ -9,6 +9,7 @@ mod contact;
 mod figures;
 mod limits;
 mod load;
+pub mod lognormal;
 pub mod scene;
 mod schema;
 mod sizes;

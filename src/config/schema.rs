@@ -72,7 +72,7 @@ pub struct RunCfg {
 #[serde(deny_unknown_fields, default)]
 pub struct ParticlesCfg {
     pub count: u64,
-    /// monosized | uniform | gaussian
+    /// monosized | uniform | gaussian | lognormal | explicit
     pub distribution: String,
     /// Mean diameter (m).
     pub mean_diameter: f64,
@@ -80,8 +80,19 @@ pub struct ParticlesCfg {
     pub spread: f64,
     /// uniform: diameter increment between size classes (m).
     pub diameter_step: f64,
-    /// gaussian: diameters outside mean ± truncation_sigmas·σ are redrawn.
+    /// gaussian: diameters outside mean ± truncation_sigmas·σ are redrawn; lognormal:
+    /// outside median·σ_g^(± truncation_sigmas).
     pub truncation_sigmas: f64,
+    /// lognormal: the median diameter (m) and geometric standard deviation σ_g (> 1) of
+    /// the distribution `weighting` names; or instead (0: not given) its d10, d50, d90.
+    pub median_diameter: f64,
+    pub geometric_std: f64,
+    pub d10: f64,
+    pub d50: f64,
+    pub d90: f64,
+    /// lognormal: number | volume, the weighting the median or the d10/d50/d90 are of
+    /// (laser diffraction reports volume).
+    pub weighting: String,
     /// Particle density (kg/m^3).
     pub density: f64,
     /// distribution = "explicit": one row per particle,
@@ -244,6 +255,12 @@ impl Default for ParticlesCfg {
             spread: 15e-6,
             diameter_step: 1e-6,
             truncation_sigmas: 2.0,
+            median_diameter: 0.0,
+            geometric_std: 0.0,
+            d10: 0.0,
+            d50: 0.0,
+            d90: 0.0,
+            weighting: "number".into(),
             density: 2504.0,
             explicit: Vec::new(),
             numbering: "placement".into(),

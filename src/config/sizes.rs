@@ -1,6 +1,7 @@
 //! `[particles]` validated: how many spheres, their size distribution and the diameter
 //! range it gives, listed rows, and how the placed spheres are numbered.
 
+use super::lognormal::Lognormal;
 use super::scene::{bad, length, non_negative, positive};
 use crate::error::{num, Result};
 use crate::physics::material::Material;
@@ -19,6 +20,8 @@ pub enum Distribution {
         sigma: f64,
         trunc: f64,
     },
+    /// ln d normal by number, truncated (see [`super::lognormal`]).
+    Lognormal(Lognormal),
     /// Sizes, positions and velocities listed in `particles.explicit`.
     Explicit,
 }
@@ -68,7 +71,9 @@ impl Particles {
         } else {
             Vec::new()
         };
-        let (count, mean_d) = if explicit.is_empty() {
+        let (count, mean_d) = if let Distribution::Lognormal(ln) = distribution {
+            (count, ln.moment(1))
+        } else if explicit.is_empty() {
             (count, mean_d)
         } else {
             let n = explicit.len();
@@ -83,6 +88,7 @@ impl Particles {
             Distribution::Gaussian { sigma, trunc } => {
                 (mean_d - trunc * sigma, mean_d + trunc * sigma)
             }
+            Distribution::Lognormal(ln) => (ln.lo, ln.hi),
             Distribution::Explicit => explicit
                 .iter()
                 .fold((f64::INFINITY, 0.0f64), |(lo, hi), r| {
@@ -100,6 +106,21 @@ impl Particles {
             spatial_ids,
         };
         Ok((particles, density))
+    }
+
+    /// The distribution as `granpack check` names it.
+    pub fn describe(&self) -> String {
+        match self.distribution {
+            Distribution::Lognormal(ln) => format!(
+                "lognormal: by number median {:.4e} m, by volume median {:.4e} m, σ_g {:.4}, truncated to {:.4e} .. {:.4e} m",
+                ln.mu.exp(),
+                (ln.mu + 3.0 * ln.sigma * ln.sigma).exp(),
+                ln.sigma.exp(),
+                ln.lo,
+                ln.hi
+            ),
+            d => format!("{d:?}"),
+        }
     }
 
     /// Expected volume of one particle (see [`mean_particle_volume`]).
@@ -175,6 +196,7 @@ fn distribution(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distrib
             }
             Distribution::Gaussian { sigma, trunc }
         }
+        "lognormal" => Distribution::Lognormal(lognormal(s, p)?),
         "explicit" => {
             if p.explicit.is_empty() {
                 return Err(bad(
@@ -203,7 +225,7 @@ fn distribution(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distrib
                 s,
                 "particles.distribution",
                 format!(
-                "unknown distribution `{other}` (allowed: monosized, uniform, gaussian, explicit)"
+                "unknown distribution `{other}` (allowed: monosized, uniform, gaussian, lognormal, explicit)"
             ),
             ))
         }
@@ -255,6 +277,135 @@ pub fn mean_particle_volume(d: Distribution, mean_d: f64) -> f64 {
         Distribution::Gaussian { sigma, .. } => {
             PI / 6.0 * (mean_d.powi(3) + 3.0 * mean_d * sigma * sigma)
         }
+        Distribution::Lognormal(ln) => PI / 6.0 * ln.moment(3),
         Distribution::Explicit => v(mean_d),
     }
+}
+
+/// The standard normal's 90% quantile: d90 / d50 = σ_g^Z90 for a lognormal.
+const Z90: f64 = 1.2815515655446004;
+
+/// The least fraction of normal draws the truncation may keep: below it, drawing a
+/// volume-weighted powder of a wide spread one sphere at a time would take thousands of
+/// draws a sphere.
+const MIN_ACCEPTANCE: f64 = 1e-3;
+
+/// `particles.distribution = "lognormal"`: the median and σ_g (or d10/d50/d90) of the
+/// weighting given, as the number-weighted lognormal the spheres are drawn from, truncated
+/// at median·σ_g^(± truncation_sigmas) of the weighting given.
+fn lognormal(s: &str, p: &super::ParticlesCfg) -> Result<Lognormal> {
+    let volume = match p.weighting.as_str() {
+        "number" => false,
+        "volume" => true,
+        other => {
+            return Err(bad(
+                s,
+                "particles.weighting",
+                format!("unknown weighting `{other}` (allowed: number, volume)"),
+            ))
+        }
+    };
+    let quantiles = [p.d10, p.d50, p.d90].iter().any(|&d| d != 0.0);
+    let median = p.median_diameter != 0.0 || p.geometric_std != 0.0;
+    let (mu_given, sigma) = match (median, quantiles) {
+        (true, true) => {
+            return Err(bad(
+                s,
+                "particles.d50",
+                "give a lognormal either by median_diameter and geometric_std or by d10, d50 and d90, not both",
+            ))
+        }
+        (false, false) => {
+            return Err(bad(
+                s,
+                "particles.median_diameter",
+                "distribution = \"lognormal\" needs median_diameter and geometric_std (> 1), or d10, d50 and d90 (m)",
+            ))
+        }
+        (true, false) => {
+            let d = positive(s, "particles.median_diameter", p.median_diameter)?;
+            let g = p.geometric_std;
+            if g.is_nan() || g <= 1.0 || !g.is_finite() {
+                return Err(bad(
+                    s,
+                    "particles.geometric_std",
+                    format!("must be a finite number > 1 (1 is one size: use monosized), got {}", num(g)),
+                ));
+            }
+            (d.ln(), g.ln())
+        }
+        (false, true) => from_quantiles(s, p)?,
+    };
+    let t = positive(s, "particles.truncation_sigmas", p.truncation_sigmas)?;
+    let ln = Lognormal {
+        mu: if volume {
+            mu_given - 3.0 * sigma * sigma
+        } else {
+            mu_given
+        },
+        sigma,
+        lo: (mu_given - t * sigma).exp(),
+        hi: (mu_given + t * sigma).exp(),
+    };
+    if !(ln.lo > 0.0 && ln.hi.is_finite()) {
+        return Err(bad(
+            s,
+            "particles.truncation_sigmas",
+            format!(
+                "median·σ_g^(±{}) leaves the finite positive diameters",
+                num(t)
+            ),
+        ));
+    }
+    let kept = ln.acceptance();
+    if kept < MIN_ACCEPTANCE {
+        return Err(bad(
+            s,
+            "particles.truncation_sigmas",
+            format!(
+                "a volume-weighted σ_g of {} truncated at ±{}: only {kept:.1e} of the number draws fall inside (at least {MIN_ACCEPTANCE:e}); raise truncation_sigmas",
+                num(sigma.exp()),
+                num(t)
+            ),
+        ));
+    }
+    Ok(ln)
+}
+
+/// ln d50 and σ of the lognormal through d10, d50 and d90, by least squares on
+/// ln d_p = μ + σ z_p (z = -Z90, 0, Z90): μ the mean of the three logs, σ from d10 and d90.
+fn from_quantiles(s: &str, p: &super::ParticlesCfg) -> Result<(f64, f64)> {
+    let d10 = positive(s, "particles.d10", p.d10)?;
+    let d50 = positive(s, "particles.d50", p.d50)?;
+    let d90 = positive(s, "particles.d90", p.d90)?;
+    if !(d10 < d50 && d50 < d90) {
+        return Err(bad(
+            s,
+            "particles.d50",
+            format!(
+                "d10 < d50 < d90 is needed, got {}, {}, {} m",
+                num(d10),
+                num(d50),
+                num(d90)
+            ),
+        ));
+    }
+    let mu = (d10.ln() + d50.ln() + d90.ln()) / 3.0;
+    let sigma = (d90.ln() - d10.ln()) / (2.0 * Z90);
+    // A d50 far from the geometric mean of d10 and d90 is not a lognormal: refuse a fit
+    // that would miss it by more than a tenth of σ in ln d.
+    let miss = (d50.ln() - mu).abs();
+    if miss > 0.1 * sigma {
+        return Err(bad(
+            s,
+            "particles.d50",
+            format!(
+                "{} m is not near √(d10·d90) = {:.4e} m: no lognormal passes near d10, d50 and d90 (its d50 would be off by {:.1}%)",
+                num(d50),
+                (d10 * d90).sqrt(),
+                100.0 * (miss.exp() - 1.0)
+            ),
+        ));
+    }
+    Ok((mu, sigma))
 }

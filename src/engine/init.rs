@@ -15,7 +15,9 @@ use rand_distr::{Distribution as _, StandardNormal};
 /// - monosized: all `mean`;
 /// - uniform: size classes mean-k·step ... mean+k·step (k = floor(half/step)), particle i
 ///   in class i mod (2k+1), so class counts differ by at most one;
-/// - gaussian: N(mean, σ²) redrawn outside mean ± trunc·σ (a truncated normal).
+/// - gaussian: N(mean, σ²) redrawn outside mean ± trunc·σ (a truncated normal);
+/// - lognormal: exp(μ + σz), z standard normal redrawn outside the truncation (the
+///   number-weighted form, whatever weighting the scene gave).
 pub fn diameters(dist: Distribution, mean: f64, n: usize, seed: u64) -> Vec<f64> {
     match dist {
         Distribution::Monosized => vec![mean; n],
@@ -37,6 +39,21 @@ pub fn diameters(dist: Distribution, mean: f64, n: usize, seed: u64) -> Vec<f64>
                 }
             })
             .collect(),
+        Distribution::Lognormal(ln) => {
+            let (a, b) = ln.z_bounds();
+            (0..n)
+                .map(|i| {
+                    let mut rng = KeyedRng::new(seed, Purpose::Size, i as u64);
+                    loop {
+                        let z: f64 = StandardNormal.sample(&mut rng);
+                        if (a..=b).contains(&z) {
+                            // Clamped: exp may round a bound's draw past it.
+                            break (ln.mu + ln.sigma * z).exp().clamp(ln.lo, ln.hi);
+                        }
+                    }
+                })
+                .collect()
+        }
         Distribution::Explicit => unreachable!("explicit sizes come with their rows"),
     }
 }

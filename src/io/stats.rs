@@ -24,6 +24,9 @@ pub struct SizeReport {
     pub std_diameter_m: f64,
     pub min_diameter_m: f64,
     pub max_diameter_m: f64,
+    /// d10, d50, d90, mean and span by number and by volume.
+    #[serde(flatten)]
+    pub realised: Option<crate::analysis::psd::Realised>,
 }
 
 #[derive(Debug, Clone, Serialize)]

@@ -35,7 +35,8 @@ pub fn check(comm: &Comm, path: &str, sets: &[String]) -> Result<()> {
     let scene = load_scene(path, sets)?;
     comm.agree(if comm.is_root() {
         let mut text = format!("{path}: valid scene\n");
-        let rows = scene.derived_report();
+        let mut rows = scene.derived_report();
+        rows.extend(report::size_rows(&scene));
         let w = rows.iter().map(|(k, _)| k.len()).max().unwrap_or(0);
         for (k, v) in rows {
             text += &format!("  {k:<w$}  {v}\n");

@@ -358,7 +358,41 @@ fn size_report(comm: &Comm, distribution: &str, radius: &[f64]) -> stats::SizeRe
         std_diameter_m: var.sqrt(),
         min_diameter_m: -comm.max(-radius.iter().map(|r| 2.0 * r).fold(f64::INFINITY, f64::min)),
         max_diameter_m: comm.max(radius.iter().map(|r| 2.0 * r).fold(0.0, f64::max)),
+        realised: analysis::psd::realised(
+            comm,
+            &radius.iter().map(|r| 2.0 * r).collect::<Vec<_>>(),
+        ),
     }
+}
+
+/// `granpack check`'s rows of sizes: a lognormal's target quantiles by number and by
+/// volume (truncated), then the sizes the particles are drawn with (or listed at).
+pub(super) fn size_rows(scene: &Scene) -> Vec<(String, String)> {
+    use crate::analysis::psd::{realised, Weighted};
+    use crate::config::scene::Distribution;
+    let p = &scene.particles;
+    let mut rows = Vec::new();
+    if let Distribution::Lognormal(ln) = p.distribution {
+        for (by, volume) in [("number", false), ("volume", true)] {
+            let mean = if volume {
+                ln.volume_mean()
+            } else {
+                ln.moment(1)
+            };
+            let q = |f| ln.quantile(f, volume);
+            let w = Weighted::new(q(0.1), q(0.5), q(0.9), mean);
+            rows.push((format!("target sizes, by {by}"), w.text()));
+        }
+    }
+    let d: Vec<f64> = match p.distribution {
+        Distribution::Explicit => p.explicit.iter().map(|r| r[0]).collect(),
+        dist => crate::engine::init::diameters(dist, p.mean_diameter, p.count, scene.run.seed),
+    };
+    if let Some(r) = realised(&crate::analysis::Alone, &d) {
+        rows.push(("sizes drawn, by number".into(), r.number_weighted.text()));
+        rows.push(("sizes drawn, by volume".into(), r.volume_weighted.text()));
+    }
+    rows
 }
 
 /// The summary on stdout. The run's results and exit code do not depend on it: a stdout
