@@ -30,9 +30,8 @@ macro_rules! law_rows {
 
         /// The rows of LANES particles, one lane each. Each input is gathered into lanes
         /// by its method, where the contact path reads it: gathered all at once, before
-        /// the gap that decides the lever arm, the inputs outnumbered the registers and
-        /// were stored on the stack and read back (10% more stores in the pair loop; the
-        /// 10^6 bed's pouring 4% slower).
+        /// the gap that decides the lever arm, the 10^6 bed's pouring ran 5% slower (the
+        /// same cache misses; more of the inputs kept on the stack meanwhile).
         #[derive(Debug, Clone, Copy)]
         pub(super) struct Inputs<'a> {
             $( $vec: [&'a $row; LANES], )*
