@@ -47,8 +47,8 @@ pub fn lever_arm<F: Real>(radius: F, gap: F, half_overlap: bool) -> F {
     // is), not an `if`: around an `if` the compiled pair loop branched on the overlap
     // itself, a coin toss in a dense bed (0.8 M mispredicted branches per 200 steps of
     // the settled 4500-sphere bed).
-    let share = F::splat(if half_overlap { 0.5 } else { 0.0 });
-    F::select(gap.lt(F::splat(0.0)), radius + share * gap, radius)
+    let factor = F::splat(if half_overlap { 0.5 } else { 0.0 });
+    F::select(gap.lt(F::splat(0.0)), radius + factor * gap, radius)
 }
 
 /// Velocity of i's contact point relative to j's, normal `n` from j to i:
@@ -119,6 +119,10 @@ impl<F: Real> Forces<F> {
             torque: -nxf.scale(b.lever),
             rolling_load: b.radius * self.normal_mag,
         };
+        // The force loop adds j's force as i's lane negated and does not read j's
+        // `force`; shares without it (one force, one damping, a torque and load per
+        // particle) compiled into a pair loop of 2.3% more instructions for Hertz
+        // history and 5% for the present model, so the shares stay whole.
         (share(total, i), j.map(|j| share(-total, j)))
     }
 }

@@ -14,18 +14,22 @@ use crate::physics::{ContactLaw, Dashpot, Geom, History, Real, Vec3, F4, LANES, 
 use crate::state::{Store, N_WALLS};
 use std::ops::Range;
 
-/// Surface gaps to the walls x-, x+, y-, y+, z-, z+ (wall w: axis w / 2, the low wall,
-/// normal +axis, for even w).
+/// Surface gap to wall `w` of x-, x+, y-, y+, z-, z+ (axis w / 2, the low wall, normal
+/// +axis, for even w).
+#[inline(always)]
+fn wall_gap(x: &Vec3, r: f64, size: &Vec3, w: usize) -> f64 {
+    let axis = w / 2;
+    if w % 2 == 0 {
+        x[axis] - r
+    } else {
+        size[axis] - x[axis] - r
+    }
+}
+
+/// Surface gaps to the six walls ([`wall_gap`]).
 #[inline(always)]
 fn wall_gaps(x: &Vec3, r: f64, size: &Vec3) -> [f64; N_WALLS] {
-    std::array::from_fn(|w| {
-        let axis = w / 2;
-        if w % 2 == 0 {
-            x[axis] - r
-        } else {
-            size[axis] - x[axis] - r
-        }
-    })
+    std::array::from_fn(|w| wall_gap(x, r, size, w))
 }
 
 /// For the owned particles `owned`: their wall contacts (`walls`: entries of
@@ -369,7 +373,7 @@ fn wall_chunk(p: &ForceParams, a: Inputs, c: [(usize, usize); LANES], mass: &[f6
     let (x, radius) = (a.x(), a.radius());
     let gap = F4(std::array::from_fn(|l| {
         let x = Vec3::from(x.lane(l));
-        wall_gaps(&x, radius.0[l], &p.box_size)[c[l].1]
+        wall_gap(&x, radius.0[l], &p.box_size, c[l].1)
     }));
     let mut nrm = V3::<F4>::zeros();
     for (l, &(_, w)) in c.iter().enumerate() {
