@@ -144,3 +144,33 @@ fn the_comparison_reports_each_difference_with_its_key_path() {
         "{back:?}"
     );
 }
+
+/// Every key's full path, depth first.
+fn key_paths(v: &Value, prefix: &str, out: &mut Vec<String>) {
+    if let Value::Table(t) = v {
+        for (k, sub) in t {
+            let path = join(prefix, k);
+            if sub.is_table() {
+                key_paths(sub, &path, out);
+            } else {
+                out.push(path);
+            }
+        }
+    }
+}
+
+#[test]
+fn docs_config_md_has_a_row_for_every_key() {
+    let doc =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/config.md")).unwrap();
+    let mut keys = Vec::new();
+    key_paths(&Value::try_from(Config::default()).unwrap(), "", &mut keys);
+    let missing: Vec<&String> = keys
+        .iter()
+        .filter(|k| !doc.contains(&format!("`{k}`")))
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "docs/config.md names no `key` for: {missing:?}"
+    );
+}

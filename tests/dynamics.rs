@@ -157,7 +157,7 @@ fn dense_bed(extra: &[&str]) -> granpack::engine::Simulation {
     sets.extend_from_slice(extra);
     let sc = scene(&sets);
     let d = granpack::engine::init::diameters(
-        granpack::config::scene::Distribution::Gaussian {
+        &granpack::config::scene::Distribution::Gaussian {
             sigma: 15e-6,
             trunc: 2.0,
         },

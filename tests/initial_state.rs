@@ -9,7 +9,7 @@ use granpack::physics::Vec3;
 
 #[test]
 fn monosized_sizes() {
-    let d = diameters(Distribution::Monosized, 50e-6, 100, 1);
+    let d = diameters(&Distribution::Monosized, 50e-6, 100, 1);
     assert!(d.iter().all(|&x| x == 50e-6));
 }
 
@@ -20,7 +20,7 @@ fn uniform_sizes_have_equal_class_counts_mean_and_sigma() {
         step: 1e-6,
     };
     // 31 classes (35..65 µm); 3100 particles = 100 of each.
-    let d = diameters(dist, 50e-6, 3100, 1);
+    let d = diameters(&dist, 50e-6, 3100, 1);
     for k in 0..31 {
         let size = 35e-6 + k as f64 * 1e-6;
         let count = d.iter().filter(|&&x| (x - size).abs() < 1e-12).count();
@@ -31,7 +31,7 @@ fn uniform_sizes_have_equal_class_counts_mean_and_sigma() {
     // Discrete uniform on -15..15 µm: σ² = k(k+1)/3 µm² with k = 15.
     assert!((std - (80.0f64).sqrt() * 1e-6).abs() < 1e-12);
     // 4500 (the paper's count) is not a multiple of 31: class counts differ by at most one.
-    let d = diameters(dist, 50e-6, 4500, 1);
+    let d = diameters(&dist, 50e-6, 4500, 1);
     let counts: Vec<usize> = (0..31)
         .map(|k| {
             d.iter()
@@ -47,7 +47,7 @@ fn uniform_sizes_have_equal_class_counts_mean_and_sigma() {
 fn gaussian_sizes_are_a_truncated_normal() {
     let (mu, sigma) = (50e-6, 15e-6);
     let n = 20_000;
-    let d = diameters(Distribution::Gaussian { sigma, trunc: 2.0 }, mu, n, 5);
+    let d = diameters(&Distribution::Gaussian { sigma, trunc: 2.0 }, mu, n, 5);
     assert!(d.iter().all(|&x| (x - mu).abs() <= 2.0 * sigma));
     let (mean, std) = mean_std(&d);
     // Normal truncated at ±2σ: σ_t = σ sqrt(1 - 2·2φ(2)/(2Φ(2)-1)) = 0.87963 σ.
@@ -66,11 +66,11 @@ fn gaussian_sizes_are_a_truncated_normal() {
     // Reproducible from the seed, different for another seed.
     assert_eq!(
         d,
-        diameters(Distribution::Gaussian { sigma, trunc: 2.0 }, mu, n, 5)
+        diameters(&Distribution::Gaussian { sigma, trunc: 2.0 }, mu, n, 5)
     );
     assert_ne!(
         d,
-        diameters(Distribution::Gaussian { sigma, trunc: 2.0 }, mu, n, 6)
+        diameters(&Distribution::Gaussian { sigma, trunc: 2.0 }, mu, n, 6)
     );
 }
 

@@ -46,7 +46,7 @@ fn drawn(particles: &str) -> (Scene, Vec<f64>) {
     let text = format!("[particles]\ncount = {N}\n{particles}\n[box]\nsize = [1e-2, 1e-2, 1e-2]\n");
     let scene = Scene::new(&from_text(&text, "sizes.toml", &[]).unwrap()).unwrap();
     let p = &scene.particles;
-    let d = diameters(p.distribution, p.mean_diameter, p.count, scene.run.seed);
+    let d = diameters(&p.distribution, p.mean_diameter, p.count, scene.run.seed);
     (scene, d)
 }
 
@@ -139,4 +139,142 @@ fn realised_quantiles_are_the_targets_within_the_sampling_error() {
     // The scene's mean is the number mean of what it draws.
     let mean = d.iter().sum::<f64>() / N as f64;
     assert!((scene.particles.mean_diameter / mean - 1.0).abs() < 0.005);
+}
+
+/// A measured table's cumulative fraction at d: linear between its rows [d, F], cut to
+/// [lo, hi] and renormalised there (the reading of a table the docs state).
+fn table_cdf(rows: &[[f64; 2]], lo: f64, hi: f64) -> impl Fn(f64) -> f64 + '_ {
+    let at = move |d: f64| {
+        if d <= rows[0][0] {
+            return 0.0;
+        }
+        for w in rows.windows(2) {
+            let ([d0, f0], [d1, f1]) = (w[0], w[1]);
+            if d <= d1 {
+                return f0 + (f1 - f0) * (d - d0) / (d1 - d0);
+            }
+        }
+        1.0
+    };
+    let (a, b) = (at(lo), at(hi));
+    move |d: f64| ((at(d.clamp(lo, hi)) - a) / (b - a)).clamp(0.0, 1.0)
+}
+
+/// A table in the form a laser-diffraction instrument exports: percent by volume below
+/// each size. The numbers are made up for the test, wide and skewed like a sieved
+/// 15-53 µm metal powder.
+const TABLE: [[f64; 2]; 9] = [
+    [10e-6, 0.0],
+    [15e-6, 2.0],
+    [20e-6, 9.0],
+    [25e-6, 24.0],
+    [32e-6, 50.0],
+    [38e-6, 70.0],
+    [45e-6, 86.0],
+    [53e-6, 97.0],
+    [63e-6, 100.0],
+];
+
+fn table_text(weighting: &str, cut: &str) -> String {
+    let rows: Vec<String> = TABLE
+        .iter()
+        .map(|r| format!("[{:e}, {}]", r[0], r[1] / 100.0))
+        .collect();
+    format!(
+        "distribution = \"table\"\nweighting = \"{weighting}\"\ntable = [{}]\n{cut}",
+        rows.join(", ")
+    )
+}
+
+fn fractions() -> Vec<[f64; 2]> {
+    TABLE.iter().map(|r| [r[0], r[1] / 100.0]).collect()
+}
+
+#[test]
+fn table_by_number_matches_its_cdf() {
+    let (_, d) = drawn(&table_text("number", ""));
+    let rows = fractions();
+    let (dist, n) = ks(&d, |_| 1.0, table_cdf(&rows, 10e-6, 63e-6));
+    eprintln!(
+        "table by number: KS {dist:.5}, 99% critical {:.5}",
+        critical(n)
+    );
+    assert!(dist < critical(n), "KS distance {dist} >= {}", critical(n));
+}
+
+#[test]
+fn table_by_volume_matches_its_volume_cdf_also_truncated() {
+    for (cut, lo, hi) in [
+        ("", 10e-6, 63e-6),
+        ("min_diameter = 15e-6\nmax_diameter = 53e-6", 15e-6, 53e-6),
+    ] {
+        let (_, d) = drawn(&table_text("volume", cut));
+        assert!(d.iter().all(|&x| (lo..=hi).contains(&x)), "{cut}");
+        let rows = fractions();
+        let (dist, n) = ks(&d, |x| x * x * x, table_cdf(&rows, lo, hi));
+        eprintln!(
+            "table by volume ({}): KS {dist:.5}, 99% critical {:.5} (n_eff {n:.0})",
+            if cut.is_empty() { "whole" } else { "cut" },
+            critical(n)
+        );
+        assert!(n > 1e4, "effective sample {n}");
+        assert!(dist < critical(n), "KS {dist} >= {} ({cut})", critical(n));
+        // Drawn as if the volume fractions were number fractions, the sample would pass
+        // a number test against the table: it does not, by far.
+        let (by_number, _) = ks(&d, |_| 1.0, table_cdf(&rows, lo, hi));
+        assert!(by_number > 20.0 * critical(N as f64), "{by_number}");
+    }
+}
+
+#[test]
+fn a_table_by_class_is_its_cumulative_differenced() {
+    let rows = fractions();
+    let classes: Vec<String> = std::iter::once(format!("[{:e}, 0.0]", rows[0][0]))
+        .chain(
+            rows.windows(2)
+                .map(|w| format!("[{:e}, {}]", w[1][0], w[1][1] - w[0][1])),
+        )
+        .collect();
+    let (_, by_class) = drawn(&format!(
+        "distribution = \"table\"\nweighting = \"volume\"\ntable_fraction = \"class\"\ntable = [{}]",
+        classes.join(", ")
+    ));
+    let (_, cumulative) = drawn(&table_text("volume", ""));
+    // The same classes to rounding in the differences: the same spheres to 1e-12.
+    for (a, b) in by_class.iter().zip(&cumulative) {
+        assert!((a / b - 1.0).abs() < 1e-9, "{a:e} vs {b:e}");
+    }
+}
+
+#[test]
+fn a_table_file_is_read_into_the_config_and_a_stored_config_needs_no_file() {
+    let dir = std::env::temp_dir().join(format!("granpack-table-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("powders")).unwrap();
+    let csv = dir.join("powders/measured.csv");
+    let mut text = String::from("# exported by an instrument\ndiameter_um,percent\n");
+    for r in TABLE {
+        text += &format!("{}, {}\n", r[0] * 1e6, r[1]);
+    }
+    std::fs::write(&csv, text).unwrap();
+    let cfg = dir.join("scene.toml");
+    std::fs::write(
+        &cfg,
+        format!("[particles]\ncount = {N}\ndistribution = \"table\"\nweighting = \"volume\"\ntable_file = \"powders/measured.csv\"\n[box]\nsize = [1e-2, 1e-2, 1e-2]\n"),
+    )
+    .unwrap();
+    let loaded = granpack::config::load(cfg.to_str().unwrap(), &[]).unwrap();
+    let from_file = Scene::new(&loaded).unwrap();
+    std::fs::remove_file(&csv).unwrap();
+    // The effective config carries the rows: read again without the file, the same scene.
+    let stored = Scene::new(&from_text(&loaded.text, "stored", &[]).unwrap()).unwrap();
+    let (_, inline) = drawn(&table_text("volume", ""));
+    for s in [&from_file, &stored] {
+        let p = &s.particles;
+        let d = diameters(&p.distribution, p.mean_diameter, p.count, s.run.seed);
+        // µm and percent converted: the rows of the inline table to the last bits or one.
+        for (a, b) in d.iter().zip(&inline) {
+            assert!((a / b - 1.0).abs() < 1e-12, "{a:e} vs {b:e}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -54,6 +54,25 @@ pub struct Realised {
     pub volume_weighted: Weighted,
 }
 
+impl Realised {
+    /// The figures a distribution's closed form gives (the target beside the sizes drawn).
+    pub fn of_law(law: &dyn crate::config::size_law::SizeLaw) -> Realised {
+        let by = |volume: bool| {
+            let q = |f| law.quantile(f, volume);
+            let mean = if volume {
+                law.volume_mean()
+            } else {
+                law.moment(1)
+            };
+            Weighted::new(q(0.1), q(0.5), q(0.9), mean)
+        };
+        Realised {
+            number_weighted: by(false),
+            volume_weighted: by(true),
+        }
+    }
+}
+
 /// The realised distribution of the diameters `d` of every rank (collective: `red`
 /// reduces over the ranks; `Alone` for a bed held whole). None for an empty bed.
 pub fn realised(red: &dyn Reduce, d: &[f64]) -> Option<Realised> {

@@ -61,6 +61,7 @@ fn read_tree(path: &Path, chain: &mut Vec<PathBuf>) -> Result<Value> {
     let mut value = parse(&text, &source)?;
     let base = value.as_table_mut().and_then(|t| t.remove("base"));
     check_keys(&mut value, &schema(), "", &source)?;
+    table_file_beside(&mut value, path, &source)?;
     let Some(base) = base else {
         return Ok(value);
     };
@@ -87,8 +88,90 @@ fn read_tree(path: &Path, chain: &mut Vec<PathBuf>) -> Result<Value> {
         Error::Input(m) => Error::input(format!("{m} (base of {source})")),
         other => other,
     })?;
+    one_table_source(&mut merged, &value);
     merge(&mut merged, value);
     Ok(merged)
+}
+
+/// The `[particles]` table of a config tree, if it has one.
+fn particles(value: &mut Value) -> Option<&mut toml::Table> {
+    value.get_mut("particles").and_then(Value::as_table_mut)
+}
+
+/// A `particles.table_file` is named relative to the file that names it: rewritten as
+/// the path from here. One file gives the table's rows or their file, not both.
+fn table_file_beside(value: &mut Value, path: &Path, source: &str) -> Result<()> {
+    let Some(p) = particles(value) else {
+        return Ok(());
+    };
+    let Some(Value::String(name)) = p.get("table_file") else {
+        return Ok(());
+    };
+    if name.is_empty() {
+        return Ok(());
+    }
+    if p.get("table").is_some_and(is_given) {
+        return Err(Error::input(format!(
+            "{source}: particles.table_file: give the table's rows in particles.table or a CSV file in particles.table_file, not both"
+        )));
+    }
+    let beside = path.parent().unwrap_or(Path::new(".")).join(name);
+    p.insert(
+        "table_file".into(),
+        Value::String(beside.display().to_string()),
+    );
+    Ok(())
+}
+
+/// A file (or `--set`) that gives the table's rows or its file replaces both of what
+/// the config under it gave: the table comes from one source.
+fn one_table_source(under: &mut Value, over: &Value) {
+    let Some(o) = over.get("particles").and_then(Value::as_table) else {
+        return;
+    };
+    if let Some(p) = particles(under) {
+        for (given, replaced) in [("table", "table_file"), ("table_file", "table")] {
+            if o.get(given).is_some_and(is_given) {
+                p.remove(replaced);
+            }
+        }
+    }
+}
+
+/// A table's rows or file given: not the empty default.
+fn is_given(v: &Value) -> bool {
+    match v {
+        Value::Array(a) => !a.is_empty(),
+        Value::String(s) => !s.is_empty(),
+        _ => true,
+    }
+}
+
+/// The rows of `particles.table_file` into `particles.table` (in metres and fractions),
+/// unless the rows are there already (a stored config: the run read the file once).
+fn inline_table(value: &mut Value, source: &str) -> Result<()> {
+    let Some(p) = particles(value) else {
+        return Ok(());
+    };
+    let file = match p.get("table_file") {
+        Some(Value::String(f)) if !f.is_empty() => f.clone(),
+        _ => return Ok(()),
+    };
+    if p.get("table").is_some_and(is_given) {
+        return Ok(());
+    }
+    let fraction = match p.get("table_fraction") {
+        Some(Value::String(f)) => f.clone(),
+        _ => "cumulative".into(),
+    };
+    let cumulative = super::table_csv::cumulative(source, &fraction)?;
+    let rows = super::table_csv::read(Path::new(&file), cumulative)?;
+    let rows = rows
+        .iter()
+        .map(|r| Value::Array(r.iter().map(|&x| Value::Float(x)).collect()))
+        .collect();
+    p.insert("table".into(), Value::Array(rows));
+    Ok(())
 }
 
 /// Merge `over` onto `into`: tables key by key, anything else replaced.
@@ -115,6 +198,7 @@ fn from_value(mut value: Value, source: &str, overrides: &[String]) -> Result<Lo
         apply_override(&mut value, &schema, o, source)?;
     }
     check_keys(&mut value, &schema, "", &format!("{source} (with --set)"))?;
+    inline_table(&mut value, source)?;
     let config: Config = value.clone().try_into().map_err(|e: toml::de::Error| {
         Error::input(format!("{source}: {}", e.message().replace('\n', " ")))
     })?;
@@ -184,29 +268,32 @@ fn integer_minimum(path: &str) -> i64 {
     }
 }
 
-/// A list of any length: `run.trace_ids` (particle ids) or `particles.explicit` (rows
-/// of numbers), the two keys whose default is an empty list.
+/// A list of any length: `run.trace_ids` (particle ids), `particles.explicit` or
+/// `particles.table` (rows of numbers), the keys whose default is an empty list.
 fn check_list(items: &mut [Value], path: &str, source: &str) -> Result<()> {
     for (k, item) in items.iter_mut().enumerate() {
-        match (path, &mut *item) {
-            ("particles.explicit", Value::Array(row)) => {
+        let row_of = match path {
+            "particles.explicit" => Some("[d, x, y, z, vx, vy, vz, wx, wy, wz]"),
+            "particles.table" => Some("[diameter, fraction]"),
+            _ => None,
+        };
+        match (row_of, &mut *item) {
+            (Some(_), Value::Array(row)) => {
                 for x in row.iter_mut() {
                     check_type(x, &Value::Float(0.0), &format!("{path}[{k}]"), source)?;
                 }
             }
-            ("particles.explicit", other) => {
+            (Some(row), other) => {
                 return Err(Error::input(format!(
-                    "{source}: {path}: item {k} is {} ({other}), expected a row [d, x, y, z, vx, vy, vz, wx, wy, wz]",
+                    "{source}: {path}: item {k} is {} ({other}), expected a row {row}",
                     kind(other)
                 )))
             }
             (_, Value::Integer(i)) if *i >= 0 => {}
-            (_, other) => {
-                return Err(Error::input(format!(
-                    "{source}: {path}: item {k} is {}, expected a particle id (a whole number >= 0)",
-                    shown(other)
-                )))
-            }
+            (_, other) => return Err(Error::input(format!(
+                "{source}: {path}: item {k} is {}, expected a particle id (a whole number >= 0)",
+                shown(other)
+            ))),
         }
     }
     Ok(())
@@ -317,6 +404,14 @@ fn apply_override(value: &mut Value, schema: &Value, spec: &str, source: &str) -
         .ok()
         .and_then(|mut t| t.remove("v"))
         .unwrap_or_else(|| Value::String(raw.to_string()));
+    let replaced = match key {
+        "particles.table" => Some("table_file"),
+        "particles.table_file" => Some("table"),
+        _ => None,
+    };
+    if let (Some(r), Some(p)) = (replaced, particles(value)) {
+        p.remove(r); // the table comes from one source (see one_table_source)
+    }
     let mut t = value;
     for p in &parts[..parts.len() - 1] {
         let table = t

@@ -9,6 +9,8 @@
 //! particles are drawn one by one; the truncation [lo, hi] is a diameter range, the same
 //! for both weightings.
 
+use super::size_law::SizeLaw;
+
 /// A lognormal by number: ln d ~ N(mu, sigma²), truncated to lo <= d <= hi (m).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Lognormal {
@@ -41,9 +43,10 @@ impl Lognormal {
     pub fn acceptance(&self) -> f64 {
         self.inside(0.0)
     }
+}
 
-    /// The fraction of the spheres (`volume`: of their volume) with a diameter <= d.
-    pub fn cdf(&self, d: f64, volume: bool) -> f64 {
+impl SizeLaw for Lognormal {
+    fn cdf(&self, d: f64, volume: bool) -> f64 {
         let k = if volume { 3.0 } else { 0.0 };
         let (a, _) = self.z_bounds();
         let s = k * self.sigma;
@@ -51,35 +54,14 @@ impl Lognormal {
         ((normal_cdf(z - s) - normal_cdf(a - s)) / self.inside(k)).clamp(0.0, 1.0)
     }
 
-    /// The diameter below which the fraction `p` of the spheres (`volume`: of their
-    /// volume) lies (bisection in ln d to the last bits).
-    pub fn quantile(&self, p: f64, volume: bool) -> f64 {
-        let (mut a, mut b) = (self.lo.ln(), self.hi.ln());
-        for _ in 0..200 {
-            let m = 0.5 * (a + b);
-            if m <= a || m >= b {
-                break;
-            }
-            if self.cdf(m.exp(), volume) < p {
-                a = m;
-            } else {
-                b = m;
-            }
-        }
-        (0.5 * (a + b)).exp()
-    }
-
-    /// E[d^k] of the truncated distribution (k = 1: the number mean; 3: 6/π × the mean
-    /// volume).
-    pub fn moment(&self, k: i32) -> f64 {
+    fn moment(&self, k: i32) -> f64 {
         let k = k as f64;
         (k * self.mu + 0.5 * k * k * self.sigma * self.sigma).exp() * self.inside(k)
             / self.inside(0.0)
     }
 
-    /// The volume-weighted mean diameter D[4,3] = E[d⁴] / E[d³].
-    pub fn volume_mean(&self) -> f64 {
-        self.moment(4) / self.moment(3)
+    fn bounds(&self) -> (f64, f64) {
+        (self.lo, self.hi)
     }
 }
 

@@ -12,7 +12,10 @@ mod load;
 pub mod lognormal;
 pub mod scene;
 mod schema;
+pub mod size_law;
+pub mod size_table;
 mod sizes;
+mod table_csv;
 
 pub use limits::checkpoint_bytes;
 pub use load::{from_text, load, Loaded};

@@ -72,7 +72,7 @@ pub struct RunCfg {
 #[serde(deny_unknown_fields, default)]
 pub struct ParticlesCfg {
     pub count: u64,
-    /// monosized | uniform | gaussian | lognormal | explicit
+    /// monosized | uniform | gaussian | lognormal | table | explicit
     pub distribution: String,
     /// Mean diameter (m).
     pub mean_diameter: f64,
@@ -90,9 +90,20 @@ pub struct ParticlesCfg {
     pub d10: f64,
     pub d50: f64,
     pub d90: f64,
-    /// lognormal: number | volume, the weighting the median or the d10/d50/d90 are of
-    /// (laser diffraction reports volume).
+    /// lognormal, table: number | volume, the weighting the median, the d10/d50/d90 or
+    /// the table's fractions are of (laser diffraction reports volume).
     pub weighting: String,
+    /// table: rows [diameter (m), fraction], the diameters increasing.
+    pub table: Vec<Vec<f64>>,
+    /// table: a CSV file of the rows (relative to the config file that names it), read
+    /// into `table` when the config is loaded.
+    pub table_file: String,
+    /// table: cumulative | class, whether a row's fraction is of all spheres below its
+    /// diameter or of the class between the row before and its own.
+    pub table_fraction: String,
+    /// table: the diameters drawn are cut to min_diameter ..= max_diameter (m; 0: not cut).
+    pub min_diameter: f64,
+    pub max_diameter: f64,
     /// Particle density (kg/m^3).
     pub density: f64,
     /// distribution = "explicit": one row per particle,
@@ -261,6 +272,11 @@ impl Default for ParticlesCfg {
             d50: 0.0,
             d90: 0.0,
             weighting: "number".into(),
+            table: Vec::new(),
+            table_file: String::new(),
+            table_fraction: "cumulative".into(),
+            min_diameter: 0.0,
+            max_diameter: 0.0,
             density: 2504.0,
             explicit: Vec::new(),
             numbering: "placement".into(),

@@ -3,11 +3,13 @@
 
 use super::lognormal::Lognormal;
 use super::scene::{bad, length, non_negative, positive};
+use super::size_law::SizeLaw;
+use super::size_table::{check_rows, SizeTable};
 use crate::error::{num, Result};
 use crate::physics::material::Material;
 use std::f64::consts::PI;
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Distribution {
     Monosized,
     /// Diameters mean-half ... mean+half in steps of `step`, equal counts.
@@ -22,6 +24,8 @@ pub enum Distribution {
     },
     /// ln d normal by number, truncated (see [`super::lognormal`]).
     Lognormal(Lognormal),
+    /// Classes of a table, by number (see [`super::size_table`]).
+    Table(std::sync::Arc<SizeTable>),
     /// Sizes, positions and velocities listed in `particles.explicit`.
     Explicit,
 }
@@ -52,6 +56,7 @@ impl Particles {
         let mean_d = positive(s, "particles.mean_diameter", p.mean_diameter)?;
         let density = positive(s, "particles.density", p.density)?;
         let distribution = distribution(s, p, mean_d)?;
+        only_for_table(s, p, &distribution)?;
         if distribution != Distribution::Explicit && !p.explicit.is_empty() {
             return Err(bad(
                 s,
@@ -71,24 +76,25 @@ impl Particles {
         } else {
             Vec::new()
         };
-        let (count, mean_d) = if let Distribution::Lognormal(ln) = distribution {
-            (count, ln.moment(1))
+        let (count, mean_d) = if let Some(law) = distribution.law() {
+            (count, law.moment(1))
         } else if explicit.is_empty() {
             (count, mean_d)
         } else {
             let n = explicit.len();
             (n, explicit.iter().map(|r| r[0]).sum::<f64>() / n as f64)
         };
-        let (min_d, max_d) = match distribution {
+        let (min_d, max_d) = match &distribution {
             Distribution::Monosized => (mean_d, mean_d),
-            Distribution::Uniform { half, step } => {
+            &Distribution::Uniform { half, step } => {
                 let k = (half / step + 1e-9).floor();
                 (mean_d - k * step, mean_d + k * step)
             }
-            Distribution::Gaussian { sigma, trunc } => {
+            &Distribution::Gaussian { sigma, trunc } => {
                 (mean_d - trunc * sigma, mean_d + trunc * sigma)
             }
-            Distribution::Lognormal(ln) => (ln.lo, ln.hi),
+            Distribution::Lognormal(ln) => ln.bounds(),
+            Distribution::Table(t) => t.bounds(),
             Distribution::Explicit => explicit
                 .iter()
                 .fold((f64::INFINITY, 0.0f64), |(lo, hi), r| {
@@ -110,7 +116,7 @@ impl Particles {
 
     /// The distribution as `granpack check` names it.
     pub fn describe(&self) -> String {
-        match self.distribution {
+        match &self.distribution {
             Distribution::Lognormal(ln) => format!(
                 "lognormal: by number median {:.4e} m, by volume median {:.4e} m, σ_g {:.4}, truncated to {:.4e} .. {:.4e} m",
                 ln.mu.exp(),
@@ -119,13 +125,32 @@ impl Particles {
                 ln.lo,
                 ln.hi
             ),
+            Distribution::Table(t) => {
+                let (lo, hi) = t.bounds();
+                format!(
+                    "table: {} classes, {lo:.4e} .. {hi:.4e} m, by number mean {:.4e} m",
+                    t.classes(),
+                    t.moment(1)
+                )
+            }
             d => format!("{d:?}"),
         }
     }
 
     /// Expected volume of one particle (see [`mean_particle_volume`]).
     pub fn mean_volume(&self) -> f64 {
-        mean_particle_volume(self.distribution, self.mean_diameter)
+        mean_particle_volume(&self.distribution, self.mean_diameter)
+    }
+}
+
+impl Distribution {
+    /// The closed form of a distribution given by its law (lognormal, table).
+    pub fn law(&self) -> Option<&dyn SizeLaw> {
+        match self {
+            Distribution::Lognormal(ln) => Some(ln),
+            Distribution::Table(t) => Some(t.as_ref()),
+            _ => None,
+        }
     }
 }
 
@@ -197,6 +222,7 @@ fn distribution(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distrib
             Distribution::Gaussian { sigma, trunc }
         }
         "lognormal" => Distribution::Lognormal(lognormal(s, p)?),
+        "table" => Distribution::Table(std::sync::Arc::new(table(s, p)?)),
         "explicit" => {
             if p.explicit.is_empty() {
                 return Err(bad(
@@ -225,7 +251,7 @@ fn distribution(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distrib
                 s,
                 "particles.distribution",
                 format!(
-                "unknown distribution `{other}` (allowed: monosized, uniform, gaussian, lognormal, explicit)"
+                "unknown distribution `{other}` (allowed: monosized, uniform, gaussian, lognormal, table, explicit)"
             ),
             ))
         }
@@ -264,9 +290,9 @@ fn uniform(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distribution
 
 /// Expected volume of one particle of the distribution (exact for monosized and uniform,
 /// untruncated for Gaussian: used only for fill checks and estimates).
-pub fn mean_particle_volume(d: Distribution, mean_d: f64) -> f64 {
+pub fn mean_particle_volume(d: &Distribution, mean_d: f64) -> f64 {
     let v = |dd: f64| PI / 6.0 * dd * dd * dd;
-    match d {
+    match *d {
         Distribution::Monosized => v(mean_d),
         Distribution::Uniform { half, step } => {
             let k = (half / step + 1e-9).floor() as i64;
@@ -278,6 +304,7 @@ pub fn mean_particle_volume(d: Distribution, mean_d: f64) -> f64 {
             PI / 6.0 * (mean_d.powi(3) + 3.0 * mean_d * sigma * sigma)
         }
         Distribution::Lognormal(ln) => PI / 6.0 * ln.moment(3),
+        Distribution::Table(ref t) => PI / 6.0 * t.moment(3),
         Distribution::Explicit => v(mean_d),
     }
 }
@@ -294,17 +321,7 @@ const MIN_ACCEPTANCE: f64 = 1e-3;
 /// weighting given, as the number-weighted lognormal the spheres are drawn from, truncated
 /// at median·σ_g^(± truncation_sigmas) of the weighting given.
 fn lognormal(s: &str, p: &super::ParticlesCfg) -> Result<Lognormal> {
-    let volume = match p.weighting.as_str() {
-        "number" => false,
-        "volume" => true,
-        other => {
-            return Err(bad(
-                s,
-                "particles.weighting",
-                format!("unknown weighting `{other}` (allowed: number, volume)"),
-            ))
-        }
-    };
+    let volume = by_volume(s, p)?;
     let quantiles = [p.d10, p.d50, p.d90].iter().any(|&d| d != 0.0);
     let median = p.median_diameter != 0.0 || p.geometric_std != 0.0;
     let (mu_given, sigma) = match (median, quantiles) {
@@ -408,4 +425,86 @@ fn from_quantiles(s: &str, p: &super::ParticlesCfg) -> Result<(f64, f64)> {
         ));
     }
     Ok((mu, sigma))
+}
+
+/// `particles.weighting`: whether the distribution given is by volume.
+fn by_volume(s: &str, p: &super::ParticlesCfg) -> Result<bool> {
+    match p.weighting.as_str() {
+        "number" => Ok(false),
+        "volume" => Ok(true),
+        other => Err(bad(
+            s,
+            "particles.weighting",
+            format!("unknown weighting `{other}` (allowed: number, volume)"),
+        )),
+    }
+}
+
+/// `particles.distribution = "table"`: the rows (inline, or read from `table_file` when
+/// the config was loaded), what their fractions are, and the truncation.
+fn table(s: &str, p: &super::ParticlesCfg) -> Result<SizeTable> {
+    if p.table.is_empty() {
+        return Err(bad(
+            s,
+            "particles.table",
+            "distribution = \"table\" needs rows [diameter (m), fraction] in particles.table, or a CSV of them in particles.table_file",
+        ));
+    }
+    let mut rows = Vec::with_capacity(p.table.len());
+    for (k, r) in p.table.iter().enumerate() {
+        let &[d, f] = r.as_slice() else {
+            return Err(bad(
+                s,
+                "particles.table",
+                format!("row {k}: expected [diameter (m), fraction], got {r:?}"),
+            ));
+        };
+        rows.push([d, f]);
+    }
+    let cumulative = super::table_csv::cumulative(s, &p.table_fraction)?;
+    let volume = by_volume(s, p)?;
+    check_rows(&rows, cumulative)
+        .map_err(|(k, msg)| bad(s, "particles.table", format!("row {k}: {msg}")))?;
+    let lo = non_negative(s, "particles.min_diameter", p.min_diameter)?;
+    let hi = match non_negative(s, "particles.max_diameter", p.max_diameter)? {
+        0.0 => f64::INFINITY,
+        hi => hi,
+    };
+    if hi <= lo {
+        return Err(bad(
+            s,
+            "particles.max_diameter",
+            format!(
+                "{} m must be above min_diameter = {} m (0: not cut)",
+                num(hi),
+                num(lo)
+            ),
+        ));
+    }
+    SizeTable::new(&rows, cumulative, volume, lo, hi)
+        .map_err(|msg| bad(s, "particles.min_diameter", msg))
+}
+
+/// The table's keys are refused, not ignored, when the distribution is not a table.
+fn only_for_table(s: &str, p: &super::ParticlesCfg, d: &Distribution) -> Result<()> {
+    if matches!(d, Distribution::Table(_)) {
+        return Ok(());
+    }
+    let given = [
+        ("particles.table", !p.table.is_empty()),
+        ("particles.table_file", !p.table_file.is_empty()),
+        ("particles.min_diameter", p.min_diameter != 0.0),
+        ("particles.max_diameter", p.max_diameter != 0.0),
+    ];
+    match given.iter().find(|g| g.1) {
+        Some((key, _)) => Err(bad(
+            s,
+            key,
+            format!(
+                "is for distribution = \"table\", not \"{}\" (a lognormal is cut by truncation_sigmas)",
+                p.distribution
+            ),
+        )),
+        None => Ok(()),
+    }
 }

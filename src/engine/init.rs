@@ -17,9 +17,10 @@ use rand_distr::{Distribution as _, StandardNormal};
 ///   in class i mod (2k+1), so class counts differ by at most one;
 /// - gaussian: N(mean, σ²) redrawn outside mean ± trunc·σ (a truncated normal);
 /// - lognormal: exp(μ + σz), z standard normal redrawn outside the truncation (the
-///   number-weighted form, whatever weighting the scene gave).
-pub fn diameters(dist: Distribution, mean: f64, n: usize, seed: u64) -> Vec<f64> {
-    match dist {
+///   number-weighted form, whatever weighting the scene gave);
+/// - table: two uniform draws, the class and the place in it (`SizeTable::sample`).
+pub fn diameters(dist: &Distribution, mean: f64, n: usize, seed: u64) -> Vec<f64> {
+    match *dist {
         Distribution::Monosized => vec![mean; n],
         Distribution::Uniform { half, step } => {
             let k = (half / step + 1e-9).floor() as i64;
@@ -54,6 +55,13 @@ pub fn diameters(dist: Distribution, mean: f64, n: usize, seed: u64) -> Vec<f64>
                 })
                 .collect()
         }
+        Distribution::Table(ref t) => (0..n)
+            .map(|i| {
+                let mut rng = KeyedRng::new(seed, Purpose::Size, i as u64);
+                let (u, v): (f64, f64) = (rng.gen(), rng.gen());
+                t.sample(u, v)
+            })
+            .collect(),
         Distribution::Explicit => unreachable!("explicit sizes come with their rows"),
     }
 }

@@ -106,7 +106,7 @@ impl Simulation {
     pub fn new(scene: Scene, comm: &Comm) -> Result<Simulation> {
         let (radii, pos): (Vec<f64>, Vec<Vec3>) = if scene.particles.explicit.is_empty() {
             let d = init::diameters(
-                scene.particles.distribution,
+                &scene.particles.distribution,
                 scene.particles.mean_diameter,
                 scene.particles.count,
                 scene.run.seed,

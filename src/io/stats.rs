@@ -27,6 +27,10 @@ pub struct SizeReport {
     /// d10, d50, d90, mean and span by number and by volume.
     #[serde(flatten)]
     pub realised: Option<crate::analysis::psd::Realised>,
+    /// The same figures of the distribution asked for (lognormal, table): absent for the
+    /// others, whose sizes are what they are by construction.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target: Option<crate::analysis::psd::Realised>,
 }
 
 #[derive(Debug, Clone, Serialize)]

@@ -107,7 +107,12 @@ fn measure(
     let t_analysis = Instant::now();
     let (bed_stats, normal_per_contact) = analyse_bed(comm, scene, &bed, breakdown);
     let ke = kinetic_energy(comm, scene, &bed);
-    let diameters = size_report(comm, &scene.config.particles.distribution, bed.radius);
+    let mut diameters = size_report(comm, &scene.config.particles.distribution, bed.radius);
+    diameters.target = scene
+        .particles
+        .distribution
+        .law()
+        .map(analysis::psd::Realised::of_law);
     let stage_times_s = stats::StageTimes {
         setup: comm.max(info.setup),
         analysis: comm.max(t_analysis.elapsed().as_secs_f64()),
@@ -362,29 +367,29 @@ fn size_report(comm: &Comm, distribution: &str, radius: &[f64]) -> stats::SizeRe
             comm,
             &radius.iter().map(|r| 2.0 * r).collect::<Vec<_>>(),
         ),
+        target: None,
     }
 }
 
-/// `granpack check`'s rows of sizes: a lognormal's target quantiles by number and by
-/// volume (truncated), then the sizes the particles are drawn with (or listed at).
+/// `granpack check`'s rows of sizes: a lognormal's or a table's target quantiles by
+/// number and by volume (truncated), then the sizes the particles are drawn with (or listed at).
 pub(super) fn size_rows(scene: &Scene) -> Vec<(String, String)> {
-    use crate::analysis::psd::{realised, Weighted};
+    use crate::analysis::psd::{realised, Realised};
     use crate::config::scene::Distribution;
     let p = &scene.particles;
     let mut rows = Vec::new();
-    if let Distribution::Lognormal(ln) = p.distribution {
-        for (by, volume) in [("number", false), ("volume", true)] {
-            let mean = if volume {
-                ln.volume_mean()
-            } else {
-                ln.moment(1)
-            };
-            let q = |f| ln.quantile(f, volume);
-            let w = Weighted::new(q(0.1), q(0.5), q(0.9), mean);
-            rows.push((format!("target sizes, by {by}"), w.text()));
-        }
+    if let Some(law) = p.distribution.law() {
+        let target = Realised::of_law(law);
+        rows.push((
+            "target sizes, by number".into(),
+            target.number_weighted.text(),
+        ));
+        rows.push((
+            "target sizes, by volume".into(),
+            target.volume_weighted.text(),
+        ));
     }
-    let d: Vec<f64> = match p.distribution {
+    let d: Vec<f64> = match &p.distribution {
         Distribution::Explicit => p.explicit.iter().map(|r| r[0]).collect(),
         dist => crate::engine::init::diameters(dist, p.mean_diameter, p.count, scene.run.seed),
     };
