@@ -73,3 +73,40 @@ fn a_table_scene_restarts_without_its_csv() {
         std::fs::remove_dir_all(d).unwrap();
     }
 }
+
+#[test]
+fn settle_without_cohesion_then_switch_it_on() {
+    let dir = Path::new(ROOT).join("configs/examples/settle_then_cohesion");
+    let first = run(
+        2,
+        "example-settle",
+        &dir.join("1_settle_without_cohesion.toml").to_string_lossy(),
+        &SMALL,
+    );
+    let bed = first.join("final.h5");
+    let file = format!("particles.file={}", bed.display());
+    let second = run(
+        2,
+        "example-cohesion",
+        &dir.join("2_switch_cohesion_on.toml").to_string_lossy(),
+        &["run.max_steps=300", &file],
+    );
+    let s = stats(&second);
+    assert_eq!(s["particles"]["distribution"], "file");
+    assert_eq!(s["particles"]["count"], 400);
+    // Cohesion is on in the second run: its vdW forces are there, not in the first's.
+    let vdw = |d: &Path| -> f64 {
+        let f = hdf5::File::open(d.join("final.h5")).unwrap();
+        let v: Vec<f64> = f
+            .dataset("particles/vdw_force")
+            .unwrap()
+            .read_raw()
+            .unwrap();
+        v.iter().map(|x| x.abs()).sum()
+    };
+    assert_eq!(vdw(&first), 0.0);
+    assert!(vdw(&second) > 0.0);
+    for d in [&first, &second] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}

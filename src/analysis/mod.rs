@@ -20,6 +20,7 @@ mod coordination;
 mod exact;
 mod forces;
 mod grid;
+mod overlap;
 mod porosity;
 mod profile;
 pub mod psd;
@@ -35,6 +36,7 @@ pub use exact::ExactSum;
 pub use forces::{
     force_stats, force_stats_among, histogram, histogram_among, ForceStats, Histogram,
 };
+pub use overlap::{overlaps_among, separations, Overlaps};
 pub use porosity::{
     bed_height, bed_height_among, core_window, porosity, porosity_among, solid_volume,
     COLUMN_WIDTH_DIAMETERS,

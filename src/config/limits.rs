@@ -283,12 +283,7 @@ pub fn largest_overlap(s: &Scene) -> (f64, f64, String) {
     let m = s.material().mass(r);
     let normal = s.law.normal_info();
     let (weight, vdw) = s.bottom_bed_load(s.expected_bed_height());
-    let row_speed = s
-        .particles
-        .explicit
-        .iter()
-        .map(|row| super::scene::length(row[4], row[5], row[6]))
-        .fold(0.0, f64::max);
+    let row_speed = s.particles.fastest_listed();
     let g = s.gravity_magnitude();
     let fall = 2.0 * (g * s.box_size.z);
     let speed = row_speed.hypot(fall.sqrt());
@@ -303,8 +298,8 @@ pub fn largest_overlap(s: &Scene) -> (f64, f64, String) {
     let resting = normal.overlap_under(weight + vdw, 0.5 * r);
     if impact >= resting {
         let source = match (row_speed > 0.0, fall > 0.0) {
-            (true, true) => "the fastest explicit row falling from the top of the box",
-            (true, false) => "the fastest explicit row",
+            (true, true) => "the fastest listed sphere falling from the top of the box",
+            (true, false) => "the fastest listed sphere",
             _ => "free fall from the top of the box",
         };
         let cause =

@@ -98,28 +98,28 @@ fn particles(value: &mut Value) -> Option<&mut toml::Table> {
     value.get_mut("particles").and_then(Value::as_table_mut)
 }
 
-/// A `particles.table_file` is named relative to the file that names it: rewritten as
-/// the path from here. One file gives the table's rows or their file, not both.
+/// A `particles.table_file` or `particles.file` is named relative to the file that names
+/// it: rewritten as the path from here. One file gives the table's rows or their file,
+/// not both.
 fn table_file_beside(value: &mut Value, path: &Path, source: &str) -> Result<()> {
     let Some(p) = particles(value) else {
         return Ok(());
     };
-    let Some(Value::String(name)) = p.get("table_file") else {
-        return Ok(());
-    };
-    if name.is_empty() {
-        return Ok(());
+    for key in ["table_file", "file"] {
+        let Some(Value::String(name)) = p.get(key) else {
+            continue;
+        };
+        if name.is_empty() {
+            continue;
+        }
+        if key == "table_file" && p.get("table").is_some_and(is_given) {
+            return Err(Error::input(format!(
+                "{source}: particles.table_file: give the table's rows in particles.table or a CSV file in particles.table_file, not both"
+            )));
+        }
+        let beside = path.parent().unwrap_or(Path::new(".")).join(name);
+        p.insert(key.into(), Value::String(beside.display().to_string()));
     }
-    if p.get("table").is_some_and(is_given) {
-        return Err(Error::input(format!(
-            "{source}: particles.table_file: give the table's rows in particles.table or a CSV file in particles.table_file, not both"
-        )));
-    }
-    let beside = path.parent().unwrap_or(Path::new(".")).join(name);
-    p.insert(
-        "table_file".into(),
-        Value::String(beside.display().to_string()),
-    );
     Ok(())
 }
 
@@ -290,10 +290,12 @@ fn check_list(items: &mut [Value], path: &str, source: &str) -> Result<()> {
                 )))
             }
             (_, Value::Integer(i)) if *i >= 0 => {}
-            (_, other) => return Err(Error::input(format!(
+            (_, other) => {
+                return Err(Error::input(format!(
                 "{source}: {path}: item {k} is {}, expected a particle id (a whole number >= 0)",
                 shown(other)
-            ))),
+            )))
+            }
         }
     }
     Ok(())

@@ -5,6 +5,7 @@
 //! in the schema with the paper's value as its default; nothing downstream hard-codes a
 //! physical parameter. Validation into typed, derived quantities is in [`scene`].
 
+pub mod bed_file;
 mod contact;
 mod figures;
 mod limits;

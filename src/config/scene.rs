@@ -6,6 +6,7 @@
 //! produces one line naming the key. Each setting has one home: the material and the time
 //! step are the law's ([`Law::parts`]), the box is the scene's.
 
+use super::bed_file::Summary;
 use super::sizes::{explicit_energies, Particles};
 use super::{Config, Loaded};
 use crate::error::{num, Error, Result};
@@ -119,11 +120,18 @@ pub(super) fn non_negative(source: &str, key: &str, v: f64) -> Result<f64> {
 impl Scene {
     /// Validate a config into a scene, group by group; every error names its key.
     pub fn new(loaded: &Loaded) -> Result<Scene> {
+        Scene::new_with_bed(loaded, None)
+    }
+
+    /// [`Scene::new`], with the summary of a bed file when it is known (a restart's,
+    /// from its checkpoint: the file is then not read).
+    pub fn new_with_bed(loaded: &Loaded, bed: Option<Summary>) -> Result<Scene> {
         let c = &loaded.config;
         let s = loaded.source.as_str();
-        let (particles, density) = Particles::new(s, &c.particles)?;
+        let (particles, density) = Particles::new(s, &c.particles, c.domain.size, bed)?;
         let material = material(s, &c.material, density)?;
         explicit_energies(s, &particles.explicit, &material)?;
+        file_energy(s, &particles, &material)?;
         let run = Run::new(s, c)?;
         let law = Law::new(s, c, material)?;
         let r_min = particles.min_diameter / 2.0;
@@ -392,7 +400,8 @@ fn lever_arm(s: &str, v: &str) -> Result<bool> {
 fn box_size(s: &str, c: &Config, z: &Particles) -> Result<Vec3> {
     let ref_d = positive(s, "box.reference_diameter", c.domain.reference_diameter)?;
     let mut box_size = Vec3::zeros();
-    let scale = if z.explicit.is_empty() {
+    let from_file = matches!(z.distribution, Distribution::File(_));
+    let scale = if z.explicit.is_empty() && !from_file {
         z.mean_diameter / ref_d
     } else {
         1.0
@@ -426,7 +435,8 @@ fn box_size(s: &str, c: &Config, z: &Particles) -> Result<Vec3> {
         z.explicit.iter().map(|r| PI / 6.0 * r[0].powi(3)).sum()
     };
     let fraction = solid / (box_size.x * box_size.y * box_size.z);
-    if fraction > MAX_PLACEMENT_FRACTION {
+    // A bed from a file is placed already (a settled one is denser than random placement).
+    if fraction > MAX_PLACEMENT_FRACTION && !from_file {
         return Err(bad(
             s,
             "particles.count",
@@ -488,4 +498,31 @@ pub fn length(x: f64, y: f64, z: f64) -> f64 {
 /// centre may lie up to a radius beyond a wall (the sphere overlapping it).
 pub fn in_box(x: Vec3, r: f64, box_size: Vec3) -> bool {
     (0..3).all(|k| x[k].is_finite() && x[k] > -r && x[k] < box_size[k] + r)
+}
+
+/// A bed file's kinetic energy must be finite (its rows' are, one by one: a sum of them
+/// may still not be).
+fn file_energy(
+    s: &str,
+    z: &Particles,
+    material: &crate::physics::material::Material,
+) -> Result<()> {
+    let Distribution::File(f) = &z.distribution else {
+        return Ok(());
+    };
+    // ½ m v² with m = ρ π d³ / 6, and ½ I ω² with I = m d² / 10.
+    let [dv, dw] = f.summary.motion;
+    let ke = PI / 12.0 * material.density * (dv + dw / 10.0);
+    if !ke.is_finite() {
+        return Err(bad(
+            s,
+            "particles.file",
+            format!(
+                "{}: its spheres' kinetic energy is not a finite number (the fastest moves at {} m/s)",
+                f.path.display(),
+                num(f.summary.fastest)
+            ),
+        ));
+    }
+    Ok(())
 }

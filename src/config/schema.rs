@@ -72,7 +72,7 @@ pub struct RunCfg {
 #[serde(deny_unknown_fields, default)]
 pub struct ParticlesCfg {
     pub count: u64,
-    /// monosized | uniform | gaussian | lognormal | table | explicit
+    /// monosized | uniform | gaussian | lognormal | table | explicit | file
     pub distribution: String,
     /// Mean diameter (m).
     pub mean_diameter: f64,
@@ -104,6 +104,15 @@ pub struct ParticlesCfg {
     /// table: the diameters drawn are cut to min_diameter ..= max_diameter (m; 0: not cut).
     pub min_diameter: f64,
     pub max_diameter: f64,
+    /// file: the bed to start from (relative to the config file that names it): final.h5
+    /// or a checkpoint, a CSV, a LAMMPS/LIGGGHTS data file.
+    pub file: String,
+    /// file: auto | granpack | csv | lammps_data.
+    pub file_format: String,
+    /// file: refuse | allow a bed whose spheres overlap by more than max_overlap of the
+    /// smaller radius.
+    pub overlaps: String,
+    pub max_overlap: f64,
     /// Particle density (kg/m^3).
     pub density: f64,
     /// distribution = "explicit": one row per particle,
@@ -277,6 +286,10 @@ impl Default for ParticlesCfg {
             table_fraction: "cumulative".into(),
             min_diameter: 0.0,
             max_diameter: 0.0,
+            file: String::new(),
+            file_format: "auto".into(),
+            overlaps: "refuse".into(),
+            max_overlap: 0.05,
             density: 2504.0,
             explicit: Vec::new(),
             numbering: "placement".into(),

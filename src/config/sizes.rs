@@ -1,6 +1,7 @@
 //! `[particles]` validated: how many spheres, their size distribution and the diameter
 //! range it gives, listed rows, and how the placed spheres are numbered.
 
+use super::bed_file::{BedFile, Summary};
 use super::lognormal::Lognormal;
 use super::scene::{bad, length, non_negative, positive};
 use super::size_law::SizeLaw;
@@ -28,6 +29,8 @@ pub enum Distribution {
     Table(std::sync::Arc<SizeTable>),
     /// Sizes, positions and velocities listed in `particles.explicit`.
     Explicit,
+    /// Sizes, positions and velocities read from a file (see [`super::bed_file`]).
+    File(std::sync::Arc<BedFile>),
 }
 
 /// The particles of a scene.
@@ -47,16 +50,29 @@ pub struct Particles {
 
 impl Particles {
     /// `[particles]`: count, distribution, the diameter range it gives and the numbering;
-    /// also the density, which the material takes.
-    pub(super) fn new(s: &str, p: &super::ParticlesCfg) -> Result<(Particles, f64)> {
+    /// also the density, which the material takes. A bed from a file is read once here
+    /// (in `box_size`, unscaled), unless its `bed` summary is known (a restart's).
+    pub(super) fn new(
+        s: &str,
+        p: &super::ParticlesCfg,
+        box_size: [f64; 3],
+        bed: Option<Summary>,
+    ) -> Result<(Particles, f64)> {
         let count = p.count as usize;
         if count == 0 {
             return Err(bad(s, "particles.count", "must be >= 1, got 0"));
         }
         let mean_d = positive(s, "particles.mean_diameter", p.mean_diameter)?;
         let density = positive(s, "particles.density", p.density)?;
-        let distribution = distribution(s, p, mean_d)?;
+        let distribution = if p.distribution == "file" {
+            Distribution::File(std::sync::Arc::new(super::bed_file::bed_file(
+                s, p, box_size, bed,
+            )?))
+        } else {
+            distribution(s, p, mean_d)?
+        };
         only_for_table(s, p, &distribution)?;
+        only_for_file(s, p, &distribution)?;
         if distribution != Distribution::Explicit && !p.explicit.is_empty() {
             return Err(bad(
                 s,
@@ -78,6 +94,8 @@ impl Particles {
         };
         let (count, mean_d) = if let Some(law) = distribution.law() {
             (count, law.moment(1))
+        } else if let Distribution::File(f) = &distribution {
+            (f.summary.count as usize, f.summary.mean_d())
         } else if explicit.is_empty() {
             (count, mean_d)
         } else {
@@ -95,13 +113,15 @@ impl Particles {
             }
             Distribution::Lognormal(ln) => ln.bounds(),
             Distribution::Table(t) => t.bounds(),
+            Distribution::File(f) => (f.summary.min_d, f.summary.max_d),
             Distribution::Explicit => explicit
                 .iter()
                 .fold((f64::INFINITY, 0.0f64), |(lo, hi), r| {
                     (lo.min(r[0]), hi.max(r[0]))
                 }),
         };
-        let spatial_ids = numbering(s, &p.numbering, !explicit.is_empty())?;
+        let listed = !explicit.is_empty() || matches!(distribution, Distribution::File(_));
+        let spatial_ids = numbering(s, &p.numbering, listed)?;
         let particles = Particles {
             count,
             distribution,
@@ -125,6 +145,14 @@ impl Particles {
                 ln.lo,
                 ln.hi
             ),
+            Distribution::File(f) => format!(
+                "file: {} spheres of {:.4e} .. {:.4e} m from {} ({:?})",
+                f.summary.count,
+                f.summary.min_d,
+                f.summary.max_d,
+                f.path.display(),
+                f.format
+            ),
             Distribution::Table(t) => {
                 let (lo, hi) = t.bounds();
                 format!(
@@ -134,6 +162,19 @@ impl Particles {
                 )
             }
             d => format!("{d:?}"),
+        }
+    }
+
+    /// The speed of the fastest sphere listed (explicit rows, a bed file), 0 for placed
+    /// spheres, which start at rest.
+    pub fn fastest_listed(&self) -> f64 {
+        match &self.distribution {
+            Distribution::File(f) => f.summary.fastest,
+            _ => self
+                .explicit
+                .iter()
+                .map(|row| length(row[4], row[5], row[6]))
+                .fold(0.0, f64::max),
         }
     }
 
@@ -161,7 +202,7 @@ fn numbering(s: &str, v: &str, explicit: bool) -> Result<bool> {
         "spatial" if explicit => Err(bad(
             s,
             "particles.numbering",
-            "`spatial` renumbers placed spheres; explicit rows keep their order as ids (use placement)",
+            "`spatial` renumbers placed spheres; explicit rows and a bed file keep their ids (use placement)",
         )),
         "spatial" => Ok(true),
         other => Err(bad(
@@ -223,6 +264,7 @@ fn distribution(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distrib
         }
         "lognormal" => Distribution::Lognormal(lognormal(s, p)?),
         "table" => Distribution::Table(std::sync::Arc::new(table(s, p)?)),
+        "file" => unreachable!("a bed file is read by Particles::new"),
         "explicit" => {
             if p.explicit.is_empty() {
                 return Err(bad(
@@ -251,7 +293,7 @@ fn distribution(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distrib
                 s,
                 "particles.distribution",
                 format!(
-                "unknown distribution `{other}` (allowed: monosized, uniform, gaussian, lognormal, table, explicit)"
+                "unknown distribution `{other}` (allowed: monosized, uniform, gaussian, lognormal, table, explicit, file)"
             ),
             ))
         }
@@ -305,6 +347,7 @@ pub fn mean_particle_volume(d: &Distribution, mean_d: f64) -> f64 {
         }
         Distribution::Lognormal(ln) => PI / 6.0 * ln.moment(3),
         Distribution::Table(ref t) => PI / 6.0 * t.moment(3),
+        Distribution::File(ref f) => f.summary.mean_volume(),
         Distribution::Explicit => v(mean_d),
     }
 }
@@ -507,4 +550,19 @@ fn only_for_table(s: &str, p: &super::ParticlesCfg, d: &Distribution) -> Result<
         )),
         None => Ok(()),
     }
+}
+
+/// The bed file's keys are refused, not ignored, when the distribution is not a file.
+fn only_for_file(s: &str, p: &super::ParticlesCfg, d: &Distribution) -> Result<()> {
+    if matches!(d, Distribution::File(_)) || p.file.is_empty() {
+        return Ok(());
+    }
+    Err(bad(
+        s,
+        "particles.file",
+        format!(
+            "is for distribution = \"file\", not \"{}\" (set particles.distribution = \"file\" to start from it)",
+            p.distribution
+        ),
+    ))
 }

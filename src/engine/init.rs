@@ -62,8 +62,58 @@ pub fn diameters(dist: &Distribution, mean: f64, n: usize, seed: u64) -> Vec<f64
                 t.sample(u, v)
             })
             .collect(),
-        Distribution::Explicit => unreachable!("explicit sizes come with their rows"),
+        Distribution::Explicit | Distribution::File(_) => {
+            unreachable!("listed sizes come with their rows")
+        }
     }
+}
+
+/// One sphere of a bed file as this rank keeps it.
+pub struct Listed {
+    pub id: u64,
+    pub radius: f64,
+    pub x: Vec3,
+    pub v: Vec3,
+    pub w: Vec3,
+}
+
+/// The spheres of a bed file whose centres `mine` accepts (this rank's slab), in id
+/// order, read row by row: no rank holds the others'. A data file's velocities come
+/// after its spheres and go to those kept.
+pub fn listed_from_file(
+    bed: &crate::config::bed_file::BedFile,
+    box_size: Vec3,
+    mine: impl Fn(&Vec3) -> bool,
+) -> Result<Vec<Listed>> {
+    use crate::files::bed::{read, Item};
+    let v3 = |a: [f64; 3]| Vec3::new(a[0], a[1], a[2]);
+    let mut kept: Vec<Listed> = Vec::new();
+    let mut at_id = std::collections::HashMap::new();
+    let b = [box_size.x, box_size.y, box_size.z];
+    read(&bed.path, bed.format, b, &mut |item, _| {
+        match *item {
+            Item::Sphere(r) if mine(&v3(r.x)) => {
+                at_id.insert(r.id, kept.len());
+                kept.push(Listed {
+                    id: r.id,
+                    radius: 0.5 * r.d,
+                    x: v3(r.x),
+                    v: v3(r.v),
+                    w: v3(r.w),
+                });
+            }
+            Item::Velocity { id, v, w } => {
+                if let Some(&k) = at_id.get(&id) {
+                    kept[k].v = v3(v);
+                    kept[k].w = v3(w);
+                }
+            }
+            Item::Sphere(_) => {}
+        }
+        Ok(())
+    })?;
+    kept.sort_by_key(|l| l.id);
+    Ok(kept)
 }
 
 /// Mean and population standard deviation of a set of diameters.

@@ -17,7 +17,7 @@ pub mod timers;
 pub use crate::state::{Equilibrium, Store};
 pub use neighbor::NeighborList;
 
-use crate::config::scene::{DampingIntegration, Scene};
+use crate::config::scene::{DampingIntegration, Distribution, Scene};
 use crate::error::{Error, Result};
 use crate::parallel::decomp::Slabs;
 use crate::parallel::exchange::{self, GhostPlan};
@@ -104,6 +104,9 @@ impl Simulation {
     /// The initial state: sizes and positions from the seed, all at rest. Every rank
     /// generates the same global state and keeps the particles of its slab.
     pub fn new(scene: Scene, comm: &Comm) -> Result<Simulation> {
+        if let Distribution::File(bed) = &scene.particles.distribution {
+            return Simulation::from_file(bed.clone(), scene, comm);
+        }
         let (radii, pos): (Vec<f64>, Vec<Vec3>) = if scene.particles.explicit.is_empty() {
             let d = init::diameters(
                 &scene.particles.distribution,
@@ -140,6 +143,30 @@ impl Simulation {
                     store.omega[k] = Vec3::new(row[7], row[8], row[9]);
                 }
             }
+        }
+        let mut sim = Simulation::from_store(scene, store);
+        sim.slabs = slabs;
+        Ok(sim)
+    }
+
+    /// The initial state of a bed file: each rank reads the file and keeps the spheres
+    /// of its slab.
+    fn from_file(
+        bed: std::sync::Arc<crate::config::bed_file::BedFile>,
+        scene: Scene,
+        comm: &Comm,
+    ) -> Result<Simulation> {
+        let axis = scene.parallel.axis;
+        let slabs = Slabs::uniform(axis, scene.box_size[axis], comm.size as usize);
+        let rank = comm.rank as usize;
+        let listed =
+            init::listed_from_file(&bed, scene.box_size, |x| slabs.owner(x[axis]) == rank)?;
+        let mut store = Store::new(scene.history_width());
+        for l in &listed {
+            store.push_owned(l.id, l.radius, scene.material().mass(l.radius), l.x);
+            let k = store.n_owned - 1;
+            store.v[k] = l.v;
+            store.omega[k] = l.w;
         }
         let mut sim = Simulation::from_store(scene, store);
         sim.slabs = slabs;

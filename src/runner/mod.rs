@@ -7,13 +7,17 @@
 //! Collective on every rank: each rank reads the same scene, so input errors are seen
 //! by all of them alike; rank 0 alone logs, checks the output folder and writes files.
 
+mod bed_check;
 mod report;
+mod restart_input;
 mod results;
 mod tools;
 
+use restart_input::{restart_folder, restart_scene};
 use results::{Checkpoints, Folder, SideStart};
 pub use tools::{analyse, collide};
 
+use crate::config::scene::Distribution;
 use crate::config::{self, Scene};
 use crate::engine::Simulation;
 use crate::error::{Error, Result};
@@ -33,10 +37,18 @@ pub fn load_scene(path: &str, sets: &[String]) -> Result<Scene> {
 
 pub fn check(comm: &Comm, path: &str, sets: &[String]) -> Result<()> {
     let scene = load_scene(path, sets)?;
+    let bed_rows = if matches!(scene.particles.distribution, Distribution::File(_)) {
+        let mut sim = Simulation::new(scene.clone(), comm)?;
+        bed_check::admit(comm, &mut sim)?;
+        bed_check::rows(comm, &sim)
+    } else {
+        Vec::new()
+    };
     comm.agree(if comm.is_root() {
         let mut text = format!("{path}: valid scene\n");
         let mut rows = scene.derived_report();
         rows.extend(report::size_rows(&scene));
+        rows.extend(bed_rows);
         let w = rows.iter().map(|(k, _)| k.len()).max().unwrap_or(0);
         for (k, v) in rows {
             text += &format!("  {k:<w$}  {v}\n");
@@ -87,8 +99,13 @@ pub fn run(
         Some(o) => PathBuf::from(o),
         None => default_out(path)?,
     };
+    let t0 = Instant::now();
+    // The initial state before the folder: a bed that cannot be placed, or a bed file
+    // that is refused, writes nothing.
+    let mut sim = Simulation::new(scene, comm)?;
+    bed_check::admit(comm, &mut sim)?;
     // Disk a run needs before its first checkpoint: one checkpoint of the scene.
-    let need = config::checkpoint_bytes(&scene);
+    let need = config::checkpoint_bytes(&sim.scene);
     let run_id = results::new_run_id(comm);
     let request = results::FolderRequest {
         out_dir: &out_dir,
@@ -98,8 +115,6 @@ pub fn run(
         command: "run",
     };
     let folder = results::prepare(comm, &request, run_id, SideStart::Fresh)?;
-    let t0 = Instant::now();
-    let sim = Simulation::new(scene, comm)?;
     let job = Job {
         path,
         out_dir: &out_dir,
@@ -186,50 +201,6 @@ pub fn restart(
         input: crate::files::space::file_id(path),
     };
     settle(comm, sim, job, folder, t0)
-}
-
-/// The scene of a checkpoint's stored config with the `--set`s a restart may make.
-fn restart_scene(ck: &crate::state::Snapshot, checkpoint: &str, sets: &[String]) -> Result<Scene> {
-    for spec in sets {
-        let key = spec.split_once('=').map(|(k, _)| k.trim()).unwrap_or(spec);
-        if !RESTART_KEYS.contains(&key) {
-            // An unknown key or a malformed --set gets its own message first.
-            config::from_text(&ck.header.config, checkpoint, std::slice::from_ref(spec))?;
-            return Err(Error::input(format!(
-                "--set {key}: a restart cannot change `{key}`, it would change the physics of the run (allowed: {})",
-                RESTART_KEYS.join(", ")
-            )));
-        }
-    }
-    let loaded = config::from_text(&ck.header.config, checkpoint, sets)?;
-    let scene = Scene::new(&loaded)?;
-    if scene.run.max_steps < ck.header.step {
-        return Err(Error::input(format!(
-            "{checkpoint}: run.max_steps = {} is below the checkpoint's step {}: a restart runs on to run.max_steps (allowed: >= {}; equal writes the results of the checkpoint's state)",
-            scene.run.max_steps, ck.header.step, ck.header.step
-        )));
-    }
-    Ok(scene)
-}
-
-/// Where a restart of the checkpoint at `path` writes (`--out`, or the checkpoint's own
-/// folder), and whether that continues the run's folder.
-fn restart_folder(path: &Path, out: Option<&str>) -> (PathBuf, FolderUse) {
-    let own_dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let out_dir = out.map(PathBuf::from).unwrap_or_else(|| own_dir.clone());
-    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => false,
-    };
-    let usage = if same(&out_dir, &own_dir) {
-        FolderUse::Continue
-    } else {
-        FolderUse::Fresh
-    };
-    (out_dir, usage)
 }
 
 /// What a settling job is: its input (a config or a checkpoint) and its folder.

@@ -391,6 +391,22 @@ pub(super) fn size_rows(scene: &Scene) -> Vec<(String, String)> {
     }
     let d: Vec<f64> = match &p.distribution {
         Distribution::Explicit => p.explicit.iter().map(|r| r[0]).collect(),
+        Distribution::File(bed) => {
+            let mut d = Vec::with_capacity(p.count);
+            let b = [scene.box_size.x, scene.box_size.y, scene.box_size.z];
+            let read = crate::files::bed::read(&bed.path, bed.format, b, &mut |item, _| {
+                if let crate::files::bed::Item::Sphere(r) = item {
+                    d.push(r.d);
+                }
+                Ok(())
+            });
+            // Read and checked once already by the scene: a file changed since is left
+            // without the rows.
+            if read.is_err() {
+                d.clear();
+            }
+            d
+        }
         dist => crate::engine::init::diameters(dist, p.mean_diameter, p.count, scene.run.seed),
     };
     if let Some(r) = realised(&crate::analysis::Alone, &d) {

@@ -1,0 +1,131 @@
+//! A bed read from a file, checked before it runs: how deep its spheres overlap each
+//! other and the walls. Deeper than `particles.max_overlap` of the smaller radius, the
+//! first steps would fire them apart; the bed is refused (exit 2, before any file is
+//! written), relaxed (`particles.overlaps = "relax"`: pushed apart before the first step)
+//! or started as it is (`"allow"`, with one warning).
+
+use crate::analysis::{overlaps_among, separations, Overlaps, Points};
+use crate::config::bed_file::Overlapping;
+use crate::config::scene::Distribution;
+use crate::engine::Simulation;
+use crate::error::{Error, Result};
+use crate::parallel::Comm;
+use crate::physics::Vec3;
+
+/// The overlaps of a bed from a file (collective), None for other scenes.
+pub(super) fn overlaps(comm: &Comm, sim: &Simulation) -> Option<Overlaps> {
+    let Distribution::File(bed) = &sim.scene.particles.distribution else {
+        return None;
+    };
+    let st = &sim.store;
+    let n = st.n_owned;
+    let (x, r) = (&st.x[..n], &st.radius[..n]);
+    let reach = 1.01 * 2.0 * sim.scene.particles.max_diameter / 2.0;
+    let (gx, gr) =
+        crate::parallel::bed::analysis_ghosts(comm, sim.scene.parallel.axis, x, r, reach);
+    let pos: Vec<_> = x.iter().chain(&gx).copied().collect();
+    let radius: Vec<f64> = r.iter().chain(&gr).copied().collect();
+    Some(overlaps_among(
+        &Points::with_ghosts(&pos, &radius, n),
+        &st.id[..n],
+        sim.scene.box_size,
+        bed.max_overlap,
+        comm,
+    ))
+}
+
+/// Refuse, warn of or relax a bed file whose overlaps are deeper than the scene allows.
+pub(super) fn admit(comm: &Comm, sim: &mut Simulation) -> Result<()> {
+    let (Some(o), Distribution::File(bed)) =
+        (overlaps(comm, sim), &sim.scene.particles.distribution)
+    else {
+        return Ok(());
+    };
+    if o.pairs_over + o.walls_over == 0 {
+        return Ok(());
+    }
+    let bed = bed.clone();
+    let what = format!(
+        "{}: {} sphere pairs and {} wall contacts overlap by more than particles.max_overlap = {} of the smaller radius; the deepest, {:.3} of it, at particle {}",
+        bed.path.display(),
+        o.pairs_over,
+        o.walls_over,
+        bed.max_overlap,
+        o.deepest,
+        o.at.unwrap_or(0)
+    );
+    match bed.overlaps {
+        Overlapping::Refuse => Err(Error::input(format!(
+            "{what} (a bed written without room for its sizes; particles.overlaps = \"relax\" pushes them apart first, \"allow\" starts from it as it is)"
+        ))),
+        Overlapping::Allow => {
+            if comm.is_root() {
+                log::warn!("{what}: started as it is (particles.overlaps = \"allow\")");
+            }
+            Ok(())
+        }
+        Overlapping::Relax => {
+            let sweeps = relax(comm, sim, bed.max_overlap)
+                .map_err(|left| Error::input(format!("{what}: not relaxed within {MAX_SWEEPS} sweeps (the deepest left {left:.3}): the bed is too dense for its sizes")))?;
+            if comm.is_root() {
+                log::info!("{what}: relaxed in {sweeps} sweeps (particles.overlaps = \"relax\")");
+            }
+            Ok(())
+        }
+    }
+}
+
+/// The most sweeps a relaxation may take.
+pub const MAX_SWEEPS: usize = 1000;
+
+/// Push the spheres apart, sweep by sweep, until no overlap is deeper than `limit` of the
+/// smaller radius: each sweep takes every overlap deeper than half the limit back to half
+/// of it (`analysis::separations`) and puts every sphere inside the walls. Geometry only:
+/// velocities stay the file's. Returns the sweeps taken, or the deepest overlap left.
+fn relax(comm: &Comm, sim: &mut Simulation, limit: f64) -> std::result::Result<usize, f64> {
+    let b = sim.scene.box_size;
+    let axis = sim.scene.parallel.axis;
+    let reach = 1.01 * sim.scene.particles.max_diameter;
+    for sweep in 1..=MAX_SWEEPS {
+        let st = &mut sim.store;
+        let n = st.n_owned;
+        let (gx, gr) =
+            crate::parallel::bed::analysis_ghosts(comm, axis, &st.x[..n], &st.radius[..n], reach);
+        let pos: Vec<_> = st.x[..n].iter().chain(&gx).copied().collect();
+        let radius: Vec<f64> = st.radius[..n].iter().chain(&gr).copied().collect();
+        let push = separations(&Points::with_ghosts(&pos, &radius, n), 0.5 * limit);
+        for ((x, &r), p) in st.x[..n].iter_mut().zip(&st.radius[..n]).zip(&push) {
+            let x_new = *x + p;
+            *x = Vec3::new(
+                x_new.x.clamp(r, b.x - r),
+                x_new.y.clamp(r, b.y - r),
+                x_new.z.clamp(r, b.z - r),
+            );
+        }
+        let o = overlaps(comm, sim).expect("a bed file");
+        if o.pairs_over + o.walls_over == 0 {
+            return Ok(sweep);
+        }
+        if sweep == MAX_SWEEPS {
+            return Err(o.deepest);
+        }
+    }
+    unreachable!()
+}
+
+/// `granpack check`'s row of a bed file's overlaps.
+pub(super) fn rows(comm: &Comm, sim: &Simulation) -> Vec<(String, String)> {
+    match overlaps(comm, sim) {
+        Some(o) => vec![(
+            "deepest overlap in the bed file".into(),
+            format!(
+                "{:.4} of the smaller radius (at particle {}); {} pairs and {} wall contacts beyond particles.max_overlap",
+                o.deepest,
+                o.at.map_or("-".into(), |i| i.to_string()),
+                o.pairs_over,
+                o.walls_over
+            ),
+        )],
+        None => Vec::new(),
+    }
+}
