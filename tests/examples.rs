@@ -34,7 +34,16 @@ fn every_example_checks_and_runs_on_two_ranks() {
         );
         let dir = run(2, &format!("example-{name}"), &path, &SMALL);
         let s = stats(&dir);
-        assert_eq!(s["particles"]["count"], 400, "{name}");
+        let count = s["particles"]["count"].as_u64().unwrap();
+        if std::fs::read_to_string(f)
+            .unwrap()
+            .contains("mode = \"rate\"")
+        {
+            // Poured: 300 steps are the first insertion (tests/pouring.rs has the rate).
+            assert!(count > 0 && count < 400, "{name}: {count}");
+        } else {
+            assert_eq!(count, 400, "{name}");
+        }
         let dist = s["particles"]["distribution"].as_str().unwrap().to_string();
         if dist == "lognormal" || dist == "table" {
             // The target beside the sizes drawn.

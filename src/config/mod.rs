@@ -8,6 +8,7 @@
 pub mod bed_file;
 mod contact;
 mod figures;
+pub mod insertion;
 mod limits;
 mod load;
 pub mod lognormal;

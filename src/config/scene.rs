@@ -92,6 +92,8 @@ pub struct Scene {
     pub neighbor: Neighbor,
     pub equilibrium: Settling,
     pub parallel: Slabs,
+    /// Pouring: the spheres come in over time (None: all placed at the start).
+    pub insertion: Option<super::insertion::Insertion>,
 }
 
 /// Largest volume fraction random sequential placement is asked to reach.
@@ -153,7 +155,32 @@ impl Scene {
                 c.parallel.rebalance_tolerance,
             )?,
         };
+        let largest = (
+            particles.max_diameter,
+            material.mass(particles.max_diameter / 2.0),
+        );
+        let insertion =
+            super::insertion::Insertion::new(s, &c.insertion, box_size, largest, law.parts.dt)?;
+        let listed = matches!(
+            particles.distribution,
+            Distribution::Explicit | Distribution::File(_)
+        );
+        if insertion.is_some() && particles.spatial_ids {
+            return Err(bad(
+                s,
+                "particles.numbering",
+                "`spatial` renumbers spheres placed at the start; poured spheres are numbered as they come in (use placement)",
+            ));
+        }
+        if insertion.is_some() && listed {
+            return Err(bad(
+                s,
+                "insertion.mode",
+                "pours spheres drawn from a size distribution; listed spheres (explicit, file) are placed already",
+            ));
+        }
         let scene = Scene {
+            insertion,
             config: c.clone(),
             config_text: loaded.text.clone(),
             source: loaded.source.clone(),

@@ -17,6 +17,36 @@ pub struct Config {
     pub equilibrium: EquilibriumCfg,
     pub analysis: AnalysisCfg,
     pub parallel: ParallelCfg,
+    pub insertion: InsertionCfg,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct InsertionCfg {
+    /// none (the spheres are placed in the whole box at the start) | rate (poured).
+    pub mode: String,
+    /// rate: particles per second, or instead kilograms per second (0: not given).
+    pub rate: f64,
+    pub mass_rate: f64,
+    /// rate: steps between insertions (the first at step 0).
+    pub every: u64,
+    /// rate: the region spheres are inserted into, [xlo, xhi, ylo, yhi, zlo, zhi] (m).
+    pub region: [f64; 6],
+    /// rate: the velocity of an inserted sphere (m/s).
+    pub velocity: [f64; 3],
+}
+
+impl Default for InsertionCfg {
+    fn default() -> Self {
+        InsertionCfg {
+            mode: "none".into(),
+            rate: 0.0,
+            mass_rate: 0.0,
+            every: 1000,
+            region: [0.0; 6],
+            velocity: [0.0; 3],
+        }
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

@@ -10,6 +10,7 @@ pub mod forces;
 pub mod init;
 pub mod integrate;
 pub mod neighbor;
+pub mod pour;
 pub mod rng;
 mod step;
 pub mod timers;
@@ -98,6 +99,8 @@ pub struct Simulation {
     /// The last `run` ended early because of `stop_flag`.
     pub interrupted: bool,
     warned_damping: bool,
+    /// Pouring: the spheres still to come and when (None: all are in from the start).
+    pub pouring: Option<pour::Pouring>,
 }
 
 impl Simulation {
@@ -106,6 +109,9 @@ impl Simulation {
     pub fn new(scene: Scene, comm: &Comm) -> Result<Simulation> {
         if let Distribution::File(bed) = &scene.particles.distribution {
             return Simulation::from_file(bed.clone(), scene, comm);
+        }
+        if let Some(insertion) = scene.insertion.clone() {
+            return Simulation::poured(scene, insertion, comm);
         }
         let (radii, pos): (Vec<f64>, Vec<Vec3>) = if scene.particles.explicit.is_empty() {
             let d = init::diameters(
@@ -190,6 +196,8 @@ impl Simulation {
             Slabs::uniform(axis, scene.box_size[axis], p)
         };
         let mut store = snap.store;
+        // Every rank reads the whole checkpoint: its particles are the bed's so far.
+        let in_bed = store.id.len() as u64;
         let keep: Vec<bool> = store
             .x
             .iter()
@@ -217,6 +225,19 @@ impl Simulation {
         sim.local.damp_max = h.max_damp_number;
         sim.pending_history = pending;
         sim.restored = true;
+        if let Some(insertion) = sim.scene.insertion.clone() {
+            let p = &sim.scene.particles;
+            let d = init::diameters(
+                &p.distribution,
+                p.mean_diameter,
+                p.count,
+                sim.scene.run.seed,
+            );
+            let material = *sim.scene.material();
+            let mut pouring = pour::Pouring::new(insertion, d, |r| material.mass(r));
+            pouring.inserted = in_bed;
+            sim.pouring = Some(pouring);
+        }
         sim
     }
 
@@ -286,6 +307,7 @@ impl Simulation {
             equilibrium: Equilibrium::default(),
             totals: RunTotals::default(),
             warned_damping: false,
+            pouring: None,
         }
     }
 

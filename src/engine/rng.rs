@@ -14,6 +14,7 @@ use rand::RngCore;
 pub enum Purpose {
     Size = 1,
     Placement = 2,
+    Insertion = 3,
     Test = 99,
 }
 

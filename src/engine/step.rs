@@ -95,13 +95,23 @@ impl Simulation {
             .stop_flag
             .as_ref()
             .is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed));
-        let local = moved_far as u8 | (signal as u8) << 1;
+        // An insertion is due on every rank alike (it depends on the step only), and new
+        // spheres need a list build.
+        let insertion = match &self.pouring {
+            Some(p) => p.due(self.step, self.scene.dt()),
+            None => None,
+        };
+        let local = (moved_far || insertion.is_some()) as u8 | (signal as u8) << 1;
         let flags = comm.or_bits(local);
         self.interrupted = flags & 2 != 0;
         if flags & 1 != 0 {
             lap.lap(&mut self.timers.communication);
             // The list build migrates and reorders the store: it takes the half step.
             forces::commit_rows(&mut self.store, &self.scratch, None);
+            if let Some(target) = insertion {
+                self.store.truncate_ghosts();
+                self.insert(comm, target);
+            }
             self.rebuild(comm)?;
             lap.lap(&mut self.timers.neighbor);
         } else {
@@ -136,7 +146,10 @@ impl Simulation {
         if self.scene.law.damping == DampingIntegration::Explicit {
             self.check_damping(comm.max(fs.max_damp_number))?;
         }
-        if self.equilibrium.reached_at.is_none() && self.time >= self.scene.equilibrium.min_time {
+        if self.equilibrium.reached_at.is_none()
+            && self.time >= self.scene.equilibrium.min_time
+            && !self.pouring_pending()
+        {
             let moving = comm.sum_u64(moving);
             self.update_equilibrium(moving);
         }

@@ -49,6 +49,7 @@ pub fn check(comm: &Comm, path: &str, sets: &[String]) -> Result<()> {
         let mut rows = scene.derived_report();
         rows.extend(report::size_rows(&scene));
         rows.extend(bed_rows);
+        rows.extend(scene.insertion_rows());
         let w = rows.iter().map(|(k, _)| k.len()).max().unwrap_or(0);
         for (k, v) in rows {
             text += &format!("  {k:<w$}  {v}\n");

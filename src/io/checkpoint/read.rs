@@ -426,7 +426,9 @@ pub fn validate(snap: &Snapshot, scene: &Scene, path: &Path) -> Result<()> {
             ));
     }
     let n = st.id.len();
-    if n != scene.particles.count {
+    // A poured bed holds the spheres inserted so far.
+    let poured = scene.insertion.is_some() && n <= scene.particles.count;
+    if n != scene.particles.count && !poured {
         return Err(bad(
             path,
             format!(

@@ -1,0 +1,267 @@
+//! Pouring (`[insertion] mode = "rate"`): spheres inserted every `every` steps into a
+//! region of the box, at a rate in particles or kilograms per second, until
+//! `particles.count` are in.
+//!
+//! An insertion is the same on every rank and any rank count: each rank sends the others
+//! its spheres near the region, so every rank sees all of them, and every rank places the
+//! same new spheres, each a pure function of (seed, insertion, id) and of those spheres
+//! (whether a spot touches one does not depend on the order they are looked at); each
+//! keeps those in its slab. Spheres come in id order, and one that finds no free spot in
+//! [`MAX_ATTEMPTS`] waits, with the ones after it, for the next insertion, so the ids in
+//! the bed are always 0..n: a restart knows the next id from the bed. Between insertions,
+//! and once all are in, a step pays one comparison.
+
+use super::rng::{KeyedRng, Purpose};
+use crate::config::insertion::{Insertion, Rate};
+use crate::physics::Vec3;
+use rand::Rng;
+use std::collections::HashMap;
+
+/// Attempts per sphere and insertion.
+pub const MAX_ATTEMPTS: u64 = 1000;
+
+/// The insertion state of a run.
+#[derive(Debug, Clone)]
+pub struct Pouring {
+    pub insertion: Insertion,
+    /// Every sphere's diameter by id, those to come included (drawn at the start).
+    pub diameters: Vec<f64>,
+    /// For a mass rate: the mass of spheres 0..k, k = 0..=count.
+    mass_below: Vec<f64>,
+    /// Spheres in the bed over all ranks (ids 0..inserted): the next id.
+    pub inserted: u64,
+    /// The largest radius of all.
+    r_max: f64,
+}
+
+impl Pouring {
+    pub fn new(insertion: Insertion, diameters: Vec<f64>, mass: impl Fn(f64) -> f64) -> Pouring {
+        let mut mass_below = vec![0.0];
+        if let Rate::Mass(_) = insertion.rate {
+            for &d in &diameters {
+                mass_below.push(mass_below.last().unwrap() + mass(0.5 * d));
+            }
+        }
+        let r_max = 0.5 * diameters.iter().fold(0.0f64, |a, &d| a.max(d));
+        Pouring {
+            insertion,
+            diameters,
+            mass_below,
+            inserted: 0,
+            r_max,
+        }
+    }
+
+    /// Whether all spheres are in.
+    pub fn done(&self) -> bool {
+        self.inserted as usize >= self.diameters.len()
+    }
+
+    /// The spheres that should be in after the insertion at `step`, if one is due: those
+    /// that the rate brings in over `(j + 1) · every` steps (insertion j).
+    pub fn due(&self, step: u64, dt: f64) -> Option<u64> {
+        let every = self.insertion.every;
+        if self.done() || step % every != 0 {
+            return None;
+        }
+        let t = (step / every + 1) as f64 * every as f64 * dt;
+        let n = self.diameters.len();
+        let target = match self.insertion.rate {
+            // 1e-9: a rate that gives whole spheres per insertion does so despite rounding.
+            Rate::Particles(r) => ((r * t + 1e-9).floor() as usize).min(n),
+            Rate::Mass(m) => (self.mass_below.partition_point(|&b| b <= m * t) - 1).min(n),
+        };
+        (target as u64 > self.inserted).then_some(target as u64)
+    }
+
+    /// The spheres of ids `inserted..target` placed in the region without touching `near`
+    /// (x, y, z, r of the spheres of the bed near the region) or each other, in id order,
+    /// stopping at the first that finds no spot; draw k of sphere i at insertion j is
+    /// draw k of stream (seed + j, Insertion, i).
+    pub fn place(&self, near: &[[f64; 4]], target: u64, seed: u64, step: u64) -> Vec<(u64, Vec3)> {
+        let ins = &self.insertion;
+        let r_max = self.diameters[self.inserted as usize..target as usize]
+            .iter()
+            .fold(0.0f64, |a, &d| a.max(0.5 * d));
+        let near_max = near.iter().fold(0.0f64, |a, q| a.max(q[3]));
+        let cell = 2.0 * r_max.max(near_max);
+        let key = |p: Vec3| -> [i64; 3] { std::array::from_fn(|k| (p[k] / cell).floor() as i64) };
+        let mut grid: HashMap<[i64; 3], Vec<[f64; 4]>> = HashMap::new();
+        for q in near {
+            grid.entry(key(Vec3::new(q[0], q[1], q[2])))
+                .or_default()
+                .push(*q);
+        }
+        let event = step / ins.every;
+        let mut placed = Vec::new();
+        for id in self.inserted..target {
+            let r = 0.5 * self.diameters[id as usize];
+            let mut rng = KeyedRng::new(seed.wrapping_add(event), Purpose::Insertion, id);
+            let spot = (0..MAX_ATTEMPTS).find_map(|_| {
+                let p = Vec3::new(
+                    rng.gen_range(ins.lo.x + r..ins.hi.x - r),
+                    rng.gen_range(ins.lo.y + r..ins.hi.y - r),
+                    rng.gen_range(ins.lo.z + r..ins.hi.z - r),
+                );
+                let c = key(p);
+                let touches = (-1..=1).any(|dx| {
+                    (-1..=1).any(|dy| {
+                        (-1..=1).any(|dz| {
+                            grid.get(&[c[0] + dx, c[1] + dy, c[2] + dz])
+                                .is_some_and(|cell| {
+                                    cell.iter().any(|q| {
+                                        let lim = r + q[3];
+                                        (p - Vec3::new(q[0], q[1], q[2])).norm_squared()
+                                            <= lim * lim
+                                    })
+                                })
+                        })
+                    })
+                });
+                (!touches).then_some(p)
+            });
+            let Some(p) = spot else { break };
+            grid.entry(key(p)).or_default().push([p.x, p.y, p.z, r]);
+            placed.push((id, p));
+        }
+        placed
+    }
+
+    /// Whether a sphere of the bed at `x` with radius `r` can touch an inserted one.
+    pub fn is_near(&self, x: Vec3, r: f64) -> bool {
+        let reach = r + self.r_max;
+        let ins = &self.insertion;
+        (0..3).all(|k| x[k] + reach > ins.lo[k] && x[k] - reach < ins.hi[k])
+    }
+}
+
+impl super::Simulation {
+    /// A pouring scene's start: the spheres of the first insertion (at step 0) and no
+    /// other; all sizes are drawn now, by id, as for a filled box.
+    pub(super) fn poured(
+        scene: crate::config::Scene,
+        insertion: Insertion,
+        comm: &crate::parallel::Comm,
+    ) -> crate::error::Result<super::Simulation> {
+        let p = &scene.particles;
+        let d = super::init::diameters(&p.distribution, p.mean_diameter, p.count, scene.run.seed);
+        let material = *scene.material();
+        let pouring = Pouring::new(insertion, d, |r| material.mass(r));
+        let axis = scene.parallel.axis;
+        let slabs =
+            crate::parallel::decomp::Slabs::uniform(axis, scene.box_size[axis], comm.size as usize);
+        let store = crate::state::Store::new(scene.history_width());
+        let mut sim = super::Simulation::from_store(scene, store);
+        sim.slabs = slabs;
+        let first = pouring.due(0, sim.scene.dt());
+        sim.pouring = Some(pouring);
+        if let Some(target) = first {
+            sim.insert(comm, target);
+        }
+        if sim.pouring.as_ref().is_some_and(|p| p.inserted == 0) {
+            return Err(crate::error::Error::input(
+                "insertion.region: the first insertion placed no sphere (a region too small for the spheres, or a rate below one sphere per insertion: insertion.rate × insertion.every × run.dt >= 1)",
+            ));
+        }
+        Ok(sim)
+    }
+
+    /// Insert the spheres up to `target` that find a spot (collective, the same on every
+    /// rank); the store must hold no ghosts.
+    pub(super) fn insert(&mut self, comm: &crate::parallel::Comm, target: u64) {
+        let Some(pouring) = self.pouring.as_mut() else {
+            return;
+        };
+        let st = &self.store;
+        let mine: Vec<f64> = (0..st.n_owned)
+            .filter(|&k| pouring.is_near(st.x[k], st.radius[k]))
+            .flat_map(|k| [st.x[k].x, st.x[k].y, st.x[k].z, st.radius[k]])
+            .collect();
+        let near: Vec<[f64; 4]> = comm
+            .exchange(vec![mine; comm.size as usize])
+            .concat()
+            .chunks_exact(4)
+            .map(|c| [c[0], c[1], c[2], c[3]])
+            .collect();
+        let placed = pouring.place(&near, target, self.scene.run.seed, self.step);
+        let (v, axis, rank) = (
+            pouring.insertion.velocity,
+            self.slabs.axis,
+            comm.rank as usize,
+        );
+        for &(id, x) in &placed {
+            if self.slabs.owner(x[axis]) == rank {
+                let r = 0.5 * pouring.diameters[id as usize];
+                self.store
+                    .push_owned(id, r, self.scene.material().mass(r), x);
+                let k = self.store.n_owned - 1;
+                self.store.v[k] = v;
+            }
+        }
+        pouring.inserted += placed.len() as u64;
+    }
+
+    /// Whether spheres are still to come.
+    pub fn pouring_pending(&self) -> bool {
+        self.pouring.as_ref().is_some_and(|p| !p.done())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pouring(rate: Rate, n: usize) -> Pouring {
+        let ins = Insertion {
+            lo: Vec3::new(0.0, 0.0, 5e-4),
+            hi: Vec3::new(4e-4, 4e-4, 7e-4),
+            velocity: Vec3::zeros(),
+            every: 100,
+            rate,
+        };
+        Pouring::new(ins, vec![5e-5; n], |r| {
+            4.0 / 3.0 * std::f64::consts::PI * r * r * r * 2500.0
+        })
+    }
+
+    #[test]
+    fn insertions_follow_the_rate() {
+        // 1e5 per second, 100 steps of 1e-6 s: 10 per insertion.
+        let mut p = pouring(Rate::Particles(1e5), 35);
+        assert_eq!(p.due(0, 1e-6), Some(10));
+        assert_eq!(p.due(50, 1e-6), None);
+        p.inserted = 10;
+        assert_eq!(p.due(100, 1e-6), Some(20));
+        p.inserted = 30;
+        assert_eq!(p.due(300, 1e-6), Some(35)); // capped at the count
+        p.inserted = 35;
+        assert_eq!(p.due(400, 1e-6), None);
+        // By mass: 3.5 spheres' mass per insertion gives 3, then 7.
+        let m = 4.0 / 3.0 * std::f64::consts::PI * 2.5e-5f64.powi(3) * 2500.0;
+        let q = pouring(Rate::Mass(3.5 * m / 1e-4), 35);
+        assert_eq!(q.due(0, 1e-6), Some(3));
+        assert_eq!(q.due(100, 1e-6), Some(7));
+    }
+
+    #[test]
+    fn placed_spheres_touch_nothing_and_stay_in_the_region() {
+        let p = pouring(Rate::Particles(1e7), 200);
+        let near = [[2e-4, 2e-4, 5.2e-4, 2.5e-5]];
+        let placed = p.place(&near, 200, 7, 0);
+        assert!(placed.len() > 100, "{}", placed.len());
+        let r = 2.5e-5;
+        for (k, (id, x)) in placed.iter().enumerate() {
+            assert_eq!(*id, k as u64);
+            for a in 0..3 {
+                assert!(x[a] - r >= p.insertion.lo[a] && x[a] + r <= p.insertion.hi[a]);
+            }
+            assert!((x - Vec3::new(2e-4, 2e-4, 5.2e-4)).norm() > 2.0 * r);
+            for (_, y) in &placed[..k] {
+                assert!((x - y).norm() > 2.0 * r);
+            }
+        }
+        // The same spheres again: a pure function of its inputs.
+        assert_eq!(placed, p.place(&near, 200, 7, 0));
+        assert_ne!(placed, p.place(&near, 200, 7, 100));
+    }
+}
