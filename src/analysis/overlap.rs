@@ -90,13 +90,15 @@ pub fn overlaps_among(
 /// One sweep of the relaxation of a bed's overlaps: the displacement of each owned sphere
 /// of `pts` that takes each of its overlaps deeper than `keep` × the smaller radius back
 /// to `keep`, half by each sphere (Jacobi: all from the same positions). A sphere's
-/// displacements are added in the order of their partners' positions, which every rank
-/// sees with the same bits, so the sum does not depend on how the bed is cut.
+/// displacements are added in the order of their partners' positions and radii, which
+/// every rank sees with the same bits, so the sum does not depend on how the bed is cut.
+/// Spheres with one centre have no direction to part in: they stay, and the relaxation
+/// refuses the bed.
 pub fn separations(pts: &Points, keep: f64) -> Vec<Vec3> {
     let owned = pts.owned;
     let r_max = pts.radius.iter().copied().fold(0.0f64, f64::max);
-    let mut pushes: Vec<Vec<([u64; 3], Vec3)>> = vec![Vec::new(); owned];
-    let key = |x: Vec3| [x.x.to_bits(), x.y.to_bits(), x.z.to_bits()];
+    let mut pushes: Vec<Vec<([u64; 4], Vec3)>> = vec![Vec::new(); owned];
+    let key = |x: Vec3, r: f64| [x.x.to_bits(), x.y.to_bits(), x.z.to_bits(), r.to_bits()];
     CellGrid::new(pts.pos, 2.0 * r_max, 1).for_each_pair(|i, j, d2| {
         if i >= owned && j >= owned {
             return;
@@ -110,10 +112,10 @@ pub fn separations(pts: &Points, keep: f64) -> Vec<Vec3> {
         let (xi, xj) = (pts.pos[i], pts.pos[j]);
         let away = (xi - xj) * (0.5 * excess / d);
         if i < owned {
-            pushes[i].push((key(xj), away));
+            pushes[i].push((key(xj, rj), away));
         }
         if j < owned {
-            pushes[j].push((key(xi), -away));
+            pushes[j].push((key(xi, ri), -away));
         }
     });
     pushes

@@ -27,9 +27,12 @@ pub struct Summary {
     pub fastest: f64,
     /// Σ d³|v|² and Σ d⁵|ω|²: the kinetic energy over the density, up to constants.
     pub motion: [f64; 2],
+    /// The sums left their range (spheres far beyond any powder).
+    pub overflowed: bool,
 }
 
-/// The fixed point of the sums: 2⁹⁰ (diameters up to 2³⁷ m, and 10⁶ of them, fit an i128).
+/// The fixed point of the sums: 2⁹⁰. An i128 holds Σd³ up to about 1.4e11 m³ (beyond,
+/// the summary is flagged); terms below 2⁻⁹⁰ m (m³) are lost, far below any sphere.
 const FIXED: f64 = 1.2379400392853803e27;
 
 impl Default for Summary {
@@ -42,6 +45,7 @@ impl Default for Summary {
             sum_d3: 0,
             fastest: 0.0,
             motion: [0.0; 2],
+            overflowed: false,
         }
     }
 }
@@ -52,8 +56,12 @@ impl Summary {
         self.count += 1;
         self.min_d = self.min_d.min(d);
         self.max_d = self.max_d.max(d);
-        self.sum_d += (d * FIXED) as i128;
-        self.sum_d3 += (d * d * d * FIXED) as i128;
+        // Beyond 2^127 (a solid volume of ~1e11 m³): flagged, and the scene refuses it.
+        let add = |sum: i128, x: f64| sum.checked_add((x * FIXED) as i128);
+        match (add(self.sum_d, d), add(self.sum_d3, d * d * d)) {
+            (Some(a), Some(b)) => (self.sum_d, self.sum_d3) = (a, b),
+            _ => self.overflowed = true,
+        }
         self.add_motion_at(d, v, w);
     }
 
@@ -146,6 +154,17 @@ pub(super) fn bed_file(
         Some(known) => known,
         None => scan(&path, format, box_size, p.density)?,
     };
+    if summary.overflowed {
+        return Err(bad(
+            s,
+            "particles.file",
+            format!(
+                "{}: spheres of {:e} m and a solid volume beyond what the scene can sum (1e11 m³)",
+                path.display(),
+                summary.max_d
+            ),
+        ));
+    }
     Ok(BedFile {
         path,
         format,

@@ -113,7 +113,8 @@ fn region(s: &str, r: [f64; 6], box_size: Vec3, d_max: f64) -> Result<(Vec3, Vec
                 ),
             ));
         }
-        if hi[k] - lo[k] <= d_max {
+        // With a margin: a centre is drawn in [lo + r, hi - r], each end rounded.
+        if hi[k] - lo[k] <= d_max * (1.0 + 1e-9) {
             return Err(bad(
                 s,
                 "insertion.region",

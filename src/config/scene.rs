@@ -463,7 +463,9 @@ fn box_size(s: &str, c: &Config, z: &Particles) -> Result<Vec3> {
     };
     let fraction = solid / (box_size.x * box_size.y * box_size.z);
     // A bed from a file is placed already (a settled one is denser than random placement).
-    if fraction > MAX_PLACEMENT_FRACTION && !from_file {
+    // A poured bed is placed a few at a time into a region, never the whole box at once.
+    let poured = c.insertion.mode == "rate";
+    if fraction > MAX_PLACEMENT_FRACTION && !from_file && !poured {
         return Err(bad(
             s,
             "particles.count",

@@ -165,8 +165,18 @@ impl Simulation {
         let axis = scene.parallel.axis;
         let slabs = Slabs::uniform(axis, scene.box_size[axis], comm.size as usize);
         let rank = comm.rank as usize;
-        let listed =
-            init::listed_from_file(&bed, scene.box_size, |x| slabs.owner(x[axis]) == rank)?;
+        let listed = init::listed_from_file(&bed, scene.box_size, |x| slabs.owner(x[axis]) == rank);
+        comm.agree_on(&listed)?;
+        let listed = listed?;
+        // A file that changed since the scene read it would leave spheres out, or add some.
+        let kept = comm.sum_u64(listed.len() as u64);
+        if kept != bed.summary.count {
+            return Err(Error::input(format!(
+                "{}: {kept} spheres read, {} when the scene read it: the file changed meanwhile",
+                bed.path.display(),
+                bed.summary.count
+            )));
+        }
         let mut store = Store::new(scene.history_width());
         for l in &listed {
             store.push_owned(l.id, l.radius, scene.material().mass(l.radius), l.x);

@@ -32,6 +32,8 @@ pub struct Pouring {
     pub inserted: u64,
     /// The largest radius of all.
     r_max: f64,
+    /// An insertion placed fewer than were due (warned once).
+    warned_short: bool,
 }
 
 impl Pouring {
@@ -49,6 +51,7 @@ impl Pouring {
             mass_below,
             inserted: 0,
             r_max,
+            warned_short: false,
         }
     }
 
@@ -198,6 +201,15 @@ impl super::Simulation {
                 self.store.v[k] = v;
             }
         }
+        let due = target - pouring.inserted;
+        if (placed.len() as u64) < due && !pouring.warned_short && comm.is_root() {
+            log::warn!(
+                "step {}: {} of the {due} spheres due found no free spot in insertion.region in {MAX_ATTEMPTS} attempts each; they wait for the next insertion (a region that the bed has reached, or a rate it cannot take)",
+                self.step,
+                due - placed.len() as u64
+            );
+        }
+        pouring.warned_short |= (placed.len() as u64) < due;
         pouring.inserted += placed.len() as u64;
     }
 

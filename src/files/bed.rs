@@ -276,12 +276,7 @@ fn granpack(
 ) -> Result<()> {
     let shown = path.display();
     let file = hdf5::File::open(path).map_err(|e| Error::input(format!("{shown}: HDF5: {e}")))?;
-    let b = file
-        .attr("box_size")
-        .and_then(|a| a.read_raw::<f64>())
-        .ok()
-        .and_then(|b| <[f64; 3]>::try_from(b).ok())
-        .or_else(|| checkpoint_box(&file))
+    let b = file_box(&file)
         .ok_or_else(|| {
             Error::input(format!(
                 "{shown}: not a granpack final.h5 or checkpoint: no box_size attribute and no box in its physics figures"
@@ -297,6 +292,13 @@ fn granpack(
     };
     let id = dataset("particles/id")?;
     let n = id.shape().first().copied().unwrap_or(0);
+    // Each row's id alone takes 8 bytes: more rows than the file holds are not stored.
+    let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    if n as u64 > bytes / 8 {
+        return Err(Error::input(format!(
+            "{shown}: particles/id has {n} rows, more than a file of {bytes} bytes holds"
+        )));
+    }
     let names = [
         "particles/radius",
         "particles/position",
@@ -369,8 +371,12 @@ fn granpack(
     Ok(())
 }
 
-/// A checkpoint's box, from its `physics` figures (`box_x = ...`).
-fn checkpoint_box(file: &hdf5::File) -> Option<[f64; 3]> {
+/// The box a granpack file records: final.h5's `box_size` attribute, or a checkpoint's
+/// `physics` figures (`box_x = ...`).
+pub fn file_box(file: &hdf5::File) -> Option<[f64; 3]> {
+    if let Ok(b) = file.attr("box_size").and_then(|a| a.read_raw::<f64>()) {
+        return <[f64; 3]>::try_from(b).ok();
+    }
     let physics = file
         .attr("physics")
         .and_then(|a| a.read_scalar::<hdf5::types::VarLenUnicode>())

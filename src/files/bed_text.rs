@@ -89,6 +89,7 @@ enum Part {
 /// The header of a data file as far as it is read: the atom count and the box.
 #[derive(Default)]
 struct DataHeader {
+    file_bytes: u64,
     atoms: Option<u64>,
     lo: [Option<f64>; 3],
     hi: [Option<f64>; 3],
@@ -103,7 +104,10 @@ pub fn lammps_data(
     box_size: [f64; 3],
     f: &mut dyn FnMut(&Item, &Place) -> Result<()>,
 ) -> Result<()> {
-    let mut header = DataHeader::default();
+    let mut header = DataHeader {
+        file_bytes: std::fs::metadata(path).map(|m| m.len()).unwrap_or(0),
+        ..DataHeader::default()
+    };
     let mut part = Part::Header;
     let mut atoms = 0u64;
     for line in lines(path)?.skip(1) {
@@ -177,12 +181,20 @@ fn section(body: &str, comment: &str, place: &Place) -> Result<Option<Part>> {
 fn header_line(fields: &[&str], h: &mut DataHeader, place: &Place) -> Result<()> {
     match fields {
         [n, "atoms"] => {
-            h.atoms = Some(n.parse::<u64>().map_err(|_| {
+            let count = n.parse::<u64>().map_err(|_| {
                 at(
                     place,
                     format!("`{n} atoms`: the atom count must be a whole number"),
                 )
-            })?);
+            })?;
+            // An Atoms row is at least 14 bytes: a count beyond the file is not its own.
+            if count > h.file_bytes / 14 {
+                return Err(at(
+                    place,
+                    format!("{count} atoms cannot fit a file of {} bytes", h.file_bytes),
+                ));
+            }
+            h.atoms = Some(count);
         }
         [lo, hi, axis @ ("xlo" | "ylo" | "zlo"), _] => {
             let k = ["xlo", "ylo", "zlo"]

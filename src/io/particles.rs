@@ -136,7 +136,7 @@ fn read_hdf5(path: &Path) -> Result<ReadBed> {
     }
     let same_len = |v: Vec<Vec3>| (v.len() == id.len()).then_some(v);
     Ok(ReadBed {
-        box_size: file_box(&file),
+        box_size: crate::files::bed::file_box(&file),
         vdw: optional("particles/vdw_force")
             .map(|v| vec3s(&v))
             .and_then(same_len),
@@ -148,25 +148,6 @@ fn read_hdf5(path: &Path) -> Result<ReadBed> {
         radius,
         x,
     })
-}
-
-/// The box a granpack file records: final.h5's `box_size` attribute, or a checkpoint's
-/// `physics` figures (`box_x = ...`).
-fn file_box(file: &hdf5::File) -> Option<[f64; 3]> {
-    if let Ok(b) = file.attr("box_size").and_then(|a| a.read_raw::<f64>()) {
-        return <[f64; 3]>::try_from(b).ok();
-    }
-    let physics = file
-        .attr("physics")
-        .and_then(|a| a.read_scalar::<hdf5::types::VarLenUnicode>())
-        .ok()?;
-    let figure = |name: &str| {
-        physics.as_str().lines().find_map(|l| {
-            let (k, v) = l.split_once('=')?;
-            (k.trim() == name).then(|| v.trim().parse::<f64>().ok())?
-        })
-    };
-    Some([figure("box_x")?, figure("box_y")?, figure("box_z")?])
 }
 
 /// Text: an `ITEM: ATOMS ...` header names the columns (id, radius, x, y, z are needed;

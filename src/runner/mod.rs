@@ -36,7 +36,7 @@ pub fn load_scene(path: &str, sets: &[String]) -> Result<Scene> {
 }
 
 pub fn check(comm: &Comm, path: &str, sets: &[String]) -> Result<()> {
-    let scene = load_scene(path, sets)?;
+    let scene = agreed_scene(comm, path, sets)?;
     let bed_rows = if matches!(scene.particles.distribution, Distribution::File(_)) {
         let mut sim = Simulation::new(scene.clone(), comm)?;
         bed_check::admit(comm, &mut sim)?;
@@ -58,6 +58,14 @@ pub fn check(comm: &Comm, path: &str, sets: &[String]) -> Result<()> {
     } else {
         Ok(())
     })
+}
+
+/// The scene, one verdict on every rank: a bed file or a size table that one rank cannot
+/// read (a file on one node only) fails the job on all, with that rank's message.
+fn agreed_scene(comm: &Comm, path: &str, sets: &[String]) -> Result<Scene> {
+    let scene = load_scene(path, sets);
+    comm.agree_on(&scene)?;
+    scene
 }
 
 /// `out/<config name>`: refused where the name would not make a folder of its own
@@ -94,7 +102,7 @@ pub fn run(
     overwrite: bool,
     sets: &[String],
 ) -> Result<()> {
-    let scene = load_scene(path, sets)?;
+    let scene = agreed_scene(comm, path, sets)?;
     check_ranks(comm, &scene, path)?;
     let out_dir = match out {
         Some(o) => PathBuf::from(o),
@@ -415,6 +423,14 @@ impl<'a> Settling<'a> {
             match self.sim.equilibrium.reached_at {
                 Some(st) => log::info!("static equilibrium at step {st}"),
                 None => log::warn!("no static equilibrium within {} steps", self.sim.step),
+            }
+            if let Some(p) = self.sim.pouring.as_ref().filter(|p| !p.done()) {
+                log::warn!(
+                    "poured {} of {} spheres by step {} (a bed is not settled before the last is in)",
+                    p.inserted,
+                    p.diameters.len(),
+                    self.sim.step
+                );
             }
         }
     }
