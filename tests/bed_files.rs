@@ -5,7 +5,7 @@
 //! LIGGGHTS 3.8 wrote is read as it wrote it. Bad files: tests/bad/bed_*.toml.
 
 mod common;
-use common::{launch, run, state_bits, ROOT};
+use common::{launch, run, spheres, state_bits, ROOT};
 use std::path::{Path, PathBuf};
 
 /// A fresh folder of this test process.
@@ -14,29 +14,6 @@ fn folder(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-/// The spheres of a final.h5: id, diameter, x, v, ω per row, in the file's order.
-fn spheres(final_h5: &Path) -> Vec<(u64, f64, [f64; 9])> {
-    let f = hdf5::File::open(final_h5).unwrap();
-    let ids: Vec<u64> = f.dataset("particles/id").unwrap().read_raw().unwrap();
-    let radius: Vec<f64> = f.dataset("particles/radius").unwrap().read_raw().unwrap();
-    let v3 = |name: &str| -> Vec<f64> {
-        f.dataset(&format!("particles/{name}"))
-            .unwrap()
-            .read_raw()
-            .unwrap()
-    };
-    let (x, v, w) = (v3("position"), v3("velocity"), v3("angular_velocity"));
-    (0..ids.len())
-        .map(|k| {
-            let mut row = [0.0; 9];
-            for a in 0..3 {
-                (row[a], row[3 + a], row[6 + a]) = (x[3 * k + a], v[3 * k + a], w[3 * k + a]);
-            }
-            (ids[k], 2.0 * radius[k], row)
-        })
-        .collect()
 }
 
 /// A scene file in `dir` starting from `bed`, the rest of it `extra`.

@@ -3,7 +3,7 @@
 //! stopped between insertions restarts (on another rank count) to the same bits.
 
 mod common;
-use common::{launch, run, state_bits, stats, ROOT};
+use common::{launch, run, spheres, state_bits, stats, ROOT};
 
 /// 400 spheres of 50 µm poured into the top 0.3 mm of the paper's box at 0.1 m/s
 /// downwards: 2.5e5 per second, an insertion every 1000 steps of 2e-7 s brings 50.
@@ -27,17 +27,6 @@ fn go(n: usize, name: &str, more: &[&str]) -> std::path::PathBuf {
     run(n, name, &format!("{ROOT}/configs/default.toml"), &sets)
 }
 
-/// The spheres of a final.h5: id, radius, centre.
-fn bed(dir: &std::path::Path) -> Vec<(u64, f64, [f64; 3])> {
-    let f = hdf5::File::open(dir.join("final.h5")).unwrap();
-    let id: Vec<u64> = f.dataset("particles/id").unwrap().read_raw().unwrap();
-    let r: Vec<f64> = f.dataset("particles/radius").unwrap().read_raw().unwrap();
-    let x: Vec<f64> = f.dataset("particles/position").unwrap().read_raw().unwrap();
-    (0..id.len())
-        .map(|k| (id[k], r[k], [x[3 * k], x[3 * k + 1], x[3 * k + 2]]))
-        .collect()
-}
-
 #[test]
 fn spheres_come_in_at_the_rate_into_the_region_touching_nothing() {
     // Step 0 inserts 50; insertions at steps 1000 and 2000 bring 50 more each.
@@ -52,7 +41,11 @@ fn spheres_come_in_at_the_rate_into_the_region_touching_nothing() {
             want,
             "after {steps} steps"
         );
-        let b = bed(&out);
+        // id, radius, centre
+        let b: Vec<(u64, f64, [f64; 3])> = spheres(&out.join("final.h5"))
+            .into_iter()
+            .map(|(id, d, r)| (id, 0.5 * d, [r[0], r[1], r[2]]))
+            .collect();
         let mut ids: Vec<u64> = b.iter().map(|s| s.0).collect();
         ids.sort();
         assert_eq!(ids, (0..want).collect::<Vec<_>>(), "ids 0..n");

@@ -129,6 +129,42 @@ fn region(s: &str, r: [f64; 6], box_size: Vec3, d_max: f64) -> Result<(Vec3, Vec
     Ok((lo, hi))
 }
 
+/// A scene's pouring: `[insertion]` for its particles, refused with listed spheres
+/// (placed already) and with spatial numbering (poured spheres are numbered as they come).
+pub(super) fn of_scene(
+    s: &str,
+    c: &super::Config,
+    particles: &super::sizes::Particles,
+    material: &crate::physics::material::Material,
+    (box_size, dt): (Vec3, f64),
+) -> Result<Option<Insertion>> {
+    let d_max = particles.max_diameter;
+    let largest = (d_max, material.mass(d_max / 2.0));
+    let insertion = Insertion::new(s, &c.insertion, box_size, largest, dt)?;
+    if insertion.is_none() {
+        return Ok(None);
+    }
+    if particles.spatial_ids {
+        return Err(bad(
+            s,
+            "particles.numbering",
+            "`spatial` renumbers spheres placed at the start; poured spheres are numbered as they come in (use placement)",
+        ));
+    }
+    use super::scene::Distribution;
+    if matches!(
+        particles.distribution,
+        Distribution::Explicit | Distribution::File(_)
+    ) {
+        return Err(bad(
+            s,
+            "insertion.mode",
+            "pours spheres drawn from a size distribution; listed spheres (explicit, file) are placed already",
+        ));
+    }
+    Ok(insertion)
+}
+
 impl super::Scene {
     /// `granpack check`'s row of a pouring scene.
     pub fn insertion_rows(&self) -> Vec<(String, String)> {

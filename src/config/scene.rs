@@ -144,6 +144,9 @@ impl Scene {
             return Err(bad(s, "run.dt", why));
         }
         let box_size = box_size(s, c, &particles)?;
+        let insertion =
+            super::insertion::of_scene(s, c, &particles, &material, (box_size, law.parts.dt))?;
+        fill_check(s, &particles, box_size, insertion.is_some())?;
         let neighbor = Neighbor::new(s, &c.neighbor)?;
         analysis_and_output_checks(s, c)?;
         let equilibrium = Settling::new(s, &c.equilibrium, &run, &particles, box_size)?;
@@ -155,30 +158,6 @@ impl Scene {
                 c.parallel.rebalance_tolerance,
             )?,
         };
-        let largest = (
-            particles.max_diameter,
-            material.mass(particles.max_diameter / 2.0),
-        );
-        let insertion =
-            super::insertion::Insertion::new(s, &c.insertion, box_size, largest, law.parts.dt)?;
-        let listed = matches!(
-            particles.distribution,
-            Distribution::Explicit | Distribution::File(_)
-        );
-        if insertion.is_some() && particles.spatial_ids {
-            return Err(bad(
-                s,
-                "particles.numbering",
-                "`spatial` renumbers spheres placed at the start; poured spheres are numbered as they come in (use placement)",
-            ));
-        }
-        if insertion.is_some() && listed {
-            return Err(bad(
-                s,
-                "insertion.mode",
-                "pours spheres drawn from a size distribution; listed spheres (explicit, file) are placed already",
-            ));
-        }
         let scene = Scene {
             insertion,
             config: c.clone(),
@@ -422,8 +401,7 @@ fn lever_arm(s: &str, v: &str) -> Result<bool> {
 }
 
 /// The box (scaled with the mean diameter unless the particles are listed), wide enough
-/// for the largest particle, holding every listed centre, and not filled beyond what
-/// random placement reaches.
+/// for the largest particle, holding every listed centre.
 fn box_size(s: &str, c: &Config, z: &Particles) -> Result<Vec3> {
     let ref_d = positive(s, "box.reference_diameter", c.domain.reference_diameter)?;
     let mut box_size = Vec3::zeros();
@@ -456,15 +434,20 @@ fn box_size(s: &str, c: &Config, z: &Particles) -> Result<Vec3> {
             ));
         }
     }
+    Ok(box_size)
+}
+
+/// The box not filled beyond what random placement reaches. A bed from a file is placed
+/// already (a settled one is denser than random placement); a poured one is placed a few
+/// at a time into a region, never the whole box at once.
+fn fill_check(s: &str, z: &Particles, box_size: Vec3, poured: bool) -> Result<()> {
+    let from_file = matches!(z.distribution, Distribution::File(_));
     let solid = if z.explicit.is_empty() {
         z.count as f64 * z.mean_volume()
     } else {
         z.explicit.iter().map(|r| PI / 6.0 * r[0].powi(3)).sum()
     };
     let fraction = solid / (box_size.x * box_size.y * box_size.z);
-    // A bed from a file is placed already (a settled one is denser than random placement).
-    // A poured bed is placed a few at a time into a region, never the whole box at once.
-    let poured = c.insertion.mode == "rate";
     if fraction > MAX_PLACEMENT_FRACTION && !from_file && !poured {
         return Err(bad(
             s,
@@ -475,7 +458,7 @@ fn box_size(s: &str, c: &Config, z: &Particles) -> Result<Vec3> {
             ),
         ));
     }
-    Ok(box_size)
+    Ok(())
 }
 
 /// `[analysis]` and `run.checkpoint_keep`.

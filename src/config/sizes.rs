@@ -64,13 +64,7 @@ impl Particles {
         }
         let mean_d = positive(s, "particles.mean_diameter", p.mean_diameter)?;
         let density = positive(s, "particles.density", p.density)?;
-        let distribution = if p.distribution == "file" {
-            Distribution::File(std::sync::Arc::new(super::bed_file::bed_file(
-                s, p, box_size, bed,
-            )?))
-        } else {
-            distribution(s, p, mean_d)?
-        };
+        let distribution = distribution(s, p, mean_d, (box_size, bed))?;
         only_for_table(s, p, &distribution)?;
         only_for_file(s, p, &distribution)?;
         if distribution != Distribution::Explicit && !p.explicit.is_empty() {
@@ -241,8 +235,14 @@ pub(super) fn explicit_energies(s: &str, rows: &[[f64; 10]], material: &Material
     Ok(())
 }
 
-/// `particles.distribution` and the keys it uses.
-fn distribution(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distribution> {
+/// `particles.distribution` and the keys it uses; a bed file's box and, when a restart
+/// knows it, its summary.
+fn distribution(
+    s: &str,
+    p: &super::ParticlesCfg,
+    mean_d: f64,
+    bed: ([f64; 3], Option<Summary>),
+) -> Result<Distribution> {
     Ok(match p.distribution.as_str() {
         "monosized" => Distribution::Monosized,
         "uniform" => uniform(s, p, mean_d)?,
@@ -264,7 +264,9 @@ fn distribution(s: &str, p: &super::ParticlesCfg, mean_d: f64) -> Result<Distrib
         }
         "lognormal" => Distribution::Lognormal(lognormal(s, p)?),
         "table" => Distribution::Table(std::sync::Arc::new(table(s, p)?)),
-        "file" => unreachable!("a bed file is read by Particles::new"),
+        "file" => Distribution::File(std::sync::Arc::new(super::bed_file::bed_file(
+            s, p, bed.0, bed.1,
+        )?)),
         "explicit" => {
             if p.explicit.is_empty() {
                 return Err(bad(

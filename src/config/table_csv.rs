@@ -29,41 +29,43 @@ pub fn cumulative(source: &str, v: &str) -> Result<bool> {
 
 /// The rows of the table in `path`, in metres and fractions, checked.
 pub fn read(path: &Path, cumulative: bool) -> Result<Vec<[f64; 2]>> {
-    let text = crate::files::input::read_text(path, "size table", MAX_TABLE_BYTES)?;
+    crate::files::input::regular_file(path, "size table", Some(MAX_TABLE_BYTES))?;
     let shown = path.display();
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .map(|(k, l)| (k + 1, l.trim()))
-        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
-    let Some((header_line, header)) = lines.next() else {
+    let mut records = crate::files::csv::records(path, "size table")?;
+    let Some(first) = records.next() else {
         return Err(Error::input(format!(
             "{shown}: size table: no header and no rows (expected a header such as `diameter_um,percent`, then rows `d,fraction`)"
         )));
     };
-    let (d_unit, f_unit) = units(header).ok_or_else(|| {
+    let (header_line, header) = first?;
+    let (d_unit, f_unit) = units(&header).ok_or_else(|| {
         Error::input(format!(
-            "{shown}:{header_line}: size table header `{header}`: expected two columns, `diameter_m` or `diameter_um`, then `fraction` or `percent` (e.g. diameter_um,percent)"
+            "{shown}:{header_line}: size table header `{}`: expected two columns, `diameter_m` or `diameter_um`, then `fraction` or `percent` (e.g. diameter_um,percent)",
+            header.join(",")
         ))
     })?;
     let mut rows = Vec::new();
     let mut at = Vec::new();
-    for (line, l) in lines {
+    for record in records {
+        let (line, fields) = record?;
+        let bad = |what: String| Error::input(format!("{shown}:{line}: size table: {what}"));
         if rows.len() == MAX_ROWS {
-            return Err(Error::input(format!(
-                "{shown}:{line}: size table: more than {MAX_ROWS} rows"
-            )));
+            return Err(bad(format!("more than {MAX_ROWS} rows")));
         }
-        let fields: Vec<&str> = l.split(',').map(str::trim).collect();
-        let row = match fields.as_slice() {
-            [d, f] => [number(d, &shown, line)?, number(f, &shown, line)?],
-            _ => {
-                return Err(Error::input(format!(
-                    "{shown}:{line}: size table row `{l}`: expected two numbers separated by a comma (diameter, fraction), got {} fields",
-                    fields.len()
-                )))
-            }
+        let [d, f] = fields.as_slice() else {
+            return Err(bad(format!(
+                "row `{}`: expected two numbers separated by a comma (diameter, fraction), got {} fields",
+                fields.join(","),
+                fields.len()
+            )));
         };
+        let mut row = [0.0; 2];
+        for (x, field) in row.iter_mut().zip([d, f]) {
+            *x = crate::files::csv::number(field).map_err(bad)?;
+            if !x.is_finite() {
+                return Err(bad(format!("`{field}` is not a finite number")));
+            }
+        }
         rows.push([row[0] * d_unit, row[1] * f_unit]);
         at.push(line);
     }
@@ -75,32 +77,19 @@ pub fn read(path: &Path, cumulative: bool) -> Result<Vec<[f64; 2]>> {
 }
 
 /// The factors to metres and to fractions that a header names.
-fn units(header: &str) -> Option<(f64, f64)> {
-    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
-    let [d, f] = cols.as_slice() else {
+fn units(header: &[String]) -> Option<(f64, f64)> {
+    let [d, f] = header else {
         return None;
     };
-    let d = match *d {
+    let d = match d.as_str() {
         "diameter_m" => 1.0,
         "diameter_um" => 1e-6,
         _ => return None,
     };
-    let f = match *f {
+    let f = match f.as_str() {
         "fraction" => 1.0,
         "percent" => 1e-2,
         _ => return None,
     };
     Some((d, f))
-}
-
-fn number(field: &str, file: &std::path::Display, line: usize) -> Result<f64> {
-    match field.parse::<f64>() {
-        Ok(x) if x.is_finite() => Ok(x),
-        Ok(_) => Err(Error::input(format!(
-            "{file}:{line}: size table: `{field}` is not a finite number"
-        ))),
-        Err(_) => Err(Error::input(format!(
-            "{file}:{line}: size table: `{field}` is not a number"
-        ))),
-    }
 }

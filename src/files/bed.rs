@@ -420,7 +420,5 @@ pub(super) fn line_place(path: &Path, line: usize) -> Place<'_> {
 
 /// A field of a text row as a number.
 pub(super) fn number(field: &str, place: &Place) -> Result<f64> {
-    field
-        .parse::<f64>()
-        .map_err(|_| at(place, format!("`{field}` is not a number")))
+    super::csv::number(field).map_err(|m| at(place, m))
 }

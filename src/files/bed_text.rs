@@ -17,14 +17,9 @@ const CSV_HEADERS: [&str; 3] = ["d,x,y,z", "d,x,y,z,vx,vy,vz", "d,x,y,z,vx,vy,vz
 pub fn csv(path: &Path, f: &mut dyn FnMut(&Item, &Place) -> Result<()>) -> Result<()> {
     let mut columns = None;
     let mut id = 0u64;
-    for line in lines(path)? {
-        let (no, text) = line?;
-        let t = text.trim();
-        if t.is_empty() || t.starts_with('#') {
-            continue;
-        }
+    for record in super::csv::records(path, "bed file")? {
+        let (no, fields) = record?;
         let place = line_place(path, no);
-        let fields: Vec<&str> = t.split(',').map(str::trim).collect();
         let Some(n) = columns else {
             let header = fields.join(",");
             columns = Some(
@@ -36,7 +31,7 @@ pub fn csv(path: &Path, f: &mut dyn FnMut(&Item, &Place) -> Result<()>) -> Resul
                         at(
                             &place,
                             format!(
-                                "header `{t}`: expected {} (SI units: m, m/s, rad/s)",
+                                "header `{header}`: expected {} (SI units: m, m/s, rad/s)",
                                 CSV_HEADERS.join(" or ")
                             ),
                         )

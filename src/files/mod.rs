@@ -1,10 +1,11 @@
 //! Files as the operating system gives them, below every layer that reads or writes
 //! one: input files as untrusted (`input`: regular files of bounded size, read before they
 //! are trusted), a bed to start from streamed row by row (`bed`, its text forms in
-//! `bed_text`), room on disk and file identities (`space`).
+//! `bed_text`), comma-separated records (`csv`), room on disk and file identities (`space`).
 
 pub mod bed;
 mod bed_text;
+pub mod csv;
 pub mod input;
 pub mod space;
 

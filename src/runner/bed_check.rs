@@ -12,39 +12,39 @@ use crate::error::{Error, Result};
 use crate::parallel::Comm;
 use crate::physics::Vec3;
 
-/// The overlaps of a bed from a file (collective), None for other scenes.
-pub(super) fn overlaps(comm: &Comm, sim: &Simulation) -> Option<Overlaps> {
-    let Distribution::File(bed) = &sim.scene.particles.distribution else {
-        return None;
-    };
+/// The owned spheres followed by the other ranks' within a largest diameter of them
+/// (collective): centres, radii, and how many are owned.
+fn with_ghosts(comm: &Comm, sim: &Simulation) -> (Vec<Vec3>, Vec<f64>, usize) {
     let st = &sim.store;
     let n = st.n_owned;
     let (x, r) = (&st.x[..n], &st.radius[..n]);
-    let reach = 1.01 * 2.0 * sim.scene.particles.max_diameter / 2.0;
+    let reach = 1.01 * sim.scene.particles.max_diameter;
     let (gx, gr) =
         crate::parallel::bed::analysis_ghosts(comm, sim.scene.parallel.axis, x, r, reach);
-    let pos: Vec<_> = x.iter().chain(&gx).copied().collect();
-    let radius: Vec<f64> = r.iter().chain(&gr).copied().collect();
-    Some(overlaps_among(
-        &Points::with_ghosts(&pos, &radius, n),
-        &st.id[..n],
-        sim.scene.box_size,
-        bed.max_overlap,
-        comm,
-    ))
+    let pos = x.iter().chain(&gx).copied().collect();
+    let radius = r.iter().chain(&gr).copied().collect();
+    (pos, radius, n)
 }
 
-/// Refuse, warn of or relax a bed file whose overlaps are deeper than the scene allows.
-pub(super) fn admit(comm: &Comm, sim: &mut Simulation) -> Result<()> {
-    let (Some(o), Distribution::File(bed)) =
-        (overlaps(comm, sim), &sim.scene.particles.distribution)
-    else {
-        return Ok(());
+/// The overlaps of the bed as it is, `limit` of the smaller radius counting as too deep
+/// (collective).
+fn overlaps(comm: &Comm, sim: &Simulation, limit: f64) -> Overlaps {
+    let (pos, radius, n) = with_ghosts(comm, sim);
+    let pts = Points::with_ghosts(&pos, &radius, n);
+    overlaps_among(&pts, &sim.store.id[..n], sim.scene.box_size, limit, comm)
+}
+
+/// Refuse, warn of or relax a bed file whose overlaps are deeper than the scene allows;
+/// the overlaps it then starts with (None: not a bed from a file).
+pub(super) fn admit(comm: &Comm, sim: &mut Simulation) -> Result<Option<Overlaps>> {
+    let Distribution::File(bed) = &sim.scene.particles.distribution else {
+        return Ok(None);
     };
-    if o.pairs_over + o.walls_over == 0 {
-        return Ok(());
-    }
     let bed = bed.clone();
+    let o = overlaps(comm, sim, bed.max_overlap);
+    if o.pairs_over + o.walls_over == 0 {
+        return Ok(Some(o));
+    }
     let what = format!(
         "{}: {} sphere pairs and {} wall contacts overlap by more than particles.max_overlap = {} of the smaller radius; the deepest, {:.3} of it, at particle {}",
         bed.path.display(),
@@ -62,15 +62,15 @@ pub(super) fn admit(comm: &Comm, sim: &mut Simulation) -> Result<()> {
             if comm.is_root() {
                 log::warn!("{what}: started as it is (particles.overlaps = \"allow\")");
             }
-            Ok(())
+            Ok(Some(o))
         }
         Overlapping::Relax => {
-            let sweeps = relax(comm, sim, bed.max_overlap)
+            let (sweeps, relaxed) = relax(comm, sim, bed.max_overlap)
                 .map_err(|left| Error::input(format!("{what}: not relaxed within {MAX_SWEEPS} sweeps (the deepest left {left:.3}): the bed is too dense for its sizes")))?;
             if comm.is_root() {
                 log::info!("{what}: relaxed in {sweeps} sweeps (particles.overlaps = \"relax\")");
             }
-            Ok(())
+            Ok(Some(relaxed))
         }
     }
 }
@@ -80,20 +80,27 @@ pub const MAX_SWEEPS: usize = 1000;
 
 /// Push the spheres apart, sweep by sweep, until no overlap is deeper than `limit` of the
 /// smaller radius: each sweep takes every overlap deeper than half the limit back to half
-/// of it (`analysis::separations`) and puts every sphere inside the walls. Geometry only:
-/// velocities stay the file's. Returns the sweeps taken, or the deepest overlap left.
-fn relax(comm: &Comm, sim: &mut Simulation, limit: f64) -> std::result::Result<usize, f64> {
+/// of it (`analysis::separations`) and puts every sphere inside the walls; the overlaps
+/// are measured on the ghosts each sweep gathers. Geometry only: velocities stay the
+/// file's. Returns the sweeps taken and the overlaps left, or the deepest one left.
+fn relax(
+    comm: &Comm,
+    sim: &mut Simulation,
+    limit: f64,
+) -> std::result::Result<(usize, Overlaps), f64> {
     let b = sim.scene.box_size;
-    let axis = sim.scene.parallel.axis;
-    let reach = 1.01 * sim.scene.particles.max_diameter;
-    for sweep in 1..=MAX_SWEEPS {
+    for sweep in 0..=MAX_SWEEPS {
+        let (pos, radius, n) = with_ghosts(comm, sim);
+        let pts = Points::with_ghosts(&pos, &radius, n);
         let st = &mut sim.store;
-        let n = st.n_owned;
-        let (gx, gr) =
-            crate::parallel::bed::analysis_ghosts(comm, axis, &st.x[..n], &st.radius[..n], reach);
-        let pos: Vec<_> = st.x[..n].iter().chain(&gx).copied().collect();
-        let radius: Vec<f64> = st.radius[..n].iter().chain(&gr).copied().collect();
-        let push = separations(&Points::with_ghosts(&pos, &radius, n), 0.5 * limit);
+        let o = overlaps_among(&pts, &st.id[..n], b, limit, comm);
+        if o.pairs_over + o.walls_over == 0 {
+            return Ok((sweep, o));
+        }
+        if sweep == MAX_SWEEPS {
+            return Err(o.deepest);
+        }
+        let push = separations(&pts, 0.5 * limit);
         for ((x, &r), p) in st.x[..n].iter_mut().zip(&st.radius[..n]).zip(&push) {
             let x_new = *x + p;
             *x = Vec3::new(
@@ -102,20 +109,13 @@ fn relax(comm: &Comm, sim: &mut Simulation, limit: f64) -> std::result::Result<u
                 x_new.z.clamp(r, b.z - r),
             );
         }
-        let o = overlaps(comm, sim).expect("a bed file");
-        if o.pairs_over + o.walls_over == 0 {
-            return Ok(sweep);
-        }
-        if sweep == MAX_SWEEPS {
-            return Err(o.deepest);
-        }
     }
-    unreachable!()
+    unreachable!("the last sweep returns")
 }
 
 /// `granpack check`'s row of a bed file's overlaps.
-pub(super) fn rows(comm: &Comm, sim: &Simulation) -> Vec<(String, String)> {
-    match overlaps(comm, sim) {
+pub(super) fn rows(o: Option<&Overlaps>) -> Vec<(String, String)> {
+    match o {
         Some(o) => vec![(
             "deepest overlap in the bed file".into(),
             format!(

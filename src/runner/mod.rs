@@ -39,8 +39,7 @@ pub fn check(comm: &Comm, path: &str, sets: &[String]) -> Result<()> {
     let scene = agreed_scene(comm, path, sets)?;
     let bed_rows = if matches!(scene.particles.distribution, Distribution::File(_)) {
         let mut sim = Simulation::new(scene.clone(), comm)?;
-        bed_check::admit(comm, &mut sim)?;
-        bed_check::rows(comm, &sim)
+        bed_check::rows(bed_check::admit(comm, &mut sim)?.as_ref())
     } else {
         Vec::new()
     };

@@ -381,6 +381,29 @@ pub fn stats(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("stats.json")).unwrap()).unwrap()
 }
 
+/// The spheres of a final.h5: id, diameter, x, v, ω per row, in the file's order.
+pub fn spheres(final_h5: &Path) -> Vec<(u64, f64, [f64; 9])> {
+    let f = hdf5::File::open(final_h5).unwrap();
+    let ids: Vec<u64> = f.dataset("particles/id").unwrap().read_raw().unwrap();
+    let radius: Vec<f64> = f.dataset("particles/radius").unwrap().read_raw().unwrap();
+    let v3 = |name: &str| -> Vec<f64> {
+        f.dataset(&format!("particles/{name}"))
+            .unwrap()
+            .read_raw()
+            .unwrap()
+    };
+    let (x, v, w) = (v3("position"), v3("velocity"), v3("angular_velocity"));
+    (0..ids.len())
+        .map(|k| {
+            let mut row = [0.0; 9];
+            for a in 0..3 {
+                (row[a], row[3 + a], row[6 + a]) = (x[3 * k + a], v[3 * k + a], w[3 * k + a]);
+            }
+            (ids[k], 2.0 * radius[k], row)
+        })
+        .collect()
+}
+
 /// Every dataset of final.h5, as raw bits.
 pub fn state_bits(dir: &Path) -> Vec<(String, Vec<u64>)> {
     let f = hdf5::File::open(dir.join("final.h5")).unwrap();
