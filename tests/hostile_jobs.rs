@@ -120,6 +120,20 @@ fn a_second_job_is_refused_while_a_folder_is_in_use_and_a_killed_one_leaves_no_s
     assert_eq!(restart.status.code(), Some(2), "{}", stderr(&restart));
     assert!(stderr(&restart).contains(&holder), "{}", stderr(&restart));
     assert_eq!(stderr(&restart).lines().count(), 1, "{}", stderr(&restart));
+    // A checkpoint that cannot be read while the folder's job runs (as latest.h5 caught
+    // while that job renames a new one over it): the message names the job.
+    let torn = dir.join("torn.h5");
+    std::fs::write(&torn, b"not yet an HDF5 file").unwrap();
+    let t = torn.to_string_lossy().to_string();
+    let reread = output_within(command(&["restart", &t], &[], &[]), 120, "torn restart");
+    assert_eq!(reread.status.code(), Some(2), "{}", stderr(&reread));
+    let said = stderr(&reread);
+    assert!(
+        said.contains("cannot be read: the folder is in use by granpack run (pid ")
+            && said.lines().count() == 1,
+        "{said}"
+    );
+    std::fs::remove_file(&torn).unwrap();
     // Killed (as by the out-of-memory killer): the kernel drops its lock, and the next
     // job takes the folder, saying what it found.
     first.0.kill().unwrap();

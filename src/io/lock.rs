@@ -256,6 +256,22 @@ impl FolderLock {
         }
     }
 
+    /// Who holds `dir`'s lock now ("granpack run (pid ...)"), without taking it or
+    /// touching its file; None if nobody does or it cannot be told. For a message only:
+    /// a job that cannot read its input may be racing the job that writes it.
+    pub fn holder_now(dir: &Path) -> Option<String> {
+        let path = dir.join(LOCK_FILE);
+        let mut file = open_lock(&path, false).ok()?;
+        // SAFETY: a valid open descriptor. A shared lock conflicts with the holder's
+        // exclusive one and with nothing else; it is released when `file` closes.
+        let free = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_SH | libc::LOCK_NB) } == 0;
+        if free || std::io::Error::last_os_error().raw_os_error() != Some(libc::EWOULDBLOCK) {
+            return None;
+        }
+        let line = read_line(&mut file);
+        Some(Holder::parse(&line).map_or_else(|| "another job".to_string(), |h| h.describe()))
+    }
+
     /// What the folder's dead holder was, for a log line ("granpack run (pid ...)").
     pub fn describe_dead(&self) -> Option<String> {
         self.dead_holder.as_deref().map(|l| {
@@ -293,7 +309,10 @@ mod tests {
                 && e.contains(&format!("on host {}", hostname())),
             "{e}"
         );
+        let now = FolderLock::holder_now(&dir).expect("held");
+        assert!(now.starts_with("granpack run (pid "), "{now}");
         drop(first);
+        assert_eq!(FolderLock::holder_now(&dir), None);
         assert!(
             !dir.join(LOCK_FILE).exists(),
             "an ended job removes its lock"

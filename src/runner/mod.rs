@@ -158,7 +158,7 @@ pub fn restart(
     let path = Path::new(checkpoint);
     // Every rank reads the file itself: one verdict, so that a rank that could not read
     // it (out of memory, a stale network mount) cannot leave the others waiting.
-    let ck = checkpoint::read(path);
+    let ck = checkpoint::read(path).map_err(|e| read_while_written(path, e));
     comm.agree_on(&ck)?;
     let ck = ck?;
     let read_time = t0.elapsed().as_secs_f64();
@@ -209,6 +209,23 @@ pub fn restart(
         input: crate::files::space::file_id(path),
     };
     settle(comm, sim, job, folder, t0)
+}
+
+/// A checkpoint that cannot be read while a job holds its folder is most likely being
+/// replaced by that job (latest.h5 is renamed over at each checkpoint): say so, rather
+/// than give the HDF5 library's words alone.
+fn read_while_written(path: &Path, e: Error) -> Error {
+    let own_dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    match crate::io::lock::FolderLock::holder_now(own_dir) {
+        Some(who) => Error::input(format!(
+            "{}: cannot be read: the folder is in use by {who}, which may be replacing the file; wait for that job to end or restart from a copy ({e})",
+            path.display()
+        )),
+        None => e,
+    }
 }
 
 /// What a settling job is: its input (a config or a checkpoint) and its folder.
