@@ -88,6 +88,9 @@ impl Scene {
         ] {
             out += &format!("{name} = {v}\n");
         }
+        if let Some(set) = &self.species {
+            out += &set.figures();
+        }
         out
     }
 

@@ -323,6 +323,11 @@ fn check_type(v: &mut Value, schema: &Value, path: &str, source: &str) -> Result
     }
     if let (Value::Array(items), Value::Array(proto)) = (&mut *v, schema) {
         if proto.is_empty() {
+            if path == "species" || path == "pairs" {
+                let tree = self::schema();
+                let check = |v: &mut Value, p: &Value, at: &str| check_type(v, p, at, source);
+                return super::species_keys::check_items(items, path, &tree, source, &check);
+            }
             return check_list(items, path, source);
         }
         if items.len() != proto.len() {

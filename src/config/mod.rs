@@ -17,6 +17,9 @@ mod schema;
 pub mod size_law;
 pub mod size_table;
 mod sizes;
+pub mod species;
+mod species_keys;
+mod species_scene;
 mod table_csv;
 
 pub use limits::checkpoint_bytes;

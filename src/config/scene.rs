@@ -94,6 +94,8 @@ pub struct Scene {
     pub parallel: Slabs,
     /// Pouring: the spheres come in over time (None: all placed at the start).
     pub insertion: Option<super::insertion::Insertion>,
+    /// The species and their pairs' materials (None: one species, [material]).
+    pub species: Option<std::sync::Arc<super::species::SpeciesSet>>,
 }
 
 /// Largest volume fraction random sequential placement is asked to reach.
@@ -130,18 +132,30 @@ impl Scene {
     pub fn new_with_bed(loaded: &Loaded, bed: Option<Summary>) -> Result<Scene> {
         let c = &loaded.config;
         let s = loaded.source.as_str();
-        let (particles, density) = Particles::new(s, &c.particles, c.domain.size, bed)?;
-        let material = material(s, &c.material, density)?;
+        let (mut particles, density) = Particles::new(s, &c.particles, c.domain.size, bed)?;
+        let species = super::species::of_config(s, c, c.domain.size)?;
+        let material = match &species {
+            Some(set) => {
+                super::species_scene::scene_particles(s, c, &mut particles, set)?;
+                set.species[0].material
+            }
+            None => material(s, &c.material, density)?,
+        };
         explicit_energies(s, &particles.explicit, &material)?;
         file_energy(s, &particles, &material)?;
         let run = Run::new(s, c)?;
-        let law = Law::new(s, c, material)?;
-        let r_min = particles.min_diameter / 2.0;
-        if let Some(why) =
-            law.normal_info()
-                .time_step_error(law.parts.dt, r_min, material.mass(r_min))
-        {
-            return Err(bad(s, "run.dt", why));
+        let law = Law::new(s, c, material, species.as_ref())?;
+        match &species {
+            Some(set) => super::species_scene::time_steps(s, &law, set)?,
+            None => {
+                let r_min = particles.min_diameter / 2.0;
+                if let Some(why) =
+                    law.normal_info()
+                        .time_step_error(law.parts.dt, r_min, material.mass(r_min))
+                {
+                    return Err(bad(s, "run.dt", why));
+                }
+            }
         }
         let box_size = box_size(s, c, &particles)?;
         let insertion =
@@ -159,6 +173,7 @@ impl Scene {
             )?,
         };
         let scene = Scene {
+            species: species.map(std::sync::Arc::new),
             insertion,
             config: c.clone(),
             config_text: loaded.text.clone(),
@@ -180,9 +195,32 @@ impl Scene {
         self.law.parts.dt
     }
 
-    /// The particles' material.
+    /// The particles' material (with species: the first species').
     pub fn material(&self) -> &Material {
         &self.law.parts.material
+    }
+
+    /// The mass of a sphere of `radius` of `species` (0 in a scene without species).
+    pub fn mass_of(&self, species: usize, radius: f64) -> f64 {
+        match &self.species {
+            Some(set) => set.species[species].material.mass(radius),
+            None => self.material().mass(radius),
+        }
+    }
+
+    /// With species: the part contexts of each pair of species and of each species with
+    /// the walls, for the force loop.
+    pub fn species_contexts(&self) -> Option<crate::physics::part::SpeciesContexts> {
+        let set = self.species.as_ref()?;
+        let with = |m: &Material| PartContext {
+            material: *m,
+            ..self.law.parts.clone()
+        };
+        Some(crate::physics::part::SpeciesContexts {
+            species: set.len(),
+            pairs: set.pairs.iter().map(with).collect(),
+            walls: set.walls.iter().map(with).collect(),
+        })
     }
 
     /// History values per contact of the scene's law.
@@ -242,7 +280,12 @@ impl Run {
 
 impl Law {
     /// `[contact]` with the material and `run.dt`.
-    fn new(s: &str, c: &Config, material: Material) -> Result<Law> {
+    fn new(
+        s: &str,
+        c: &Config,
+        material: Material,
+        species: Option<&super::species::SpeciesSet>,
+    ) -> Result<Law> {
         let parts = PartContext {
             material,
             dt: positive(s, "run.dt", c.run.dt)?,
@@ -250,7 +293,15 @@ impl Law {
             clip: c.contact.clip_normal_force,
             settings: super::contact::settings(&c.contact),
         };
-        let (spec, model_name) = super::contact::law(s, &c.contact, &parts)?;
+        // With species a part is idle only if it is in every pair's material.
+        let chosen_with = match species {
+            Some(set) => super::species_scene::widest_context(&parts, set),
+            None => parts.clone(),
+        };
+        let (spec, model_name) = super::contact::law(s, &c.contact, &chosen_with)?;
+        if let Some(set) = species {
+            super::species_scene::check_pairs(s, &spec, &parts, set)?;
+        }
         Ok(Law {
             spec,
             model_name,
@@ -319,7 +370,7 @@ impl Settling {
 }
 
 /// `[material]` and the quantities derived from it.
-fn material(s: &str, m: &super::MaterialCfg, density: f64) -> Result<Material> {
+pub(super) fn material(s: &str, m: &super::MaterialCfg, density: f64) -> Result<Material> {
     let y = positive(s, "material.youngs_modulus", m.youngs_modulus)?;
     let nu = m.poisson_ratio;
     if !(0.0..0.5).contains(&nu) {

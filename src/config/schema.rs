@@ -7,6 +7,13 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct Config {
+    /// Particle species (`[[species]]`), each a share of particles.count with its own
+    /// sizes and material; one named "wall" is the walls' material. Empty: one species,
+    /// [particles] and [material].
+    pub species: Vec<SpeciesCfg>,
+    /// Coefficients of a pair of species (or of a species and "wall") that replace the
+    /// mixing rule (`[[pairs]]`).
+    pub pairs: Vec<PairCfg>,
     pub run: RunCfg,
     pub particles: ParticlesCfg,
     pub material: MaterialCfg,
@@ -18,6 +25,32 @@ pub struct Config {
     pub analysis: AnalysisCfg,
     pub parallel: ParallelCfg,
     pub insertion: InsertionCfg,
+}
+
+/// One `[[species]]`: a name, its share of `particles.count` (by number, or by mass:
+/// one of the two, 0 = not given), and the `[particles]` size keys and `[material]` keys
+/// in which it differs from those tables.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SpeciesCfg {
+    pub name: String,
+    pub fraction: f64,
+    pub mass_fraction: f64,
+    pub particles: toml::Table,
+    pub material: toml::Table,
+}
+
+/// One `[[pairs]]`: two species names (or a species and "wall") and the pair's
+/// coefficients; a coefficient not given follows the mixing rule.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PairCfg {
+    pub species: Vec<String>,
+    pub restitution: Option<f64>,
+    pub sliding_friction: Option<f64>,
+    pub rolling_friction: Option<f64>,
+    pub damping_time: Option<f64>,
+    pub hamaker: Option<f64>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

@@ -46,6 +46,18 @@ pub struct Particles {
     /// `particles.numbering = "spatial"`: placed spheres are numbered along a Z-order
     /// curve through the box (see `engine::init::number_spatially`).
     pub spatial_ids: bool,
+    /// With species: their sizes together (the distribution above is [particles]',
+    /// which the species inherit from).
+    pub mixture: Option<Mixture>,
+}
+
+/// The sizes of several species together.
+#[derive(Debug, Clone)]
+pub struct Mixture {
+    /// Expected volume of one particle, over the species by number.
+    pub mean_volume: f64,
+    /// "2 species: coarse 900 (Monosized), fine 3600 (Monosized)".
+    pub describe: String,
 }
 
 impl Particles {
@@ -124,12 +136,16 @@ impl Particles {
             max_diameter: max_d,
             explicit,
             spatial_ids,
+            mixture: None,
         };
         Ok((particles, density))
     }
 
     /// The distribution as `granpack check` names it.
     pub fn describe(&self) -> String {
+        if let Some(m) = &self.mixture {
+            return m.describe.clone();
+        }
         match &self.distribution {
             Distribution::Lognormal(ln) => format!(
                 "lognormal: by number median {:.4e} m, by volume median {:.4e} m, σ_g {:.4}, truncated to {:.4e} .. {:.4e} m",
@@ -174,6 +190,9 @@ impl Particles {
 
     /// Expected volume of one particle (see [`mean_particle_volume`]).
     pub fn mean_volume(&self) -> f64 {
+        if let Some(m) = &self.mixture {
+            return m.mean_volume;
+        }
         mean_particle_volume(&self.distribution, self.mean_diameter)
     }
 }

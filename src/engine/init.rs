@@ -68,6 +68,54 @@ pub fn diameters(dist: &Distribution, mean: f64, n: usize, seed: u64) -> Vec<f64
     }
 }
 
+/// The species of each particle id 0..count: each species' count of labels, spread over
+/// the ids by a Fisher–Yates shuffle of one stream keyed by the seed (so that no species
+/// is placed before another, and every rank draws the same).
+pub fn species_of_ids(set: &crate::config::species::SpeciesSet, seed: u64) -> Vec<u8> {
+    let mut labels: Vec<u8> = Vec::new();
+    for (k, s) in set.species.iter().enumerate() {
+        labels.extend(std::iter::repeat_n(k as u8, s.count as usize));
+    }
+    let mut rng = KeyedRng::new(seed, Purpose::Species, 0);
+    for i in (1..labels.len()).rev() {
+        let j = rng.gen_range(0..=i);
+        labels.swap(i, j);
+    }
+    labels
+}
+
+/// The diameter of each id from its species' distribution: species k's draws are
+/// [`diameters`] of its count from its own seed stream, handed out in id order.
+pub fn species_diameters(
+    set: &crate::config::species::SpeciesSet,
+    kinds: &[u8],
+    seed: u64,
+) -> Vec<f64> {
+    let drawn: Vec<Vec<f64>> = set
+        .species
+        .iter()
+        .enumerate()
+        .map(|(k, sp)| {
+            let stream = seed.wrapping_add((k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            diameters(
+                &sp.sizes.distribution,
+                sp.sizes.mean_diameter,
+                sp.count as usize,
+                stream,
+            )
+        })
+        .collect();
+    let mut next = vec![0usize; drawn.len()];
+    kinds
+        .iter()
+        .map(|&k| {
+            let k = k as usize;
+            next[k] += 1;
+            drawn[k][next[k] - 1]
+        })
+        .collect()
+}
+
 /// One sphere of a bed file as this rank keeps it.
 pub struct Listed {
     pub id: u64,

@@ -113,18 +113,29 @@ impl Simulation {
         if let Some(insertion) = scene.insertion.clone() {
             return Simulation::poured(scene, insertion, comm);
         }
+        // The species of each id (empty without species).
+        let mut kinds: Vec<u8> = Vec::new();
         let (radii, pos): (Vec<f64>, Vec<Vec3>) = if scene.particles.explicit.is_empty() {
-            let d = init::diameters(
-                &scene.particles.distribution,
-                scene.particles.mean_diameter,
-                scene.particles.count,
-                scene.run.seed,
-            );
+            let d = match &scene.species {
+                Some(set) => {
+                    kinds = init::species_of_ids(set, scene.run.seed);
+                    init::species_diameters(set, &kinds, scene.run.seed)
+                }
+                None => init::diameters(
+                    &scene.particles.distribution,
+                    scene.particles.mean_diameter,
+                    scene.particles.count,
+                    scene.run.seed,
+                ),
+            };
             let radii: Vec<f64> = d.iter().map(|x| 0.5 * x).collect();
             let pos = init::place(&radii, scene.box_size, scene.run.seed)?;
             if scene.particles.spatial_ids {
                 let cell = scene.particles.max_diameter + scene.gap_cutoff() + scene.neighbor.skin;
                 let order = init::number_spatially(&pos, cell);
+                if !kinds.is_empty() {
+                    kinds = order.iter().map(|&i| kinds[i]).collect();
+                }
                 (
                     order.iter().map(|&i| radii[i]).collect(),
                     order.iter().map(|&i| pos[i]).collect(),
@@ -140,9 +151,17 @@ impl Simulation {
         let axis = scene.parallel.axis;
         let slabs = Slabs::uniform(axis, scene.box_size[axis], comm.size as usize);
         let mut store = Store::new(scene.history_width());
+        if !kinds.is_empty() {
+            store = store.with_species();
+        }
         for (i, (r, x)) in radii.iter().zip(&pos).enumerate() {
             if slabs.owner(x[axis]) == comm.rank as usize {
-                store.push_owned(i as u64, *r, scene.material().mass(*r), *x);
+                let kind = kinds.get(i).map_or(0, |&k| k as usize);
+                store.push_owned(i as u64, *r, scene.mass_of(kind, *r), *x);
+                if !kinds.is_empty() {
+                    let k = store.n_owned - 1;
+                    store.species.data[k] = kind as f64;
+                }
                 if let Some(row) = scene.particles.explicit.get(i) {
                     let k = store.n_owned - 1;
                     store.v[k] = Vec3::new(row[4], row[5], row[6]);
@@ -294,8 +313,15 @@ impl Simulation {
         if store.wall_history_width() != width {
             store.reset_wall_history(width);
         }
+        let kernel = match scene.species_contexts() {
+            Some(contexts) => forces::species_kernel(&scene.law.spec, &contexts),
+            None => forces::kernel(&scene.law.spec, &scene.law.parts),
+        };
+        if scene.species.is_some() && !store.has_species() {
+            store = store.with_species();
+        }
         Simulation {
-            kernel: forces::kernel(&scene.law.spec, &scene.law.parts),
+            kernel,
             nlist: NeighborList::new(width),
             slabs,
             balance: Balance::default(),

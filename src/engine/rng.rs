@@ -15,6 +15,8 @@ pub enum Purpose {
     Size = 1,
     Placement = 2,
     Insertion = 3,
+    /// Which particle is of which species (one stream for the whole shuffle).
+    Species = 4,
     Test = 99,
 }
 

@@ -107,6 +107,10 @@ impl<N: NormalPart, T: TangentialPart, C: CohesionPart, R: RollingPart> ContactL
         self.normal.reach().max(self.cohesion.cutoff())
     }
 
+    fn rebuilt(&self, c: &PartContext) -> Self {
+        Law::new(c)
+    }
+
     // pair_lanes and wall_lanes differ only in the cohesion call; written once through a
     // closure, the Hertz-history pair loop ran 11% more instructions (callgrind), so they
     // stay apart.

@@ -200,6 +200,11 @@ pub trait ContactLaw: Send + Sync + 'static {
     /// Surface gap beyond which the law gives zero force: the largest reach of its parts
     /// (0 = contact only).
     fn gap_cutoff(&self) -> f64;
+    /// The law of the same parts built from another context (another material: a pair
+    /// of species).
+    fn rebuilt(&self, c: &PartContext) -> Self
+    where
+        Self: Sized;
     /// Particle–particle contacts, one per lane, with their histories `h`.
     fn pair_lanes<F: Real>(
         &self,

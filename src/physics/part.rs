@@ -235,6 +235,15 @@ pub struct PartContext {
     pub settings: Settings,
 }
 
+/// The contexts of a scene with species: one per pair of species (numbered as
+/// `config::species::pair_index`) and one per species with the walls.
+#[derive(Debug, Clone)]
+pub struct SpeciesContexts {
+    pub species: usize,
+    pub pairs: Vec<PartContext>,
+    pub walls: Vec<PartContext>,
+}
+
 /// A coefficient out of range: its `[contact]` key and what is wrong and allowed.
 pub type BadCoefficient = (String, String);
 

@@ -13,7 +13,7 @@ mod restart_input;
 mod results;
 mod tools;
 
-use restart_input::{restart_folder, restart_scene};
+use restart_input::{read_while_written, restart_folder, restart_scene};
 use results::{Checkpoints, Folder, SideStart};
 pub use tools::{analyse, collide};
 
@@ -46,6 +46,9 @@ pub fn check(comm: &Comm, path: &str, sets: &[String]) -> Result<()> {
     comm.agree(if comm.is_root() {
         let mut text = format!("{path}: valid scene\n");
         let mut rows = scene.derived_report();
+        if let Some(set) = &scene.species {
+            rows.extend(set.rows());
+        }
         rows.extend(report::size_rows(&scene));
         rows.extend(bed_rows);
         rows.extend(scene.insertion_rows());
@@ -209,23 +212,6 @@ pub fn restart(
         input: crate::files::space::file_id(path),
     };
     settle(comm, sim, job, folder, t0)
-}
-
-/// A checkpoint that cannot be read while a job holds its folder is most likely being
-/// replaced by that job (latest.h5 is renamed over at each checkpoint): say so, rather
-/// than give the HDF5 library's words alone.
-fn read_while_written(path: &Path, e: Error) -> Error {
-    let own_dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    match crate::io::lock::FolderLock::holder_now(own_dir) {
-        Some(who) => Error::input(format!(
-            "{}: cannot be read: the folder is in use by {who}, which may be replacing the file; wait for that job to end or restart from a copy ({e})",
-            path.display()
-        )),
-        None => e,
-    }
 }
 
 /// What a settling job is: its input (a config or a checkpoint) and its folder.

@@ -79,6 +79,7 @@ fn owned_bed<'a>(sim: &'a Simulation, breakdown: &'a Breakdown) -> results::Owne
     results::OwnedBed {
         id: &st.id[..n],
         radius: &st.radius[..n],
+        mass: &st.mass[..n],
         x: &st.x[..n],
         v: &st.v[..n],
         omega: &st.omega[..n],
@@ -106,12 +107,14 @@ fn measure(
     comm.agree(results::check_finite(&bed, sim.step))?;
     let t_analysis = Instant::now();
     let (bed_stats, normal_per_contact) = analyse_bed(comm, scene, &bed, breakdown);
-    let ke = kinetic_energy(comm, scene, &bed);
+    let ke = kinetic_energy(comm, &bed);
     let mut diameters = size_report(comm, &scene.config.particles.distribution, bed.radius);
+    // With species the scene's sizes are theirs, not [particles]' law.
     diameters.target = scene
         .particles
         .distribution
         .law()
+        .filter(|_| scene.species.is_none())
         .map(analysis::psd::Realised::of_law);
     let stage_times_s = stats::StageTimes {
         setup: comm.max(info.setup),
@@ -191,10 +194,11 @@ fn analyse_bed(
 }
 
 /// The kinetic energy of the bed, summed exactly over ranks.
-fn kinetic_energy(comm: &Comm, scene: &Scene, bed: &results::OwnedBed) -> f64 {
+fn kinetic_energy(comm: &Comm, bed: &results::OwnedBed) -> f64 {
     let mut ke = ExactSum::new();
     for k in 0..bed.id.len() {
-        let (r, m) = (bed.radius[k], scene.material().mass(bed.radius[k]));
+        // The store's mass: the material's mass of the radius (of its species).
+        let (r, m) = (bed.radius[k], bed.mass[k]);
         ke.add(sphere_kinetic_energy(
             m,
             r,
@@ -378,7 +382,7 @@ pub(super) fn size_rows(scene: &Scene) -> Vec<(String, String)> {
     use crate::config::scene::Distribution;
     let p = &scene.particles;
     let mut rows = Vec::new();
-    if let Some(law) = p.distribution.law() {
+    if let Some(law) = p.distribution.law().filter(|_| scene.species.is_none()) {
         let target = Realised::of_law(law);
         rows.push((
             "target sizes, by number".into(),
@@ -406,6 +410,11 @@ pub(super) fn size_rows(scene: &Scene) -> Vec<(String, String)> {
                 d.clear();
             }
             d
+        }
+        _ if scene.species.is_some() => {
+            let set = scene.species.as_ref().expect("species");
+            let kinds = crate::engine::init::species_of_ids(set, scene.run.seed);
+            crate::engine::init::species_diameters(set, &kinds, scene.run.seed)
         }
         dist => crate::engine::init::diameters(dist, p.mean_diameter, p.count, scene.run.seed),
     };

@@ -63,3 +63,20 @@ pub(super) fn restart_folder(path: &Path, out: Option<&str>) -> (PathBuf, Folder
     };
     (out_dir, usage)
 }
+
+/// A checkpoint that cannot be read while a job holds its folder is most likely being
+/// replaced by that job (latest.h5 is renamed over at each checkpoint): say so, rather
+/// than give the HDF5 library's words alone.
+pub(super) fn read_while_written(path: &Path, e: Error) -> Error {
+    let own_dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    match crate::io::lock::FolderLock::holder_now(own_dir) {
+        Some(who) => Error::input(format!(
+            "{}: cannot be read: the folder is in use by {who}, which may be replacing the file; wait for that job to end or restart from a copy ({e})",
+            path.display()
+        )),
+        None => e,
+    }
+}

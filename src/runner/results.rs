@@ -270,6 +270,7 @@ pub(super) fn write_results(
 pub(super) struct OwnedBed<'a> {
     pub id: &'a [u64],
     pub radius: &'a [f64],
+    pub mass: &'a [f64],
     pub x: &'a [Vec3],
     pub v: &'a [Vec3],
     pub omega: &'a [Vec3],
@@ -324,6 +325,7 @@ mod tests {
             OwnedBed {
                 id: &self.id,
                 radius: &self.radius,
+                mass: &self.radius, // not read by check_finite
                 x: &self.x,
                 v: &self.v,
                 omega: &self.omega,

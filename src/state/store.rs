@@ -95,6 +95,9 @@ columns! {
     damp_rate: Vec<f64> => "damp_rate", "", Real, migrates true, ghost Step, checkpoint true;
     /// History of each particle–wall contact, N_WALLS × the contact law's history width.
     wall_history: Flat => "wall_history", "law", Real, migrates true, ghost No, checkpoint true;
+    /// Species index (0, 1, ...) of each particle in a scene with species: one value per
+    /// particle there, none (width 0, nothing stored, sent or written) without.
+    species: Flat => "species", "", Real, migrates true, ghost Build, checkpoint true;
 }
 
 impl Store {
@@ -103,6 +106,30 @@ impl Store {
         Store {
             wall_history: Flat::new(N_WALLS * history_width),
             ..Store::default()
+        }
+    }
+
+    /// Give the store a species column (every particle of species 0 until set).
+    pub fn with_species(mut self) -> Store {
+        self.species = Flat {
+            width: 1,
+            data: vec![0.0; self.len()],
+        };
+        self
+    }
+
+    /// Whether the store holds species.
+    pub fn has_species(&self) -> bool {
+        self.species.width > 0
+    }
+
+    /// The species of row k (0 in a store without species).
+    #[inline(always)]
+    pub fn species_of(&self, k: usize) -> usize {
+        if self.species.width == 0 {
+            0
+        } else {
+            self.species.data[k] as usize
         }
     }
 

@@ -3,6 +3,7 @@
 //! physics side) added to its sums. Pairs and walls differ only in how they are gathered
 //! (pairs.rs, particles.rs) and in what they count.
 
+use super::pick::{self, Pick};
 use super::sums::Sums;
 use crate::physics::contact::{Arm, Share};
 use crate::physics::{ContactLaw, Dashpot, Forces, Geom, History, F4, LANES, V3};
@@ -27,6 +28,9 @@ pub(super) struct Slots<'a> {
     pub history: &'a [usize; LANES],
     pub i: &'a [usize; LANES],
     pub j: &'a [usize; LANES],
+    /// Each lane's kind (its species pair, or its species with the walls; zeros without
+    /// species), which picks its law ([`super::pick`]).
+    pub kind: &'a [usize; LANES],
 }
 
 /// The law on `c`: histories from and (unless `frozen`) back to `history`, each real
@@ -35,8 +39,8 @@ pub(super) struct Slots<'a> {
 /// callback rather than a returned value: the forces of four lanes are 60 numbers, which
 /// a return copied every chunk).
 #[inline(always)]
-pub(super) fn evaluate<L: ContactLaw>(
-    law: &L,
+pub(super) fn evaluate<L: ContactLaw, P: Pick<L>>(
+    pick: P,
     c: &Chunk,
     at: &Slots,
     (history, frozen): (&mut [f64], bool),
@@ -54,9 +58,13 @@ pub(super) fn evaluate<L: ContactLaw>(
     } else {
         L::History::zero()
     };
-    let cf = match &c.j {
-        Some(_) => law.pair_lanes(&c.g, &mut h, &c.dashpot),
-        None => law.wall_lanes(&c.g, &mut h, &c.dashpot),
+    let pair = c.j.is_some();
+    let cf = if P::MANY {
+        pick::lanes(pick, pair, at.kind, &c.g, &mut h, &c.dashpot)
+    } else if pair {
+        pick.any().pair_lanes(&c.g, &mut h, &c.dashpot)
+    } else {
+        pick.any().wall_lanes(&c.g, &mut h, &c.dashpot)
     };
     if hw > 0 && !frozen {
         for (l, &k) in at.history[..real].iter().enumerate() {
@@ -64,6 +72,12 @@ pub(super) fn evaluate<L: ContactLaw>(
         }
     }
     let (share_i, share_j) = cf.shares(&c.g.n, &c.i, c.j.as_ref());
+    let (share_i, share_j) = match pick::roll_weights(pick, pair, at.kind) {
+        // Kinds of their own μ_r: each contact's load weighted by it (the roller's μ_r
+        // is 1).
+        Some(w) if P::MANY && L::ROLLING => weighted(share_i, share_j, w),
+        _ => (share_i, share_j),
+    };
     for l in 0..real {
         let f = share_i.force.lane(l);
         sums.add(at.i[l], &line::<L>([f.x, f.y, f.z], &share_i, l));
@@ -74,6 +88,16 @@ pub(super) fn evaluate<L: ContactLaw>(
         }
         after(l, &cf);
     }
+}
+
+/// The shares with their rolling loads weighted by `w`.
+#[inline(always)]
+fn weighted(mut i: Share<F4>, mut j: Option<Share<F4>>, w: F4) -> (Share<F4>, Option<Share<F4>>) {
+    i.rolling_load = i.rolling_load * w;
+    if let Some(s) = j.as_mut() {
+        s.rolling_load = s.rolling_load * w;
+    }
+    (i, j)
 }
 
 /// Lane `l` of a share as the sums add it, with its force `f` (that lane of the share's

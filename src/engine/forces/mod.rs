@@ -36,6 +36,7 @@
 mod contacts;
 mod pairs;
 mod particles;
+mod pick;
 mod rows;
 mod sums;
 
@@ -46,6 +47,7 @@ use crate::physics::registry::{self, LawSpec, LawUser};
 use crate::physics::{ContactLaw, PartContext, Vec3};
 use crate::state::Store;
 use pairs::PairConstants;
+use pick::{Many, One, Pick};
 use std::ops::Range;
 
 /// Settings of the force loop that are not part of the contact law.
@@ -257,7 +259,13 @@ struct Pass<'a> {
 }
 
 /// Evaluate all forces and torques on the owned particles, for what `mode` says.
-pub fn compute<L: ContactLaw>(law: &L, w: Evaluation, mut mode: Eval) -> ForceStats {
+pub fn compute<L: ContactLaw>(law: &L, w: Evaluation, mode: Eval) -> ForceStats {
+    compute_with(One(law), w, mode)
+}
+
+/// [`compute`] with each contact's law as `pick` finds it.
+fn compute_with<L: ContactLaw, P: Pick<L>>(pick: P, w: Evaluation, mut mode: Eval) -> ForceStats {
+    let law = pick.any();
     let Evaluation {
         params: p,
         store,
@@ -275,7 +283,7 @@ pub fn compute<L: ContactLaw>(law: &L, w: Evaluation, mut mode: Eval) -> ForceSt
     scratch.follow(nl);
     // Whatever the rows held ahead is used up (or overwritten) by this evaluation.
     scratch.ahead = None;
-    scratch.pairs.update(nl, store);
+    scratch.pairs.update(nl, store, pick.species());
     // The owned particles' rows hold the half step if one was written for this list (the
     // store may still hold the last full step).
     scratch.rows.load(store, scratch.rows_fresh);
@@ -310,13 +318,13 @@ pub fn compute<L: ContactLaw>(law: &L, w: Evaluation, mut mode: Eval) -> ForceSt
             stats: &mut stats,
             breakdown: mode.breakdown(),
         };
-        pairs::evaluate(law, p, store, nl, scratch, active, tally);
+        pairs::evaluate(pick, p, store, nl, scratch, active, tally);
         lap.lap(&mut timers.pairs_law);
         let pass = Pass {
             stats: &mut stats,
             block: b,
         };
-        moved |= particles::evaluate(law, p, store, nl, scratch, &mut mode, pass);
+        moved |= particles::evaluate(pick, p, store, nl, scratch, &mut mode, pass);
         scratch.sums.advance(b.owned.end);
         lap.lap(&mut timers.particles);
     }
@@ -453,6 +461,66 @@ impl LawUser for Kernel<()> {
 /// The force loop compiled for the parts of `spec`.
 pub fn kernel(spec: &LawSpec, c: &PartContext) -> Box<dyn ForceKernel> {
     registry::build::<Kernel<()>>(spec, c)
+}
+
+pub use crate::physics::part::SpeciesContexts;
+
+/// The laws of a scene with species, all of the same parts.
+struct SpeciesKernel<L> {
+    species: usize,
+    pairs: Vec<L>,
+    walls: Vec<L>,
+    /// With μ_r differing between kinds: a law of μ_r = 1 and each kind's μ_r.
+    weighted: Option<(L, Vec<f64>, Vec<f64>)>,
+}
+
+impl<L: ContactLaw> ForceKernel for SpeciesKernel<L> {
+    fn compute(&self, w: Evaluation, mode: Eval) -> ForceStats {
+        let pick = Many {
+            pairs: &self.pairs,
+            walls: &self.walls,
+            species: self.species,
+            weighted: self
+                .weighted
+                .as_ref()
+                .map(|(unit, p, w)| (unit, &p[..], &w[..])),
+        };
+        compute_with(pick, w, mode)
+    }
+}
+
+/// The force loop compiled for the parts of `spec`, with the law of each contact's
+/// species (`contexts`).
+pub fn species_kernel(spec: &LawSpec, contexts: &SpeciesContexts) -> Box<dyn ForceKernel> {
+    type Make = Box<dyn Fn(&SpeciesContexts) -> Box<dyn ForceKernel>>;
+    // The registry picks the law's type; its maker builds one law of it per context.
+    struct Proto;
+    impl LawUser for Proto {
+        type Output = Make;
+        fn make<L: ContactLaw>(law: L) -> Make {
+            Box::new(move |c: &SpeciesContexts| {
+                let build = |ctx: &PartContext| law.rebuilt(ctx);
+                let mu_r = |ctx: &PartContext| ctx.material.mu_r;
+                let all: Vec<f64> = c.pairs.iter().chain(&c.walls).map(mu_r).collect();
+                let weighted = all.iter().any(|&m| m != all[0]).then(|| {
+                    let mut unit = c.pairs[0].clone();
+                    unit.material.mu_r = 1.0;
+                    (
+                        build(&unit),
+                        c.pairs.iter().map(mu_r).collect(),
+                        c.walls.iter().map(mu_r).collect(),
+                    )
+                });
+                Box::new(SpeciesKernel {
+                    species: c.species,
+                    pairs: c.pairs.iter().map(build).collect(),
+                    walls: c.walls.iter().map(build).collect(),
+                    weighted,
+                })
+            })
+        }
+    }
+    registry::build::<Proto>(spec, &contexts.pairs[0])(contexts)
 }
 
 #[cfg(test)]

@@ -2,6 +2,7 @@
 //! evaluated LANES pairs at a time and added pair by pair in list order.
 
 use super::contacts::{self, Chunk, Slots};
+use super::pick::Pick;
 use super::rows::{Inputs, Rows};
 use super::sums::Sums;
 use super::{ForceParams, Scratch, Tally};
@@ -20,12 +21,15 @@ use std::ops::Range;
 pub(super) struct PairConstants {
     r_eff: Vec<f64>,
     m_eff: Vec<f64>,
+    /// With species: each pair's kind, the index of its pair of species.
+    kind: Vec<u8>,
 }
 
 impl PairConstants {
     /// Compute for the list unless they are (dropped with the list's epoch,
     /// [`PairConstants::clear`]).
-    pub(super) fn update(&mut self, nl: &NeighborList, store: &Store) {
+    /// `species`: the scene's count of species (0: none, and no kinds).
+    pub(super) fn update(&mut self, nl: &NeighborList, store: &Store, species: usize) {
         if self.r_eff.len() == nl.pairs.len() {
             return;
         }
@@ -37,12 +41,19 @@ impl PairConstants {
             self.r_eff.push(ri * rj / (ri + rj));
             self.m_eff.push(mi * mj / (mi + mj));
         }
+        if species > 0 {
+            self.kind.extend(nl.pairs.iter().map(|&(i, j)| {
+                let (a, b) = (store.species_of(i as usize), store.species_of(j as usize));
+                crate::config::species::pair_index(species, a, b) as u8
+            }));
+        }
     }
 
     /// Drop them (a new list).
     pub(super) fn clear(&mut self) {
         self.r_eff.clear();
         self.m_eff.clear();
+        self.kind.clear();
     }
 }
 
@@ -155,8 +166,8 @@ pub(super) fn prefetch<T>(v: &T) {
 /// the results are then added pair by pair in list order, so every particle sums its
 /// contacts in the same order as one at a time.
 #[inline(never)]
-pub(super) fn evaluate<L: ContactLaw>(
-    law: &L,
+pub(super) fn evaluate<L: ContactLaw, P: Pick<L>>(
+    pick: P,
     p: &ForceParams,
     store: &mut Store,
     nl: &mut NeighborList,
@@ -197,14 +208,20 @@ pub(super) fn evaluate<L: ContactLaw>(
         let js = ks.map(|k| nl.pairs[k].1 as usize);
         let chunk = pair_chunk(p, rows.gather(is), rows.gather(js), consts, ks);
         let gap = chunk.g.gap;
+        let kind = if P::MANY {
+            ks.map(|k| consts.kind[k] as usize)
+        } else {
+            [0; LANES]
+        };
         let at = Slots {
             real: m,
             history: &ks,
             i: &is,
             j: &js,
+            kind: &kind,
         };
         let history = (&mut nl.history[..], frozen_history);
-        contacts::evaluate(law, &chunk, &at, history, sums, |l, cf| {
+        contacts::evaluate(pick, &chunk, &at, history, sums, |l, cf| {
             let (i, j) = (is[l], js[l]);
             let touching = gap.0[l] < 0.0 && i < owned;
             // Counted without a branch: with a gap cutoff, touching is a coin toss.

@@ -4,6 +4,7 @@
 
 use super::contacts::Acc;
 use super::contacts::{self, Chunk, Slots};
+use super::pick::Pick;
 use super::rows::{HotV, HotX, Inputs};
 use super::{Eval, ForceParams, Pass, Scratch, Tally};
 use crate::engine::integrate::{drift, half_kick, Kick};
@@ -42,8 +43,8 @@ fn wall_gaps(x: &Vec3, r: f64, size: &Vec3) -> [f64; N_WALLS] {
 /// read are cleared for the next evaluation (the ring slots they held then serve the
 /// particles the window reaches next).
 #[inline(never)]
-pub(super) fn evaluate<L: ContactLaw>(
-    law: &L,
+pub(super) fn evaluate<L: ContactLaw, P: Pick<L>>(
+    pick: P,
     p: &ForceParams,
     store: &mut Store,
     nl: &NeighborList,
@@ -57,8 +58,9 @@ pub(super) fn evaluate<L: ContactLaw>(
             stats: &mut *pass.stats,
             breakdown: mode.breakdown(),
         };
-        walls(law, p, store, scratch, tally, pass.block.walls.clone());
+        walls(pick, p, store, scratch, tally, pass.block.walls.clone());
     }
+    let law = pick.roller();
     if let Some(k) = mode.kick() {
         return step_and_half(law, p, store, nl, scratch, k, pass);
     }
@@ -121,7 +123,9 @@ fn sums_to_force<L: ContactLaw>(
 /// x, v, ω), then the next step's first half kick and drift into the rows, for the owned
 /// particles `owned`. Unless `kick.store_full_step`, nothing goes to the store (the rows
 /// hold the stability number too, for [`super::commit_rows`]). Returns whether one of
-/// them then lies more than skin / 2 from where it was at the list build.
+/// them then lies more than skin / 2 from where it was at the list build. (Inlined into
+/// the per-particle pass, as it always was before the law was picked by species.)
+#[inline(always)]
 fn step_and_half<L: ContactLaw>(
     law: &L,
     p: &ForceParams,
@@ -311,8 +315,8 @@ pub(super) fn near_walls<H: History>(
 
 /// The law on the wall contacts `in_reach` (entries of `scratch.walls`), LANES at a time,
 /// added contact by contact in order (by particle, then wall x-, x+, y-, y+, z-, z+).
-fn walls<L: ContactLaw>(
-    law: &L,
+fn walls<L: ContactLaw, P: Pick<L>>(
+    pick: P,
     p: &ForceParams,
     store: &mut Store,
     scratch: &mut Scratch,
@@ -339,15 +343,21 @@ fn walls<L: ContactLaw>(
         });
         let chunk = wall_chunk(p, rows.gather(c.map(|(k, _)| k)), c, &store.mass);
         let gap = chunk.g.gap;
+        let kind = if P::MANY {
+            c.map(|(k, _)| store.species_of(k))
+        } else {
+            [0; LANES]
+        };
         let at = Slots {
             real: m,
             history: &c.map(|(k, w)| k * N_WALLS + w),
             i: &c.map(|(k, _)| k),
             j: &[0; LANES],
+            kind: &kind,
         };
         let history = &mut store.wall_history.data;
         contacts::evaluate(
-            law,
+            pick,
             &chunk,
             &at,
             (history, frozen_history),

@@ -188,6 +188,9 @@ fn read_particles(r: &Reader) -> Result<Store> {
     }
     let id = read_ids(r, n)?;
     let mut store = Store::new(history_width(r, n)?);
+    if r.file.dataset(&particle_set("species")).is_ok() {
+        store = store.with_species();
+    }
     store.grow(n);
     store.n_owned = n;
     for c in COLUMNS
@@ -479,6 +482,7 @@ fn validate_physics(h: &Header, scene: &Scene, path: &Path) -> Result<()> {
 fn validate_particles(st: &Store, scene: &Scene, path: &Path) -> Result<()> {
     let n = st.id.len();
     let b = scene.box_size;
+    validate_species(st, scene, path)?;
     for k in 0..n {
         let (r, x) = (st.radius[k], st.x[k]);
         if !crate::config::scene::in_box(x, r, b) {
@@ -511,18 +515,58 @@ fn validate_particles(st: &Store, scene: &Scene, path: &Path) -> Result<()> {
                     ),
                 ));
         }
-        let m = scene.material().mass(r);
+        let kind = st.species_of(k);
+        let m = scene.mass_of(kind, r);
         if (st.mass[k] - m).abs() > DERIVED_RTOL * m {
+            let density = m / (4.0 / 3.0 * std::f64::consts::PI * r.powi(3));
             return Err(bad(
                     path,
                     format!(
-                        "particles/mass: row {k} (id {}) is {:e} kg, its radius {r:e} m and particles.density = {} give {m:e} kg",
-                        st.id[k], st.mass[k], scene.material().density
+                        "particles/mass: row {k} (id {}) is {:e} kg, its radius {r:e} m and its density {density} give {m:e} kg",
+                        st.id[k], st.mass[k]
                     ),
                 ));
         }
     }
     Ok(())
+}
+
+/// A species column if and only if the scene has species, each value one of them.
+fn validate_species(st: &Store, scene: &Scene, path: &Path) -> Result<()> {
+    let n_species = scene.species.as_ref().map_or(0, |s| s.len());
+    match (st.has_species(), n_species) {
+        (false, 0) => return Ok(()),
+        (false, n) => {
+            return Err(bad(
+                path,
+                format!("particles/species: missing, and its config has {n} [[species]] (a checkpoint of a scene without species)"),
+            ))
+        }
+        (true, 0) => {
+            return Err(bad(
+                path,
+                "particles/species: present, and its config has no [[species]]",
+            ))
+        }
+        _ => {}
+    }
+    let bad_row = st
+        .species
+        .data
+        .iter()
+        .position(|&v| !(v >= 0.0 && v < n_species as f64 && v.fract() == 0.0));
+    match bad_row {
+        Some(k) => Err(bad(
+            path,
+            format!(
+                "particles/species: row {k} (id {}) holds {}, the config's species are 0 to {}",
+                st.id[k],
+                st.species.data[k],
+                n_species - 1
+            ),
+        )),
+        None => Ok(()),
+    }
 }
 
 /// The slabs span the box along their axis.
