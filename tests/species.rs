@@ -2,7 +2,7 @@
 //! material against the Hertz closed forms with the mixed moduli; a pair's own
 //! restitution against LIGGGHTS' Hertz-history rebound; two identical species against
 //! the one-species scene bit for bit; a mixture on 1 and 2 ranks and across a restart
-//! bit for bit.
+//! bit for bit, its measures by species adding up to the bed's.
 
 mod common;
 use common::*;
@@ -236,6 +236,57 @@ fn two_identical_species_settle_as_one_bit_for_bit() {
     }
 }
 
+/// The measures by species against the bed's (exact identities, to rounding): the
+/// species' solid fractions sum to 1 − porosity; the contacts with each species to the
+/// species' CN, and the species' CNs, weighted by their core particles, to the core CN;
+/// Σ_ab N_a N_b g_ab / N² = g (Eq 15 is linear in the pair counts).
+fn species_measures_add_up(s: &serde_json::Value) {
+    let sp = s["species"]["species"].as_array().unwrap();
+    let f = |v: &serde_json::Value| v.as_f64().unwrap();
+    let solid: f64 = sp.iter().map(|x| f(&x["solid_fraction_core"])).sum();
+    assert!(
+        (solid - (1.0 - f(&s["porosity_core"]))).abs() < 1e-12,
+        "solid {solid}"
+    );
+    let (mut weighted, mut core) = (0.0, 0.0);
+    for x in sp {
+        let with: f64 = x["coordination_with"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(f)
+            .sum();
+        assert!((with - f(&x["coordination_number_core"])).abs() < 1e-12);
+        let n = f(&x["core_particles"]);
+        (weighted, core) = (weighted + n * f(&x["coordination_number_core"]), core + n);
+    }
+    assert!((weighted / core - f(&s["coordination_number_core"])).abs() < 1e-12);
+    let n: Vec<f64> = sp.iter().map(|x| f(&x["rdf_particles"])).collect();
+    let total: f64 = n.iter().sum();
+    assert_eq!(total, f(&s["rdf_particles"]));
+    let g = s["rdf"]["g"].as_array().unwrap();
+    let partial = s["species"]["partial_rdfs"].as_array().unwrap();
+    for (k, gk) in g.iter().enumerate() {
+        let sum: f64 = partial
+            .iter()
+            .map(|p| {
+                let (a, b) = (
+                    p["a"].as_u64().unwrap() as usize,
+                    p["b"].as_u64().unwrap() as usize,
+                );
+                let both = if a == b { 1.0 } else { 2.0 };
+                both * n[a] * n[b] * f(&p["g"][k])
+            })
+            .sum();
+        assert!(
+            (sum / (total * total) - f(gk)).abs() < 1e-9 * f(gk).max(1.0),
+            "bin {k}"
+        );
+    }
+    let layers = s["species"]["layers"].as_array().unwrap();
+    assert!(!layers.is_empty());
+}
+
 fn clean(dir: &std::path::Path) {
     let _ = std::fs::remove_dir_all(dir);
     let _ = std::fs::remove_file(dir.with_extension("toml"));
@@ -246,6 +297,12 @@ fn a_mixture_is_the_same_on_one_and_two_ranks_and_across_a_restart() {
     let a = settle(1, "mix", TWO, &[]);
     let b = settle(2, "mix", TWO, &[]);
     assert_same(&a, &b, "mixture on 1 and 2 ranks");
+    let (sa, sb) = (stats(&a), stats(&b));
+    assert_eq!(
+        sa["species"], sb["species"],
+        "the measures by species, 1 and 2 ranks"
+    );
+    species_measures_add_up(&sa);
     let ck = a.join("checkpoint_0000030000.h5");
     let c = launch(2, "mix-restart", "restart", &ck.to_string_lossy(), &[]);
     assert_same(

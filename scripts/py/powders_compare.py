@@ -15,6 +15,18 @@ realised sizes and how many spheres still move at the end. Two protocols:
   most any granpack seed of the scene needed to reach equilibrium. The deck takes the
   variables of `liggghts_vars(config, box)`.
 
+Scene C, a binary mixture (`[[species]]`), is a same-start scene whose spheres are of two
+LIGGGHTS atom types: each sphere's species (granpack's particles/species, read from the
+0-step run's step-0 checkpoint latest.h5 where final.h5 does not carry it) becomes its
+type and its density goes into the data file; the deck's per-type material and 2x2 pair
+matrices are parsed and checked against the config's species and [[pairs]]. granpack
+analyse does not split by species yet, so `species_measures` (one function for both codes'
+beds) computes the core porosity and each species' solid fraction in analyse's core window
+(exact sphere-box volumes, checked against analyse's core porosity), the CN of each species
+and per species pair (the paper's criterion |D| < contact_factor (d1+d2)/2, core spheres by
+their centre, partners anywhere), the fine number fraction in analyse's layers and the
+sizes of each species.
+
 Adding a scene is one more entry in CASES plus its deck. A scene whose spheres are of
 several LIGGGHTS atom types (a binary mixture with per-type material) gives `types` (a
 function of the open final.h5 returning each sphere's type, 1-based, in id order) and,
@@ -28,8 +40,10 @@ Results go to --work/results.json; the report is drawn by powders_report.py.
 
 import argparse
 import glob
+import hashlib
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -63,6 +77,279 @@ def pour_vars(cfg, box):
     return v
 
 
+# --- species (scene C) -----------------------------------------------------------------
+
+def species_of(path):
+    """Each sphere's species index (int, in id order) of a granpack final.h5: its own
+    particles/species where it has one, else that of the checkpoint latest.h5 beside it
+    (every run writes one at its end; a 0-step run's is of step 0), matched by id."""
+    with h5py.File(path) as f:
+        ids = f["particles/id"][:]
+        if "particles/species" in f:
+            sp = f["particles/species"][:]
+            return np.rint(sp[np.argsort(ids)]).astype(int)
+    ck = os.path.join(os.path.dirname(path), "latest.h5")
+    if not os.path.exists(ck):
+        raise SystemExit(f"powders_compare: {path} carries no species and there is no {ck}")
+    with h5py.File(ck) as c:
+        cid, sp = c["particles/id"][:], c["particles/species"][:]
+    if not np.array_equal(np.sort(cid), np.sort(ids)):
+        raise SystemExit(f"powders_compare: {ck} does not hold the spheres of {path}")
+    sp = sp[np.argsort(cid)]
+    if np.any(sp != np.rint(sp)) or sp.min() < 0:
+        raise SystemExit(f"powders_compare: {ck}: particles/species is not a 0-based index")
+    return sp.astype(int)
+
+
+def particle_species(cfg):
+    """The particle species of a config (not the "wall"), each with its effective density and
+    material ([particles] and [material] under the species' own keys)."""
+    out = []
+    for sp in cfg["species"]:
+        if sp["name"] == "wall":
+            continue
+        out.append({"name": sp["name"], "fraction": sp.get("fraction"), "mass_fraction": sp.get("mass_fraction"),
+                    "particles": {**cfg["particles"], **sp.get("particles", {})},
+                    "material": {**cfg["material"], **sp.get("material", {})}})
+    return out
+
+
+def wall_material(cfg):
+    w = next((sp for sp in cfg["species"] if sp["name"] == "wall"), None)
+    return None if w is None else {**cfg["material"], **w.get("material", {})}
+
+
+def pair_value(cfg, a, b, key):
+    """A pair's restitution or friction as granpack takes it: the [[pairs]] table's where it
+    gives it, else the geometric mean of the two bodies' (b may be "wall")."""
+    for pr in cfg["pairs"]:
+        if sorted(pr["species"]) == sorted([a, b]) and key in pr:
+            return pr[key]
+    mats = {sp["name"]: sp["material"] for sp in particle_species(cfg)}
+    ma = mats[a]
+    mb = (wall_material(cfg) or ma) if b == "wall" else mats[b]
+    return float(np.sqrt(ma[key] * mb[key]))
+
+
+def mixed_moduli(y1, n1, y2, n2):
+    """Y* and G* of two bodies as LIGGGHTS 3.8 mixes them (global_properties.cpp)."""
+    return (1.0 / ((1 - n1 ** 2) / y1 + (1 - n2 ** 2) / y2),
+            1.0 / (2 * (2 - n1) * (1 + n1) / y1 + 2 * (2 - n2) * (1 + n2) / y2))
+
+
+def read_deck_material(deck):
+    """The per-type material of a LIGGGHTS deck: youngsModulus and poissonsRatio
+    (peratomtype), coefficientRestitution and coefficientFriction (peratomtypepair, row-major)
+    and the atom type of the primitive walls."""
+    out, walls = {}, set()
+    with open(deck) as f:
+        for line in f:
+            t = line.split("#")[0].split()
+            if "property/global" in t:
+                k = t.index("property/global")
+                name, kind, vals = t[k + 1], t[k + 2], t[k + 3:]
+                if kind == "peratomtype":
+                    out[name] = [float(v) for v in vals]
+                elif kind == "peratomtypepair":
+                    n = int(vals[0])
+                    out[name] = np.array([float(v) for v in vals[1:1 + n * n]]).reshape(n, n).tolist()
+            if "wall/gran" in t and "primitive" in t:
+                walls.add(int(t[t.index("type", t.index("primitive")) + 1]))
+    if len(walls) != 1:
+        raise SystemExit(f"powders_compare: {deck}: the walls are not of one atom type ({sorted(walls)})")
+    out["wall_type"] = walls.pop()
+    return out
+
+
+def check_species_deck(cfg, where, deck):
+    """The deck's per-type numbers against the config's species (type i = species i-1) and
+    pairs, the walls against the "wall" species and the (i, wall type) coefficients. Returns
+    the table of every pair: the values both codes use and LIGGGHTS' Y*, G*."""
+    dm, sps = read_deck_material(deck), particle_species(cfg)
+    n, tw = len(sps), dm["wall_type"]
+    bad = []
+    for key, dk in (("youngs_modulus", "youngsModulus"), ("poisson_ratio", "poissonsRatio")):
+        if len(dm[dk]) != n:
+            bad.append(f"{dk} has {len(dm[dk])} types, the config {n} species")
+        for i, sp in enumerate(sps):
+            if sp["material"][key] != dm[dk][i]:
+                bad.append(f"species {sp['name']} {key} {sp['material'][key]!r}, type {i + 1} {dm[dk][i]!r}")
+    wm = wall_material(cfg)
+    if wm is None:
+        bad.append('no "wall" species: the walls would be of each sphere\'s own material')
+    else:
+        for key, dk in (("youngs_modulus", "youngsModulus"), ("poisson_ratio", "poissonsRatio")):
+            if wm[key] != dm[dk][tw - 1]:
+                bad.append(f"wall {key} {wm[key]!r}, wall type {tw} {dm[dk][tw - 1]!r}")
+    rows = []
+    names = [sp["name"] for sp in sps] + ["wall"]
+    for i in range(n):
+        for j in range(i, n + 1):
+            jt = tw if j == n else j + 1
+            row = {"pair": [names[i], names[j]], "types": [i + 1, jt]}
+            for key, dk in (("restitution", "coefficientRestitution"), ("sliding_friction", "coefficientFriction")):
+                g, l = pair_value(cfg, names[i], names[j], key), dm[dk][i][jt - 1]
+                if dm[dk][i][jt - 1] != dm[dk][jt - 1][i]:
+                    bad.append(f"{dk} not symmetric at ({i + 1},{jt})")
+                if g != l:
+                    bad.append(f"pair {names[i]}-{names[j]} {key} {g!r}, LIGGGHTS ({i + 1},{jt}) {l!r}")
+                row[key] = l
+            row["liggghts_Y*"], row["liggghts_G*"] = mixed_moduli(dm["youngsModulus"][i], dm["poissonsRatio"][i],
+                                                                  dm["youngsModulus"][jt - 1], dm["poissonsRatio"][jt - 1])
+            rows.append(row)
+    if bad:
+        raise SystemExit(f"powders_compare: {where} against {deck}:\n  " + "\n  ".join(bad))
+    return rows
+
+
+def check_pairs(bin_, cfg_path, sets, rows):
+    """granpack check's Y*, G*, e, μ_s of every pair beside the deck's (rows of
+    check_species_deck)."""
+    out = sh([bin_, "check", cfg_path] + sum([["--set", x] for x in sets], []))
+    for row in rows:
+        want = f"pair {row['pair'][0]}–{row['pair'][1]}"
+        line = next((l for l in out.splitlines() if l.strip().startswith(want + " ")), None)
+        if line is None:
+            raise SystemExit(f"powders_compare: granpack check prints no '{want}'")
+        v = line.split(want, 1)[1]
+        grab = lambda tag: float(v.split(tag, 1)[1].split()[0].rstrip(","))  # noqa: E731
+        row["granpack_Y*"], row["granpack_G*"] = grab("Y*"), grab("G*")
+        row["granpack_restitution"], row["granpack_sliding_friction"] = grab(" e "), grab("μ_s")
+    return rows
+
+
+def species_types(f):
+    """LIGGGHTS atom types (1-based) of an open final.h5: the species index + 1."""
+    return species_of(f.filename) + 1
+
+
+def species_densities(f):
+    sps = particle_species(effective_config(f))
+    return np.array([sps[k]["particles"]["density"] for k in species_of(f.filename)], float)
+
+
+def _cap_antiderivative(x, rho):
+    t = np.clip(x / rho, -1.0, 1.0)
+    return 0.5 * rho ** 2 * (t * np.sqrt(1.0 - t * t) + np.arcsin(t))
+
+
+def _chord_integral(a, b, c, rho):
+    """∫ over [a, b] ∩ [-c, c] of sqrt(rho² - x²) dx (c <= rho)."""
+    lo, hi = np.maximum(a, -c), np.minimum(b, c)
+    return np.where(hi > lo, _cap_antiderivative(hi, rho) - _cap_antiderivative(lo, rho), 0.0)
+
+
+def _min_integral(u, x0, x1, rho):
+    """∫_{x0}^{x1} min(u, s(x)) dx with s = sqrt(rho² - x²) inside the disk, 0 outside; u >= 0."""
+    w = np.sqrt(np.maximum(rho ** 2 - u ** 2, 0.0))
+    lw = np.maximum(np.minimum(x1, w) - np.maximum(x0, -w), 0.0)
+    return u * lw + _chord_integral(x0, x1, rho, rho) - _chord_integral(x0, x1, w, rho)
+
+
+def disk_rect_area(rho, x0, x1, y0, y1):
+    """Area of the disk of radius rho (an array) about the origin inside [x0,x1]×[y0,y1]:
+    the chord below y is clamp(y, -s, s) + s, so the area is J(y1) - J(y0) with
+    J(y) = sign(y) ∫ min(|y|, s) dx, in closed form."""
+    rho = np.maximum(rho, 1e-300)
+    J = lambda y: np.sign(y) * _min_integral(abs(y), x0, x1, rho)  # noqa: E731
+    return J(y1) - J(y0)
+
+
+_GL_U, _GL_W = np.polynomial.legendre.leggauss(32)
+_GL_U, _GL_W = (_GL_U + 1) / 2, _GL_W / 2
+
+
+def sphere_box_volume(c, r, lo, hi):
+    """Volume of the sphere (centre c, radius r) inside the box [lo, hi]: 0, whole, or
+    ∫ A(z) dz with A the exact disk-rectangle area, split at the heights where the disk's
+    edge passes a face line or a corner (the kinks of A) and each piece integrated by
+    32-point Gauss-Legendre after the map z = p + (q-p)(3u² - 2u³) (as granpack's
+    analysis does)."""
+    if np.all(c - r >= lo) and np.all(c + r <= hi):
+        return 4.0 / 3.0 * np.pi * r ** 3
+    if np.any(c + r <= lo) or np.any(c - r >= hi):
+        return 0.0
+    x0, x1, y0, y1 = lo[0] - c[0], hi[0] - c[0], lo[1] - c[1], hi[1] - c[1]
+    za, zb = max(lo[2] - c[2], -r), min(hi[2] - c[2], r)
+    ks = [za, zb]
+    for d2 in [x0 * x0, x1 * x1, y0 * y0, y1 * y1] + [a * a + b * b for a in (x0, x1) for b in (y0, y1)]:
+        if d2 < r * r:
+            h = np.sqrt(r * r - d2)
+            ks += [h, -h]
+    ks = np.unique(np.clip(ks, za, zb))
+    v = 0.0
+    for p, q in zip(ks[:-1], ks[1:]):
+        z = p + (q - p) * (3 * _GL_U ** 2 - 2 * _GL_U ** 3)
+        dz = (q - p) * 6 * _GL_U * (1 - _GL_U) * _GL_W
+        v += float((disk_rect_area(np.sqrt(np.maximum(r * r - z * z, 0.0)), x0, x1, y0, y1) * dz).sum())
+    return v
+
+
+def bed_xyz(path):
+    """(ids, diameters, positions N×3) of a granpack final.h5 or a LIGGGHTS final.txt, in id
+    order (LIGGGHTS ids 1..N are granpack's 0..N-1)."""
+    if path.endswith(".h5"):
+        with h5py.File(path) as f:
+            ids = f["particles/id"][:]
+            o = np.argsort(ids)
+            return ids[o].astype(int), 2 * f["particles/radius"][:][o], f["particles/position"][:][o]
+    a = read_text_dump(path)
+    return a["id"].astype(int) - 1, 2 * a["radius"], np.stack([a["x"], a["y"], a["z"]], axis=1)
+
+
+def species_measures(d, x, sp, names, m, factor):
+    """Per-species measures of one settled bed (the same function for both codes): d, x, sp
+    in id order; m is granpack analyse's output for the bed (its core window and layers),
+    factor the contact factor. Core: porosity and each species' solid fraction (exact
+    volumes in the window), the spheres of each species centred in it (half-open), their CN
+    (partners anywhere, |D| < factor (d1+d2)/2) and per pair (mean number of b-neighbours of
+    an a sphere); layers (analyse's): spheres of each species centred in each and the fine
+    number fraction; sizes of each species."""
+    from scipy.spatial import cKDTree
+    ns = len(names)
+    lo, hi = np.array(m["core_window"]["lo"]), np.array(m["core_window"]["hi"])
+    r = d / 2
+    vol = np.array([sphere_box_volume(x[i], r[i], lo, hi) for i in range(len(d))])
+    wv = float(np.prod(hi - lo))
+    solid = [float(vol[sp == k].sum() / wv) for k in range(ns)]
+    pairs = cKDTree(x).query_pairs(factor * 2 * r.max(), output_type="ndarray")
+    dist = np.linalg.norm(x[pairs[:, 0]] - x[pairs[:, 1]], axis=1)
+    pairs = pairs[dist < factor * (r[pairs[:, 0]] + r[pairs[:, 1]])]
+    nb = np.zeros((len(d), ns))
+    np.add.at(nb, (pairs[:, 0], sp[pairs[:, 1]]), 1)
+    np.add.at(nb, (pairs[:, 1], sp[pairs[:, 0]]), 1)
+    core = np.all((x >= lo) & (x < hi), axis=1)
+    out = {"names": names, "porosity_core": 1.0 - sum(solid), "solid_fraction_core": solid,
+           "porosity_core_analyse": m["porosity_core"],
+           "core_spheres": [int((core & (sp == k)).sum()) for k in range(ns)],
+           "cn_core": [float(nb[core & (sp == k)].sum(axis=1).mean()) for k in range(ns)],
+           "cn_core_pair": [[float(nb[core & (sp == a), b].mean()) for b in range(ns)] for a in range(ns)],
+           "cn_core_all": float(nb[core].sum(axis=1).mean()),
+           "cn_core_analyse": m["coordination_number_core"],
+           "contact_pairs": int(len(pairs)), "contact_pairs_analyse": m["contact_pairs"],
+           "cn_all": [float(nb[sp == k].sum(axis=1).mean()) for k in range(ns)],
+           "number_fraction_core": [float((core & (sp == k)).sum() / core.sum()) for k in range(ns)]}
+    layers = []
+    for L in m["layers"]:
+        inl = (x[:, 2] >= L["z_lo"]) & (x[:, 2] < L["z_hi"])
+        cnt = [int((inl & (sp == k)).sum()) for k in range(ns)]
+        layers.append({"z_lo": L["z_lo"], "z_hi": L["z_hi"], "count": cnt,
+                       "number_fraction": [c / max(sum(cnt), 1) for c in cnt]})
+    out["layers"] = layers
+    out["sizes"] = [{"count": int((sp == k).sum()), "min_m": float(d[sp == k].min()), "max_m": float(d[sp == k].max()),
+                     "mean_m": float(d[sp == k].mean())} for k in range(ns)]
+    return out
+
+
+# What tests/liggghts/in.packing and in.pouring hard-code (the paper's Table 1, Hertz
+# history, its time step; in.pouring takes dt as a variable, in.packing does not): a scene
+# must have these values for the comparison to mean anything. in.packing_binary hard-codes
+# DECK_RUN and a per-type material, which check_species_deck reads from the deck itself.
+DECK_RUN = {("run", "gravity"): [0.0, 0.0, -9.81], ("run", "dt"): 2e-7, ("contact", "model"): "hertz_history",
+            ("contact", "walls"): True, ("contact", "lever_arm"): "radius"}
+DECK_MATERIAL = {("material", "youngs_modulus"): 1e7, ("material", "poisson_ratio"): 0.3,
+                 ("material", "restitution"): 0.95, ("material", "sliding_friction"): 0.3, **DECK_RUN}
+
 CASES = [
     {"name": "lognormal50", "protocol": "same_start",
      "title": "Lognormal about 50 µm, Hertz history, same start",
@@ -84,15 +371,20 @@ CASES = [
                "insertion.region=[0.0, 4.05e-4, 0.0, 4.05e-4, 2.43e-4, 4.86e-4]",
                "run.max_steps=30000", "run.stop_at_equilibrium=false"],
      "liggghts_vars": pour_vars},
+    {"name": "binary50", "protocol": "same_start",
+     "title": "Binary mixture 80 µm / 40 µm (size ratio 2), Hertz history, same start",
+     "config": "configs/validation/binary50_hertz_history.toml",
+     "deck": "tests/liggghts/in.packing_binary",
+     "seeds": [20140103, 20140104, 20140105],
+     "quick_seeds": [20140103, 20140104],
+     "quick": ["particles.count=300", QUICK_BOX, "run.max_steps=30000", "run.stop_at_equilibrium=false"],
+     "types": species_types, "densities": species_densities, "atom_types": 2,
+     # the deck's material is per type: parsed and checked against the species and pairs
+     "deck_material": DECK_RUN, "species_deck": True,
+     # early trajectories of the first seed against LIGGGHTS' (both lever arms): checkpoints
+     # and dumps every 1000 steps; how long the codes stay together tests the unlike pairs' law
+     "trajectory": {"steps": 30000, "quick_steps": 6000}},
 ]
-
-# What tests/liggghts/in.packing and in.pouring hard-code (the paper's Table 1, Hertz
-# history, its time step; in.pouring takes dt as a variable, in.packing does not): a scene
-# must have these values for the comparison to mean anything.
-DECK_MATERIAL = {("material", "youngs_modulus"): 1e7, ("material", "poisson_ratio"): 0.3,
-                 ("material", "restitution"): 0.95, ("material", "sliding_friction"): 0.3,
-                 ("run", "gravity"): [0.0, 0.0, -9.81], ("run", "dt"): 2e-7, ("contact", "model"): "hertz_history",
-                 ("contact", "walls"): True}
 
 KEEP = ("bed_height", "porosity_bed", "porosity_core", "core_window", "coordination_number",
         "coordination_number_core", "core_particles", "analysed_particles", "contact_pairs",
@@ -109,6 +401,29 @@ class PowderStudy(Study):
         super().__init__(ns)
         self.case = case
 
+    def initial_state(self, case, cfg, sets):
+        if not os.path.exists(os.path.join(self.a.work, case, "init", "final.h5")):
+            may_run(os.path.join(self.a.work, case, "init"))
+        return super().initial_state(case, cfg, sets)
+
+    def divergence(self, case, cfg, sets, lever, ntraj, h5, box, lig, d):
+        if not os.path.exists(os.path.join(self.a.work, case, f"traj_{lever}", "divergence.json")):
+            may_run(os.path.join(self.a.work, case, f"traj_{lever}"))
+        return super().divergence(case, cfg, sets, lever, ntraj, h5, box, lig, d)
+
+    def run_liggghts(self, d, h5, box, ntraj, nrest):
+        """The deck (copied under its own name) in a fresh folder d from granpack's initial
+        state, as liggghts_compare's Study runs in.packing."""
+        shutil.rmtree(d, ignore_errors=True)
+        os.makedirs(d)
+        self.data_file(h5, os.path.join(d, "init.data"), box)
+        name = os.path.basename(self.a.deck)
+        shutil.copy(os.path.abspath(self.a.deck), os.path.join(d, name))
+        sh(["mpirun", "-n", "1", "liggghts", "-var", "data", "init.data", "-var", "lx", repr(box[0]),
+            "-var", "ly", repr(box[1]), "-var", "lz", repr(box[2]), "-var", "ntraj", str(ntraj),
+            "-var", "nrest", str(nrest), "-var", "every", str(self.a.every), "-in", name,
+            "-log", "log.lammps"], cwd=d)
+
     def data_file(self, h5, path, box):
         with h5py.File(h5) as f:
             ids, r, x = f["particles/id"][:], f["particles/radius"][:], f["particles/position"][:]
@@ -116,7 +431,8 @@ class PowderStudy(Study):
             dens = self.case["densities"](f) if "densities" in self.case else \
                 np.full(len(ids), effective_config(f)["particles"]["density"])
         with open(path, "w") as o:
-            o.write(f"granpack initial state ({h5})\n\n{len(ids)} atoms\n{int(types.max())} atom types\n\n")
+            nt = max(int(types.max()), self.case.get("atom_types", 1))
+            o.write(f"granpack initial state ({h5})\n\n{len(ids)} atoms\n{nt} atom types\n\n")
             for k, ax in enumerate("xyz"):
                 o.write(f"0 {box[k]!r} {ax}lo {ax}hi\n")
             o.write("\nAtoms\n\n")
@@ -156,42 +472,111 @@ def check_material(cfg, where, deck_material=None):
                              f"the LIGGGHTS deck has {want!r}")
 
 
-def cached(folder, what, key):
-    """The wall time of an earlier run in folder that made `what` from the same key."""
+def cached(folder, what, key, same=None):
+    """The wall time of an earlier run in folder that made `what` from the same key (`same`:
+    how two keys are compared, default equality)."""
     wall, k = os.path.join(folder, "wall_s"), os.path.join(folder, "run_key.json")
     if all(os.path.exists(p) for p in (os.path.join(folder, what), wall, k)):
         with open(k) as f:
-            if json.load(f) == key:
-                with open(wall) as f:
-                    return float(f.read())
+            old = json.load(f)
+        if (same or (lambda a, b: a == b))(old, key):
+            with open(wall) as f:
+                return float(f.read())
     return None
 
 
-def done(folder, key, dt):
+def _busy_s():
+    """CPU seconds the whole machine has been busy (all cores, /proc/stat)."""
+    with open("/proc/stat") as f:
+        v = [int(x) for x in f.readline().split()[1:]]
+    return (sum(v) - v[3] - v[4]) / os.sysconf("SC_CLK_TCK")
+
+
+class Timed:
+    """The wall time of a block, the CPU time of the processes it waited for and the CPU time
+    the rest of the machine used meanwhile (other jobs sharing the 2 cores slow a run)."""
+
+    def __enter__(self):
+        self.t0, self.c0, self.b0 = time.monotonic(), resource.getrusage(resource.RUSAGE_CHILDREN), _busy_s()
+        self.load0 = os.getloadavg()[0]
+        return self
+
+    def __exit__(self, *exc):
+        c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        self.wall = time.monotonic() - self.t0
+        self.cpu = (c1.ru_utime - self.c0.ru_utime) + (c1.ru_stime - self.c0.ru_stime)
+        self.info = {"wall_s": self.wall, "cpu_s": self.cpu, "other_cpu_s": max(_busy_s() - self.b0 - self.cpu, 0.0),
+                     "load1_before": self.load0, "load1_after": os.getloadavg()[0]}
+        return False
+
+
+def done(folder, key, dt, info=None):
     with open(os.path.join(folder, "wall_s"), "w") as f:
         f.write(repr(dt))
     with open(os.path.join(folder, "run_key.json"), "w") as f:
         json.dump(key, f)
+    if info is not None:
+        with open(os.path.join(folder, "run_info.json"), "w") as f:
+            json.dump(info, f)
     return dt
+
+
+def run_info(folder):
+    """What done() kept of a run beyond its wall time (runs before it kept it: None)."""
+    p = os.path.join(folder, "run_info.json")
+    if not os.path.exists(p):
+        return None
+    with open(p) as f:
+        return json.load(f)
+
+
+def file_md5(path):
+    h = hashlib.md5()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def same_command(old, new):
+    """Two `granpack run` commands alike but for the binary's path (index 3 after
+    `mpirun -n N`): a run made by another copy of granpack is reused (the run's binary is
+    reported with it)."""
+    norm = lambda a: a[:3] + ["<granpack>"] + a[4:] if len(a) > 4 else a  # noqa: E731
+    return norm(old) == norm(new)
+
+
+def granpack_of(out):
+    """The binary that made the run in out (its run_key.json) and its md5 now."""
+    with open(os.path.join(out, "run_key.json")) as f:
+        b = json.load(f)[3]
+    return {"path": b, "md5": file_md5(b) if os.path.exists(b) else None}
+
+
+NO_NEW_RUNS = False  # --no-new-runs: every simulation must be one made before
+
+
+def may_run(what):
+    if NO_NEW_RUNS:
+        raise SystemExit(f"powders_compare: --no-new-runs, but {what} has not been run (or its inputs changed)")
 
 
 def run_granpack(st, cfg, out, sets, log):
     """`granpack run` on one rank; returns its wall time (s). An earlier run of the same
-    command into out is reused."""
+    command (by any copy of granpack) into out is reused."""
     args = ["mpirun", "-n", str(st.a.ranks), st.bin, "run", cfg, "--out", out, "--overwrite"]
     for s in sets:
         args += ["--set", s]
-    dt = cached(out, "stats.json", args)
+    dt = cached(out, "stats.json", args, same_command)
     if dt is not None:
         return dt
+    may_run(out)
     os.makedirs(os.path.dirname(log), exist_ok=True)
-    t0 = time.monotonic()
-    with open(log, "w") as lf:
+    with open(log, "w") as lf, Timed() as t:
         r = subprocess.run(args, stdout=lf, stderr=subprocess.STDOUT, env=st.env)
-    dt = time.monotonic() - t0
     if r.returncode != 0:
         raise SystemExit(f"powders_compare: granpack run into {out} failed (exit {r.returncode}); see {log}")
-    return done(out, args, dt)
+    return done(out, args, t.wall, t.info)
 
 
 def run_liggghts_same_start(st, d, h5, box, steps):
@@ -199,12 +584,12 @@ def run_liggghts_same_start(st, d, h5, box, steps):
     dt = cached(d, "final.txt", key)
     if dt is not None:
         return dt
-    t0 = time.monotonic()
-    st.run_liggghts(d, h5, box, 0, steps)
-    dt = time.monotonic() - t0
+    may_run(d)
+    with Timed() as t:
+        st.run_liggghts(d, h5, box, 0, steps)
     for dump in glob.glob(os.path.join(d, "dump.*.txt")):
         os.remove(dump)
-    return done(d, key, dt)
+    return done(d, key, t.wall, t.info)
 
 
 def run_liggghts_poured(d, deck, variables):
@@ -212,6 +597,7 @@ def run_liggghts_poured(d, deck, variables):
     dt = cached(d, "final.txt", key)
     if dt is not None:
         return dt
+    may_run(d)
     shutil.rmtree(d, ignore_errors=True)
     os.makedirs(d)
     name = os.path.basename(deck)
@@ -219,9 +605,9 @@ def run_liggghts_poured(d, deck, variables):
     args = ["mpirun", "-n", "1", "liggghts"]
     for k, v in variables.items():
         args += ["-var", k, repr(v) if isinstance(v, float) else str(v)]
-    t0 = time.monotonic()
-    sh(args + ["-in", name, "-log", "log.lammps"], cwd=d)
-    return done(d, key, time.monotonic() - t0)
+    with Timed() as t:
+        sh(args + ["-in", name, "-log", "log.lammps"], cwd=d)
+    return done(d, key, t.wall, t.info)
 
 
 # --- measures on the files (the same functions for both codes) -------------------------
@@ -312,6 +698,30 @@ def log_lines(log, pattern):
 
 # --- the protocols -------------------------------------------------------------------
 
+def by_species(case, cfg, h5, gp, lig, g, l):
+    """species_measures of both settled beds into g and l["species"]: the species of each id
+    from the initial state's step-0 checkpoint, checked against granpack's final checkpoint
+    and the types LIGGGHTS ran (final_type.txt)."""
+    sp0 = species_of(h5)
+    spg = species_of(os.path.join(gp, "final.h5"))
+    if not np.array_equal(sp0, spg):
+        raise SystemExit(f"powders_compare: {gp}: the species differ from those of the initial state {h5}")
+    t = read_text_dump(os.path.join(lig, "final_type.txt"))
+    if not (np.array_equal(t["id"].astype(int), np.arange(1, len(sp0) + 1)) and np.array_equal(t["type"].astype(int) - 1, sp0)):
+        raise SystemExit(f"powders_compare: {lig}/final_type.txt: LIGGGHTS' types are not the species + 1")
+    names = [sp["name"] for sp in particle_species(cfg)]
+    factor = cfg["analysis"]["contact_factor"]
+    for m, path in ((g, os.path.join(gp, "final.h5")), (l, os.path.join(lig, "final.txt"))):
+        ids, d, x = bed_xyz(path)
+        if not np.array_equal(ids, np.arange(len(sp0))):
+            raise SystemExit(f"powders_compare: {path} does not hold the {len(sp0)} spheres of the initial state")
+        m["species"] = species_measures(d, x, sp0, names, m, factor)
+        s = m["species"]
+        if abs(s["porosity_core"] - s["porosity_core_analyse"]) > 1e-6:
+            raise SystemExit(f"powders_compare: {path}: core porosity {s['porosity_core']:.7f} by species_measures, "
+                             f"{s['porosity_core_analyse']:.7f} by granpack analyse")
+
+
 def same_start(st, case, a, q):
     runs = []
     seeds = case["quick_seeds"] if a.quick else case["seeds"]
@@ -324,6 +734,8 @@ def same_start(st, case, a, q):
             box = [float(b) for b in f.attrs["box_size"]]
             cfg = effective_config(f)
         check_material(cfg, case["config"], case.get("deck_material"))
+        if case.get("species_deck"):
+            check_species_deck(cfg, case["config"], case["deck"])
         gp = os.path.join(base, "granpack")
         wg = run_granpack(st, case["config"], gp, sets, os.path.join(base, "granpack.log"))
         with open(os.path.join(gp, "stats.json")) as f:
@@ -334,6 +746,18 @@ def same_start(st, case, a, q):
         g, dg = measure(st, case["config"], sets, os.path.join(gp, "final.h5"), box, cfg)
         l, dl = measure(st, case["config"], sets, os.path.join(lig, "final.txt"), box, cfg)
         d0, _, _ = bed_of(h5)
+        if case.get("species_deck"):
+            by_species(case, cfg, h5, gp, lig, g, l)
+        traj = {}
+        if case.get("trajectory") and seed == seeds[0]:
+            ntraj = case["trajectory"]["quick_steps" if a.quick else "steps"]
+            with h5py.File(h5) as f:
+                dbar = 2 * float(f["particles/radius"][:].mean())
+            for lever in ("r_minus_half_overlap", "radius"):
+                traj[lever] = st.divergence(key, case["config"], sets, lever, min(ntraj, steps), h5, box, lig, dbar)
+                traj[lever]["steps"] = min(ntraj, steps)
+            for dump in glob.glob(os.path.join(base, "liggghts_traj", "dump.*.txt")):
+                os.remove(dump)
         runs.append({"seed": seed, "steps_granpack": steps, "steps_liggghts": steps, "box": box,
                      "equilibrium": stats["equilibrium"], "granpack": g, "liggghts": l,
                      "wall_s": {"granpack": wg, "liggghts": wl},
@@ -341,7 +765,9 @@ def same_start(st, case, a, q):
                      "sizes_identical": bool(np.array_equal(dg, dl) and np.array_equal(dg, d0)),
                      "sizes_max_abs_diff_m": float(np.abs(dg - dl).max()),
                      "sizes_granpack_stats": {k: stats["particles"][k] for k in
-                                              ("number_weighted", "volume_weighted", "target") if k in stats["particles"]}})
+                                              ("number_weighted", "volume_weighted", "target") if k in stats["particles"]},
+                     "run_info": {"granpack": run_info(gp), "liggghts": run_info(lig)},
+                     "granpack_bin": granpack_of(gp), **({"trajectory": traj} if traj else {})})
         report(case, runs[-1])
         yield runs
 
@@ -376,6 +802,8 @@ def poured(st, case, a, q):
                      "steps_liggghts": nsteps, "box": box, "equilibrium": stats["equilibrium"],
                      "granpack": g, "liggghts": l, "wall_s": {"granpack": wg, "liggghts": wl},
                      "rate_granpack": stats["particle_steps_per_second"], "liggghts_vars": v,
+                     "run_info": {"granpack": run_info(gp), "liggghts": run_info(lig)},
+                     "granpack_bin": granpack_of(gp),
                      "short_insertions": {
                          "granpack_first": (log_lines(os.path.join(base, "granpack.log"), "found no free spot") or [None])[0],
                          "liggghts": len(log_lines(os.path.join(lig, "log.lammps"), "Less insertions than requested"))}})
@@ -398,7 +826,11 @@ def main():
     ap.add_argument("--ranks", type=int, default=1)
     ap.add_argument("--only", default="", help="comma-separated case names")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--no-new-runs", action="store_true",
+                    help="measure and report the runs made before only: stop where one is missing")
     a = ap.parse_args()
+    global NO_NEW_RUNS
+    NO_NEW_RUNS = a.no_new_runs
     a.work = os.path.abspath(a.work)
     os.makedirs(a.work, exist_ok=True)
     path = os.path.join(a.work, "results.json")
@@ -415,6 +847,7 @@ def main():
     except Exception:  # noqa: BLE001 - a label only
         results["liggghts_version"] = "LIGGGHTS"
     results["granpack_version"] = sh([a.bin, "--version"]).strip()
+    results["granpack_md5"] = file_md5(a.bin)
     only = [s for s in a.only.split(",") if s]
     for case in CASES:
         if only and case["name"] not in only:
@@ -425,6 +858,9 @@ def main():
             cfg = effective_config(f)
         entry = {"title": case["title"], "protocol": case["protocol"], "config": case["config"],
                  "deck": case["deck"], "sets": q, "effective_config": cfg}
+        if case.get("species_deck"):
+            entry["pairs_table"] = check_pairs(a.bin, case["config"], q,
+                                               check_species_deck(cfg, case["config"], case["deck"]))
         proto = {"same_start": same_start, "poured": poured}[case["protocol"]]
         for runs in proto(st, case, a, q):
             entry["runs"] = runs

@@ -14,10 +14,15 @@ import json
 import math
 import os
 import re
+import sys
 
 import matplotlib.pyplot as plt
 import numpy as np
 from scipy import stats as sstats
+
+sys.dont_write_bytecode = True  # no __pycache__ in scripts/py
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from powders_compare import particle_species, wall_material  # noqa: E402
 
 QUANTITIES = [("porosity_core", "porosity, core", 4), ("coordination_number_core", "CN, core", 3),
               ("porosity_bed", "porosity, bed", 4), ("coordination_number", "CN, all", 3),
@@ -45,8 +50,13 @@ def mean_std(v):
 
 
 def stats_of(case, key):
-    g = [val(r, "granpack", key) for r in case["runs"]]
-    l = [val(r, "liggghts", key) for r in case["runs"]]
+    return stats_lists(case, [val(r, "granpack", key) for r in case["runs"]],
+                       [val(r, "liggghts", key) for r in case["runs"]])
+
+
+def stats_lists(case, g, l):
+    """Means, stds, Δ, Welch t and the verdict of one quantity's seeds in both codes (and
+    the paired differences in a same-start scene)."""
     (mg, sg), (ml, sl) = mean_std(g), mean_std(l)
     out = {"g": (mg, sg, len(g)), "l": (ml, sl, len(l)), "delta": mg - ml}
     if len(g) > 1 and len(l) > 1:
@@ -81,6 +91,11 @@ def scene_text(case):
         else:
             size = (f"a lognormal by {p['weighting']} through d10/d50/d90 = {um(p['d10'])}/{um(p['d50'])}/"
                     f"{um(p['d90'])} µm, cut at ±{p['truncation_sigmas']} σ")
+    elif c.get("species"):
+        sz = case["runs"][0]["granpack"]["species"]["sizes"]
+        size = "a mixture by number of " + ", ".join(
+            f"{sp['name']} {q['count']} × {um(sp['particles']['mean_diameter'])} µm ({q['count'] / n:.0%})"
+            for sp, q in zip(particle_species(c), sz)) + f", number mean {um(sum(q['mean_m'] * q['count'] for q in sz) / n)} µm"
     elif p["distribution"] == "monosized":
         size = f"monosized, {um(p['mean_diameter'])} µm"
     else:
@@ -95,6 +110,12 @@ def scene_text(case):
               "diameters, density, zero velocities) and both codes settle them for the same number of "
               "steps, the number granpack needed to reach static equilibrium with that seed; the seeds "
               "are paired.")
+        if c.get("species"):
+            t += (" Each sphere's species is read from the 0-step run's step-0 checkpoint (`latest.h5`, "
+                  "`particles/species`; final.h5 does not carry it in the build that ran) and becomes its "
+                  "LIGGGHTS atom type (species index + 1) with its density per atom in the data file; the "
+                  "script checks it against granpack's checkpoint at the end of its run and against the "
+                  "types LIGGGHTS ran (`final_type.txt`).")
     else:
         ins = c["insertion"]
         r = ins["region"]
@@ -113,7 +134,204 @@ def scene_text(case):
     return t
 
 
+def species_sizes_table(case):
+    """The realised sizes of each species in each bed (counted by the species of each id)."""
+    names = case["runs"][0]["granpack"]["species"]["names"]
+    rows = ["| seed | bed | " + " | ".join(f"{n}: spheres | d min–max (µm) | mean (µm)" for n in names) + " |",
+            "|---|---|" + "---|---|---|" * len(names)]
+    for r in case["runs"]:
+        for code, label in CODES:
+            rows.append(f"| {r['seed']} | {label} | " + " | ".join(
+                f"{q['count']} | {um(q['min_m'])}–{um(q['max_m'])} | {um(q['mean_m'])}"
+                for q in r[code]["species"]["sizes"]) + " |")
+    same = all(r.get("sizes_identical") for r in case["runs"])
+    return ("Realised sizes by species (each bed's spheres by the species of their id). Both codes have the "
+            "same spheres by construction (LIGGGHTS reads granpack's initial diameters and types from the "
+            "data file): " +
+            ("the diameters of the two settled beds and of the initial state are equal bit for bit in every "
+             f"seed (largest difference {max(r['sizes_max_abs_diff_m'] for r in case['runs']):.1e} m), and "
+             "LIGGGHTS ran each sphere as the type of its species." if same else
+             "**the diameters differ between the beds** (see results.json).") + "\n\n" + "\n".join(rows))
+
+
+def material_table(case):
+    """The species, the walls and every pair: the numbers both codes are given, granpack
+    check's Y* and G* beside LIGGGHTS' mixing rule on the deck's per-type moduli."""
+    c = case["effective_config"]
+    sps, wm = particle_species(c), wall_material(c)
+    sz = case["runs"][0]["granpack"]["species"]["sizes"]
+    rows = ["| species | LIGGGHTS atom type | spheres | diameter (µm) | density (kg/m³) | E (Pa) | ν |",
+            "|---|---|---|---|---|---|---|"]
+    for k, (sp, q) in enumerate(zip(sps, sz)):
+        rows.append(f"| {sp['name']} | {k + 1} | {q['count']} | {um(sp['particles']['mean_diameter'])} | "
+                    f"{sp['particles']['density']:g} | {sp['material']['youngs_modulus']:g} | "
+                    f"{sp['material']['poisson_ratio']:g} |")
+    tw = next(r["types"][1] for r in case["pairs_table"] if r["pair"][1] == "wall")
+    if wm:
+        rows.append(f"| wall (the six box walls) | `primitive type {tw}` | | | | {wm['youngs_modulus']:g} | "
+                    f"{wm['poisson_ratio']:g} |")
+    prow = ["| pair | LIGGGHTS (type, type) | e | μ_s | Y* (Pa): granpack check | LIGGGHTS rule | "
+            "G* (Pa): granpack check | LIGGGHTS rule | largest relative difference |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in case["pairs_table"]:
+        rel = max(abs(r[f"granpack_{k}"] / r[f"liggghts_{k}"] - 1) for k in ("Y*", "G*"))
+        prow.append(f"| {r['pair'][0]}–{r['pair'][1]} | ({r['types'][0]}, {r['types'][1]}) | {r['restitution']:g} | "
+                    f"{r['sliding_friction']:g} | {r['granpack_Y*']:.5g} | {r['liggghts_Y*']:.5g} | "
+                    f"{r['granpack_G*']:.5g} | {r['liggghts_G*']:.5g} | {rel:.0e} |")
+    return ("The materials. granpack's species and `[[pairs]]` (every pair's restitution e and sliding "
+            "friction μ_s given, no mixing rule for them) and the deck's per-type `youngsModulus`, "
+            "`poissonsRatio` and 2×2 `coefficientRestitution` / `coefficientFriction` matrices are the same "
+            "numbers (the script parses the deck and checks each against the config before it runs). "
+            f"LIGGGHTS gives a primitive wall the material of its atom type ({tw}) and takes a sphere of "
+            f"type i against it from the (i, {tw}) entries, so granpack's \"wall\" species is that type's "
+            "material and its pairs with the walls have those entries. Both codes mix the moduli of unlike "
+            "bodies as 1/Y* = (1−ν₁²)/Y₁ + (1−ν₂²)/Y₂, 1/G* = 2(2−ν₁)(1+ν₁)/Y₁ + 2(2−ν₂)(1+ν₂)/Y₂ "
+            "(LIGGGHTS 3.8 `global_properties.cpp`, granpack docs/config.md); granpack check prints them to "
+            "5 digits, hence the last column:\n\n" + "\n".join(rows) + "\n\n" + "\n".join(prow))
+
+
+def species_quantities(case):
+    names = case["runs"][0]["granpack"]["species"]["names"]
+    q = [("porosity, core", lambda s: s["porosity_core"], 4)]
+    q += [(f"solid fraction {n}, core", (lambda k: lambda s: s["solid_fraction_core"][k])(k), 4) for k, n in enumerate(names)]
+    q += [(f"{names[-1]} number fraction, core", lambda s: s["number_fraction_core"][-1], 4)]
+    q += [(f"CN {n}, core", (lambda k: lambda s: s["cn_core"][k])(k), 3) for k, n in enumerate(names)]
+    q += [(f"CN {a}→{b}, core", (lambda i, j: lambda s: s["cn_core_pair"][i][j])(i, j), 3)
+          for i, a in enumerate(names) for j, b in enumerate(names)]
+    return q
+
+
+def species_section(case, name, letter, out):
+    """granpack analyse does not split by species yet: the per-species measures of
+    powders_compare.species_measures (one function for both codes' beds)."""
+    runs = case["runs"]
+    names = runs[0]["granpack"]["species"]["names"]
+    Q = species_quantities(case)
+    chk = max(abs(r[c]["species"]["porosity_core"] - r[c]["species"]["porosity_core_analyse"]) for r in runs for c, _ in CODES)
+    cnchk = max(abs(r[c]["species"]["cn_core_all"] - r[c]["species"]["cn_core_analyse"]) for r in runs for c, _ in CODES)
+    pchk = all(r[c]["species"]["contact_pairs"] == r[c]["species"]["contact_pairs_analyse"] for r in runs for c, _ in CODES)
+    txt = [("**By species.** `granpack analyse` has no per-species output yet, so these are computed by "
+            "`scripts/py/powders_compare.py` (`species_measures`, the same function on both codes' beds) in "
+            "analyse's own core window (at least 2 mean diameters from the side walls, the floor and the free "
+            "surface): each species' solid fraction by the exact volume of each sphere inside the window (the "
+            "porosity is one minus their sum), and the contacts by the paper's criterion |D| < "
+            f"{case['effective_config']['analysis']['contact_factor']:g} (d₁ + d₂)/2 (docs/analysis.md) of the "
+            "spheres centred in the window (partners anywhere, no wall contacts). CN of a species is the mean "
+            "contact count of its core spheres; CN a→b the mean number of b-neighbours of a core a-sphere (so "
+            "CN a = Σ_b CN a→b). The script's core porosity, core CN of all spheres and number of contact pairs "
+            f"match granpack analyse's in every bed (largest difference {chk:.1e} in porosity, {cnchk:.1e} in "
+            f"CN; pair counts {'equal' if pchk else 'NOT equal'}).")]
+    head = "| seed | bed | core spheres (" + " / ".join(names) + ") | " + " | ".join(l for l, _, _ in Q) + " |"
+    rows = [head, "|---|---|---|" + "---|" * len(Q)]
+    for r in runs:
+        for code, label in CODES:
+            sd = r[code]["species"]
+            rows.append(f"| {r['seed']} | {label} | {' / '.join(map(str, sd['core_spheres']))} | " +
+                        " | ".join(fmt(f(sd), dg) for _, f, dg in Q) + " |")
+    txt.append("\n".join(rows))
+    srows = [f"| {len(runs)} seeds each | granpack (mean ± std) | LIGGGHTS 3.8 (mean ± std) | Δ = granpack − LIGGGHTS | "
+             "Welch t (5% critical) | paired by seed (mean ± std) | verdict |", "|---|---|---|---|---|---|---|"]
+    for label, f, dg in Q:
+        st = stats_lists(case, [f(r["granpack"]["species"]) for r in runs], [f(r["liggghts"]["species"]) for r in runs])
+        if len(runs) > 1:
+            sig = abs(st["t"]) > st["t_crit"]
+            srows.append(f"| {label} | {fmt(st['g'][0], dg)} ± {fmt(st['g'][1], dg)} | {fmt(st['l'][0], dg)} ± "
+                         f"{fmt(st['l'][1], dg)} | {st['delta']:+.{dg}f} | {st['t']:+.2f} ({st['t_crit']:.2f}){' *' if sig else ''} | "
+                         f"{st['paired'][0]:+.{dg}f} ± {st['paired'][1]:.{dg}f} | {st['verdict']} |")
+        else:
+            srows.append(f"| {label} | {fmt(st['g'][0], dg)} | {fmt(st['l'][0], dg)} | {st['delta']:+.{dg}f} | – | – | – |")
+    txt.append("Mean ± std over the seeds (verdict rule as above; `*`: significant at 5%):\n\n" + "\n".join(srows))
+    # segregation profile
+    n = min(min(len(r[c]["species"]["layers"]) for c, _ in CODES) for r in runs)
+    fine = len(names) - 1
+    lrows = [f"| layer z (µm) | {names[fine]} number fraction: granpack | LIGGGHTS | spheres in the layer: granpack | LIGGGHTS |",
+             "|---|---|---|---|---|"]
+    for k in range(n):
+        L = runs[0]["granpack"]["species"]["layers"][k]
+        cells = [f"{L['z_lo'] * 1e6:.0f}–{L['z_hi'] * 1e6:.0f}"]
+        for what in ("frac", "count"):
+            for code, _ in CODES:
+                v = [r[code]["species"]["layers"][k]["number_fraction"][fine] if what == "frac" else
+                     sum(r[code]["species"]["layers"][k]["count"]) for r in runs]
+                m, sd = mean_std(v)
+                dg = 3 if what == "frac" else 0
+                cells.append(f"{fmt(m, dg)} ± {fmt(sd, dg)}" if len(v) > 1 else fmt(m, dg))
+        lrows.append("| " + " | ".join(cells) + " |")
+    tot = runs[0]["granpack"]["species"]["sizes"]
+    share = tot[fine]["count"] / sum(q["count"] for q in tot)
+    txt.append(f"Segregation profile: the {names[fine]} spheres' share of the spheres centred in each of analyse's "
+               f"layers (one mean diameter thick, from the floor; the last one ends at the bed height of the "
+               f"first seed's granpack bed), mean ± std over the seeds; the whole bed holds {share:.3f}:\n\n" +
+               "\n".join(lrows))
+    txt.append(f"![species {name}]({fig_species(name, case, letter, out)})")
+    return "\n\n".join(txt)
+
+
+def fig_species(name, case, letter, out):
+    runs = case["runs"]
+    names = runs[0]["granpack"]["species"]["names"]
+    fine = len(names) - 1
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
+    dd = 1 if len(runs) > 1 else 0
+    for k, (code, lab) in enumerate(CODES):
+        n = min(len(r[code]["species"]["layers"]) for r in runs)
+        L0 = runs[0][code]["species"]["layers"]
+        zc = np.array([(L0[i]["z_lo"] + L0[i]["z_hi"]) / 2 for i in range(n)]) * 1e6
+        fr = np.array([[r[code]["species"]["layers"][i]["number_fraction"][fine] for i in range(n)] for r in runs])
+        axes[0].errorbar(fr.mean(0), zc + (k - 0.5) * 3, xerr=fr.std(0, ddof=dd), fmt="o-" if k == 0 else "s--",
+                         mfc=None if k == 0 else "none", color=f"C{k}", capsize=3, label=lab)
+    tot = runs[0]["granpack"]["species"]["sizes"]
+    axes[0].axvline(tot[fine]["count"] / sum(q["count"] for q in tot), color="k", lw=0.8, ls=":", label="whole bed")
+    axes[0].set_xlabel(f"{names[fine]} number fraction of the spheres centred in the layer")
+    axes[0].set_ylabel("height above the floor (µm)")
+    labels = [f"{a}→{b}" for a in names for b in names] + [f"{a} (all)" for a in names]
+    x = np.arange(len(labels))
+    for k, (code, lab) in enumerate(CODES):
+        v = np.array([[r[code]["species"]["cn_core_pair"][i][j] for i in range(len(names)) for j in range(len(names))] +
+                      r[code]["species"]["cn_core"] for r in runs])
+        axes[1].bar(x + (k - 0.5) * 0.38, v.mean(0), 0.38, yerr=v.std(0, ddof=dd), capsize=3, color=f"C{k}",
+                    alpha=0.85 if k == 0 else 0.55, label=lab)
+    axes[1].set_xticks(x, labels, fontsize=8)
+    axes[1].set_ylabel("CN of core spheres (|D| < 1.01 (d₁+d₂)/2)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"{letter}. {case['title']}: by species, mean ± std of {len(runs)} seed{'s' if len(runs) > 1 else ''}",
+                 fontsize=10)
+    fig.tight_layout()
+    fn = f"powders_species_{name}.png"
+    fig.savefig(os.path.join(out, fn), dpi=90)
+    plt.close(fig)
+    return fn
+
+
+def trajectory_table(case):
+    rows = []
+    for r in case["runs"]:
+        for lever, label in (("r_minus_half_overlap", "R − δ/2 (as LIGGGHTS)"), ("radius", "R (granpack default)")):
+            t = r.get("trajectory", {}).get(lever)
+            if not t:
+                continue
+            fd = t["first_difference"]
+            last_same = max([x["step"] for x in t["rows"] if x["max"] == 0] + [0])
+            big = max(x["max"] for x in t["rows"])
+            rows.append(f"| {r['seed']} | {label} | {t['steps']} | {last_same if fd else 'the end (' + str(last_same) + ')'} | "
+                        f"{t['parts_1e-3'] or 'never'} | {t['parts_0.1'] or 'never'} | {big:.1e} |")
+    if not rows:
+        return ""
+    return ("Early trajectories from the same start (as docs/validation/liggghts.md does for monosized beds): "
+            "every sphere's position in both codes every 1000 steps (granpack checkpoints, LIGGGHTS dumps of "
+            "the same deck), the largest difference in mean diameters d. With LIGGGHTS' lever arm the two "
+            "codes do the same arithmetic on a contact, so how long they stay together tests the laws of the "
+            "unlike pairs and of the walls (a pair given other moduli, damping or friction parts them at its "
+            "first contacts); the order of the force sums still differs, so a settling pile parts after a while "
+            "in any case.\n\n"
+            "| seed | lever arm | steps compared | identical to the bit until step | largest difference > 1e-3 d from step | "
+            "> 0.1 d from step | largest difference (d) |\n|---|---|---|---|---|---|---|\n" + "\n".join(rows))
+
+
 def sizes_table(case):
+    if case["effective_config"].get("species"):
+        return species_sizes_table(case)
     if case["effective_config"]["particles"]["distribution"] == "monosized":
         same = all(r["granpack"]["sizes"]["min_m"] == r["granpack"]["sizes"]["max_m"] ==
                    r["liggghts"]["sizes"]["min_m"] == r["liggghts"]["sizes"]["max_m"] for r in case["runs"])
@@ -381,8 +599,15 @@ def cases_md(res, out):
         letter = LETTERS[i]
         summ, st = summary_table(case)
         prof = fig_profile(name, case, letter, out)
-        sec = [f"## {letter}. {case['title']}", scene_text(case), sizes_table(case), seed_table(case), summ,
-               verdict(case, st)]
+        sec = [f"## {letter}. {case['title']}", scene_text(case)]
+        if case.get("pairs_table"):
+            sec.append(material_table(case))
+        sec += [sizes_table(case), seed_table(case), summ, verdict(case, st)]
+        if case["effective_config"].get("species"):
+            sec.append(species_section(case, name, letter, out))
+        tr = trajectory_table(case)
+        if tr:
+            sec.append(tr)
         si = short_insertions(case)
         if si:
             sec.append(si)
@@ -399,17 +624,43 @@ def cases_md(res, out):
 
 
 def walltimes(res):
-    rows = ["| scene | seed (granpack / LIGGGHTS) | steps: granpack | LIGGGHTS | wall (s): granpack | LIGGGHTS | granpack particle-steps/s |",
-            "|---|---|---|---|---|---|---|"]
+    rows = ["| scene | seed (granpack / LIGGGHTS) | spheres | steps: granpack | LIGGGHTS | wall (s): granpack | LIGGGHTS | "
+            "CPU / wall: granpack | LIGGGHTS | other jobs' CPU (s) during: granpack | LIGGGHTS | "
+            "granpack particle-steps/s | granpack build (md5) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     tot = 0.0
+    shared = []
     for i, (name, case) in enumerate(res["cases"].items()):
         for r in case["runs"]:
             seed = f"{r['seed']}" + (f" / {r['liggghts_seed']}" if "liggghts_seed" in r else "")
             w = r["wall_s"]
             tot += w["granpack"] + w["liggghts"]
-            rows.append(f"| {LETTERS[i]}. {name} | {seed} | {r['steps_granpack']} | {r['steps_liggghts']} | "
-                        f"{w['granpack']:.0f} | {w['liggghts']:.0f} | {r['rate_granpack']:.3g} |")
-    return "\n".join(rows) + f"\n\nAll runs: {tot / 60:.1f} min."
+            info = r.get("run_info") or {}
+            cells = []
+            for key in ("ratio", "other"):
+                for code in ("granpack", "liggghts"):
+                    x = info.get(code)
+                    if not x:
+                        cells.append("–")
+                    elif key == "ratio":
+                        cells.append(f"{x['cpu_s'] / x['wall_s']:.2f}")
+                    else:
+                        cells.append(f"{x['other_cpu_s']:.0f}")
+                        if x["other_cpu_s"] > 0.1 * x["wall_s"]:
+                            shared.append(f"{LETTERS[i]} seed {r['seed']} {code}")
+            b = r.get("granpack_bin") or {}
+            rows.append(f"| {LETTERS[i]}. {name} | {seed} | {r['granpack']['sizes']['count']} | {r['steps_granpack']} | "
+                        f"{r['steps_liggghts']} | {w['granpack']:.0f} | {w['liggghts']:.0f} | " + " | ".join(cells) +
+                        f" | {r['rate_granpack']:.3g} | {(b.get('md5') or '?')[:8]} |")
+    txt = "\n".join(rows) + f"\n\nAll runs: {tot / 60:.1f} min."
+    txt += ("\n\nCPU / wall is the CPU time of the run's processes over its wall time (about 1 on an otherwise idle "
+            "core); \"other jobs' CPU\" is the CPU time the rest of the machine used during the run (/proc/stat "
+            "less the run's own), on 2 cores; \"–\": a run made before the script recorded them. The build is the md5 "
+            "of the binary at the path the run was made with, taken when this page's results were gathered.")
+    if shared:
+        txt += (" Runs during which other jobs used more than a tenth of the run's wall time in CPU (their wall "
+                "times may be inflated): " + ", ".join(shared) + ".")
+    return txt
 
 
 def cfg_value(res, path):

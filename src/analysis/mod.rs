@@ -26,6 +26,7 @@ mod profile;
 pub mod psd;
 mod rdf;
 mod reduce;
+pub mod species;
 mod volume;
 
 pub use coordination::{

@@ -546,7 +546,8 @@ mod tests {
     fn a_split_sums_to_the_total_with_the_largest_remainders_rounded_up() {
         assert_eq!(split(10, &[1.0, 1.0, 1.0]), vec![4, 3, 3]);
         assert_eq!(split(4500, &[0.2, 0.8]), vec![900, 3600]);
-        assert_eq!(split(7, &[0.5, 0.25, 0.25]), vec![4, 2, 1]);
+        // 3.5, 1.75, 1.75: the two remainders of 0.75 get the two left over.
+        assert_eq!(split(7, &[0.5, 0.25, 0.25]), vec![3, 2, 2]);
         for total in [1u64, 2, 99, 4500] {
             assert_eq!(split(total, &[0.3, 0.3, 0.4]).iter().sum::<u64>(), total);
         }

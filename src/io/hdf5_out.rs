@@ -1,9 +1,9 @@
 //! final.h5: the settled bed in SI units (layout in docs/formats.md).
 //!
 //! /particles/{id, radius, position, velocity, angular_velocity, vdw_force,
-//! contact_force} in id order, /contacts/{pair_ids, normal_force} in id-pair order, root
-//! attributes `config` (the effective scene TOML), `granpack_version`, `box_size`,
-//! `step`, `time`. Written by every rank at once ([`collective::write`]): each its block
+//! contact_force} in id order (and `species` in a scene with species), /contacts/{pair_ids,
+//! normal_force} in id-pair order, root attributes `config` (the effective scene TOML),
+//! `granpack_version`, `box_size`, `step`, `time` (and `species_names`). Written by every rank at once ([`collective::write`]): each its block
 //! of ids as one hyperslab, so the file is the same on any rank count.
 
 use super::collective::{self, METADATA_BYTES};
@@ -14,7 +14,8 @@ use hdf5::types::VarLenUnicode;
 use std::path::Path;
 
 /// f64 values per particle row of [`FinalBed::particles`]: radius, then position,
-/// velocity, angular velocity, van der Waals force and contact force (3 each).
+/// velocity, angular velocity, van der Waals force and contact force (3 each); a scene
+/// with species adds the species index.
 pub const PARTICLE_ROW: usize = 16;
 
 /// The vector datasets of /particles, in row order after the radius.
@@ -39,22 +40,27 @@ pub struct FinalBed<'a> {
     pub box_size: [f64; 3],
     pub step: u64,
     pub time: f64,
+    /// The species' names, in index order (None: no species; rows without the index).
+    pub species_names: Option<Vec<String>>,
 }
 
 /// Bytes per particle of final.h5: id, radius, five vectors; per pair: two ids, a force.
 const PARTICLE_BYTES: u64 = 8 * (2 + 3 * 5);
 const PAIR_BYTES: u64 = 8 * 3;
 
-/// Size of final.h5 for these many particles and pairs.
-pub fn estimated_bytes(particles: u64, pairs: u64, config_len: usize) -> u64 {
-    particles * PARTICLE_BYTES + pairs * PAIR_BYTES + 2 * config_len as u64 + METADATA_BYTES
+/// Size of final.h5 for these many particles and pairs (with a species index each, or
+/// not).
+pub fn estimated_bytes(particles: u64, pairs: u64, config_len: usize, species: bool) -> u64 {
+    let per_particle = PARTICLE_BYTES + if species { 8 } else { 0 };
+    particles * per_particle + pairs * PAIR_BYTES + 2 * config_len as u64 + METADATA_BYTES
 }
 
 /// Write the bed to `tmp` from every rank, each its own rows (collective; the caller
 /// renames it with stats.json and removes it on failure). `path` is the name errors give.
 pub fn write_final(comm: &Comm, tmp: &Path, path: &Path, f: &FinalBed) -> Result<()> {
     let (np, nc) = (f.particles.total, f.contacts.total);
-    let bytes = estimated_bytes(np as u64, nc as u64, f.config_text.len());
+    let species = f.species_names.is_some();
+    let bytes = estimated_bytes(np as u64, nc as u64, f.config_text.len(), species);
     let text: VarLenUnicode = f
         .config_text
         .parse()
@@ -96,6 +102,13 @@ fn create(file: &hdf5::File, f: &FinalBed, config: &VarLenUnicode) -> hdf5::Resu
     for name in VECTORS {
         g.new_dataset::<f64>().shape((n, 3)).create(name)?;
     }
+    if let Some(names) = &f.species_names {
+        g.new_dataset::<u64>().shape(n).create("species")?;
+        let joined: VarLenUnicode = names.join(",").parse().expect("names without NUL");
+        file.new_attr::<VarLenUnicode>()
+            .create("species_names")?
+            .write_scalar(&joined)?;
+    }
     let m = f.contacts.total;
     let c = file.create_group("contacts")?;
     c.new_dataset::<u64>().shape((m, 2)).create("pair_ids")?;
@@ -120,6 +133,11 @@ fn write_rows(file: &hdf5::File, f: &FinalBed) -> hdf5::Result<()> {
             let view = ndarray::ArrayView2::from_shape((n, 3), &values).expect("n x 3");
             file.dataset(&format!("particles/{name}"))?
                 .write_slice(view, (o..o + n, ..))?;
+        }
+        if f.species_names.is_some() {
+            let species: Vec<u64> = (0..n).map(|k| p.row(k)[PARTICLE_ROW] as u64).collect();
+            file.dataset("particles/species")?
+                .write_slice(&species, o..o + n)?;
         }
     }
     let c = f.contacts;

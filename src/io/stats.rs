@@ -65,6 +65,9 @@ pub struct RunStats {
     pub particles: SizeReport,
     #[serde(flatten)]
     pub bed: BedStats,
+    /// With species: the bed's measures species by species.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub species: Option<crate::analysis::species::SpeciesStats>,
     pub steps: u64,
     pub simulated_time_s: f64,
     pub wall_time_s: f64,

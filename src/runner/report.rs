@@ -80,6 +80,7 @@ fn owned_bed<'a>(sim: &'a Simulation, breakdown: &'a Breakdown) -> results::Owne
         id: &st.id[..n],
         radius: &st.radius[..n],
         mass: &st.mass[..n],
+        species: st.has_species().then(|| &st.species.data[..n]),
         x: &st.x[..n],
         v: &st.v[..n],
         omega: &st.omega[..n],
@@ -106,7 +107,7 @@ fn measure(
     let bed = owned_bed(sim, breakdown);
     comm.agree(results::check_finite(&bed, sim.step))?;
     let t_analysis = Instant::now();
-    let (bed_stats, normal_per_contact) = analyse_bed(comm, scene, &bed, breakdown);
+    let (bed_stats, normal_per_contact, species) = analyse_bed(comm, scene, &bed, breakdown);
     let ke = kinetic_energy(comm, &bed);
     let mut diameters = size_report(comm, &scene.config.particles.distribution, bed.radius);
     // With species the scene's sizes are theirs, not [particles]' law.
@@ -126,6 +127,7 @@ fn measure(
         run_id: crate::io::side::run_id_text(info.run_id),
         model: scene.law.model_name.clone(),
         particles: diameters,
+        species,
         bed: bed_stats,
         steps: sim.step,
         simulated_time_s: sim.time,
@@ -157,7 +159,11 @@ fn analyse_bed(
     scene: &Scene,
     bed: &results::OwnedBed,
     breakdown: &Breakdown,
-) -> (analysis::BedStats, analysis::Histogram) {
+) -> (
+    analysis::BedStats,
+    analysis::Histogram,
+    Option<analysis::species::SpeciesStats>,
+) {
     let params = AnalysisParams::from_config(&scene.config.analysis);
     let r_max = comm.max(bed.radius.iter().copied().fold(0.0, f64::max));
     // 1% more than the analysis reaches: a pair at the reach is found by its distance,
@@ -189,8 +195,41 @@ fn analyse_bed(
         &params,
         comm,
     );
+    let species = by_species(comm, scene, bed, (&ghost_x, &ghost_r, reach), &bed_stats);
     drop((ghost_x, ghost_r));
-    (bed_stats, normal_per_contact)
+    (bed_stats, normal_per_contact, species)
+}
+
+/// The bed's measures by species (None without species), with the analysis' ghosts and
+/// theirs species (the ghosts are chosen by position alone: a second exchange of the same
+/// positions with the species as values brings them for the same ghosts, in order).
+fn by_species(
+    comm: &Comm,
+    scene: &Scene,
+    bed: &results::OwnedBed,
+    (ghost_x, ghost_r, reach): (&[crate::physics::Vec3], &[f64], f64),
+    bed_stats: &analysis::BedStats,
+) -> Option<analysis::species::SpeciesStats> {
+    let (set, species) = (scene.species.as_ref()?, bed.species?);
+    let axis = scene.parallel.axis;
+    let (_, ghost_species) = bed::analysis_ghosts(comm, axis, bed.x, species, reach);
+    let pos: Vec<crate::physics::Vec3> = bed.x.iter().chain(ghost_x).copied().collect();
+    let radius: Vec<f64> = bed.radius.iter().chain(ghost_r).copied().collect();
+    let kinds: Vec<f64> = species.iter().chain(&ghost_species).copied().collect();
+    let names: Vec<String> = set.species.iter().map(|s| s.name.clone()).collect();
+    let a = &scene.config.analysis;
+    let input = analysis::species::SpeciesInput {
+        pts: analysis::Points::with_ghosts(&pos, &radius, bed.x.len()),
+        species: &kinds,
+        names: &names,
+        core: &bed_stats.core_window,
+        contact_factor: scene.config.analysis.contact_factor,
+        bed_height: bed_stats.bed_height,
+        layer: scene.particles.mean_diameter,
+        rdf: (a.unit_length, a.rdf_bin, a.rdf_max),
+        box_xy: [scene.box_size.x, scene.box_size.y],
+    };
+    Some(analysis::species::species_stats(&input, comm))
 }
 
 /// The kinetic energy of the bed, summed exactly over ranks.
@@ -251,10 +290,11 @@ struct FinalRows {
 
 fn pack(comm: &Comm, bed: &results::OwnedBed, breakdown: &Breakdown) -> FinalRows {
     let max_id = comm.max(bed.id.iter().copied().max().unwrap_or(0) as f64) as u64;
+    let width = hdf5_out::PARTICLE_ROW + bed.species.map_or(0, |_| 1);
     let particles = bed::by_id_blocks(
         comm,
         bed.id,
-        hdf5_out::PARTICLE_ROW,
+        width,
         |k, row| {
             row[0] = bed.radius[k];
             for (v, x) in [bed.x[k], bed.v[k], bed.omega[k], bed.vdw[k], bed.contact[k]]
@@ -262,6 +302,9 @@ fn pack(comm: &Comm, bed: &results::OwnedBed, breakdown: &Breakdown) -> FinalRow
                 .enumerate()
             {
                 row[1 + 3 * v..4 + 3 * v].copy_from_slice(x.as_slice());
+            }
+            if let Some(s) = bed.species {
+                row[hdf5_out::PARTICLE_ROW] = s[k];
             }
         },
         |k| k,
@@ -300,11 +343,16 @@ fn write(
         box_size: scene.box_size.into(),
         step: sim.step,
         time: sim.time,
+        species_names: scene
+            .species
+            .as_ref()
+            .map(|set| set.species.iter().map(|s| s.name.clone()).collect()),
     };
     let bytes = hdf5_out::estimated_bytes(
         rows.particles.total as u64,
         rows.pairs.total as u64,
         scene.config_text.len(),
+        scene.species.is_some(),
     );
     let skip_check = io::checkpoint::fault("no-space-check").is_some();
     comm.agree(if comm.is_root() && !skip_check {

@@ -271,6 +271,8 @@ pub(super) struct OwnedBed<'a> {
     pub id: &'a [u64],
     pub radius: &'a [f64],
     pub mass: &'a [f64],
+    /// Species index per particle (None: no species).
+    pub species: Option<&'a [f64]>,
     pub x: &'a [Vec3],
     pub v: &'a [Vec3],
     pub omega: &'a [Vec3],
@@ -326,6 +328,7 @@ mod tests {
                 id: &self.id,
                 radius: &self.radius,
                 mass: &self.radius, // not read by check_finite
+                species: None,
                 x: &self.x,
                 v: &self.v,
                 omega: &self.omega,
