@@ -55,7 +55,7 @@ import numpy as np
 
 sys.dont_write_bytecode = True  # no __pycache__ in scripts/py
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from liggghts_compare import Study, analyse, sh  # noqa: E402
+from liggghts_compare import Study, analyse, divergence, sh  # noqa: E402
 
 QUICK_BOX = "box.size=[4.05e-4, 4.05e-4, 4.86e-4]"  # 300 spheres at the paper's fill
 
@@ -372,7 +372,7 @@ CASES = [
                "run.max_steps=30000", "run.stop_at_equilibrium=false"],
      "liggghts_vars": pour_vars},
     {"name": "binary50", "protocol": "same_start",
-     "title": "Binary mixture 80 µm / 40 µm (size ratio 2), Hertz history, same start",
+     "title": "Binary mixture 80/40 µm, two materials, Hertz history, same start",
      "config": "configs/validation/binary50_hertz_history.toml",
      "deck": "tests/liggghts/in.packing_binary",
      "seeds": [20140103, 20140104, 20140105],
@@ -383,7 +383,11 @@ CASES = [
      "deck_material": DECK_RUN, "species_deck": True,
      # early trajectories of the first seed against LIGGGHTS' (both lever arms): checkpoints
      # and dumps every 1000 steps; how long the codes stay together tests the unlike pairs' law
-     "trajectory": {"steps": 30000, "quick_steps": 6000}},
+     # and controls: LIGGGHTS with one coefficient 1% off (how sensitive the comparison is)
+     "trajectory": {"steps": 30000, "quick_steps": 6000,
+                    "controls": [("coarse–fine and fine–wall restitution (1,2), (2,1) × 0.99",
+                                  "coefficientRestitution", 1, 2, 0.99),
+                                 ("fine E (type 2) × 1.01", "youngsModulus", 2, 2, 1.01)]}},
 ]
 
 KEEP = ("bed_height", "porosity_bed", "porosity_core", "core_window", "coordination_number",
@@ -717,9 +721,86 @@ def by_species(case, cfg, h5, gp, lig, g, l):
             raise SystemExit(f"powders_compare: {path} does not hold the {len(sp0)} spheres of the initial state")
         m["species"] = species_measures(d, x, sp0, names, m, factor)
         s = m["species"]
+        if m is g:
+            s["against_run_stats"] = against_run_stats(s, os.path.join(gp, "stats.json"))
         if abs(s["porosity_core"] - s["porosity_core_analyse"]) > 1e-6:
             raise SystemExit(f"powders_compare: {path}: core porosity {s['porosity_core']:.7f} by species_measures, "
                              f"{s['porosity_core_analyse']:.7f} by granpack analyse")
+
+
+def perturbed_deck(text, prop, i, j, factor):
+    """The deck with one number of a `property/global` line times factor: entry i (1-based)
+    of a peratomtype vector, or entries (i, j) and (j, i) of a peratomtypepair matrix."""
+    out, hit = [], False
+    for line in text.splitlines(keepends=True):
+        t = line.split()
+        if "property/global" in t and t[t.index("property/global") + 1] == prop:
+            k = t.index("property/global")
+            vals = t[k + 3:]
+            if t[k + 2] == "peratomtype":
+                vals[i - 1] = repr(float(vals[i - 1]) * factor)
+            else:
+                n = int(vals[0])
+                for a, b in {(i, j), (j, i)}:
+                    vals[1 + (a - 1) * n + (b - 1)] = repr(float(vals[1 + (a - 1) * n + (b - 1)]) * factor)
+            line = " ".join(t[:k + 3] + vals) + "\n"
+            hit = True
+        out.append(line)
+    if not hit:
+        raise SystemExit(f"powders_compare: the deck has no property/global {prop}")
+    return "".join(out)
+
+
+def controls(st, case, key, sets, ntraj, h5, box, dbar):
+    """The sensitivity of the trajectory comparison: LIGGGHTS runs of the same start with one
+    coefficient of the deck perturbed (case["trajectory"]["controls"]: label, property, i, j,
+    factor), each against granpack's trajectory with LIGGGHTS' lever arm. A law that differs
+    by that much parts the codes as soon as such contacts happen."""
+    out = []
+    for n, (label, prop, i, j, factor) in enumerate(case["trajectory"].get("controls", [])):
+        d = os.path.join(st.a.work, key, f"liggghts_control_{n}")
+        cache = os.path.join(d, "divergence.json")
+        if os.path.exists(cache):
+            with open(cache) as f:
+                r = json.load(f)
+            if r.get("control") == [label, prop, i, j, factor] and r.get("steps") == ntraj:
+                out.append(r)
+                continue
+        may_run(d)
+        traj = st.trajectory(key, case["config"], sets, "r_minus_half_overlap", ntraj)
+        with open(case["deck"]) as f:
+            text = perturbed_deck(f.read(), prop, i, j, factor)
+        shutil.rmtree(d, ignore_errors=True)
+        os.makedirs(d)
+        st.data_file(h5, os.path.join(d, "init.data"), box)
+        with open(os.path.join(d, "in.control"), "w") as f:
+            f.write(text)
+        sh(["mpirun", "-n", "1", "liggghts", "-var", "data", "init.data", "-var", "lx", repr(box[0]),
+            "-var", "ly", repr(box[1]), "-var", "lz", repr(box[2]), "-var", "ntraj", str(ntraj),
+            "-var", "nrest", "0", "-var", "every", str(st.a.every), "-in", "in.control",
+            "-log", "log.lammps"], cwd=d)
+        r = divergence(d, traj, dbar)
+        r.update({"control": [label, prop, i, j, factor], "steps": ntraj})
+        with open(cache, "w") as f:
+            json.dump(r, f)
+        for dump in glob.glob(os.path.join(d, "dump.*.txt")):
+            os.remove(dump)
+        out.append(r)
+    return out
+
+
+def against_run_stats(s, stats_path):
+    """The largest differences between species_measures of granpack's bed and the species
+    block granpack's own run writes into stats.json (builds since 6393f86; None before)."""
+    with open(stats_path) as f:
+        sp = json.load(f).get("species")
+    if not sp:
+        return None
+    own = sp["species"]
+    return {"solid_fraction_core": max(abs(o["solid_fraction_core"] - v) for o, v in zip(own, s["solid_fraction_core"])),
+            "core_particles_equal": all(o["core_particles"] == v for o, v in zip(own, s["core_spheres"])),
+            "cn_core": max(abs(o["coordination_number_core"] - v) for o, v in zip(own, s["cn_core"])),
+            "cn_core_pair": max(abs(a - b) for o, row in zip(own, s["cn_core_pair"]) for a, b in zip(o["coordination_with"], row))}
 
 
 def same_start(st, case, a, q):
@@ -753,9 +834,11 @@ def same_start(st, case, a, q):
             ntraj = case["trajectory"]["quick_steps" if a.quick else "steps"]
             with h5py.File(h5) as f:
                 dbar = 2 * float(f["particles/radius"][:].mean())
+            nt = min(ntraj, steps)
+            traj["controls"] = controls(st, case, key, sets, nt, h5, box, dbar)
             for lever in ("r_minus_half_overlap", "radius"):
-                traj[lever] = st.divergence(key, case["config"], sets, lever, min(ntraj, steps), h5, box, lig, dbar)
-                traj[lever]["steps"] = min(ntraj, steps)
+                traj[lever] = st.divergence(key, case["config"], sets, lever, nt, h5, box, lig, dbar)
+                traj[lever]["steps"] = nt
             for dump in glob.glob(os.path.join(base, "liggghts_traj", "dump.*.txt")):
                 os.remove(dump)
         runs.append({"seed": seed, "steps_granpack": steps, "steps_liggghts": steps, "box": box,

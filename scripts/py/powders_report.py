@@ -219,7 +219,7 @@ def species_section(case, name, letter, out):
             "contact count of its core spheres; CN a→b the mean number of b-neighbours of a core a-sphere (so "
             "CN a = Σ_b CN a→b). The script's core porosity, core CN of all spheres and number of contact pairs "
             f"match granpack analyse's in every bed (largest difference {chk:.1e} in porosity, {cnchk:.1e} in "
-            f"CN; pair counts {'equal' if pchk else 'NOT equal'}).")]
+            f"CN; pair counts {'equal' if pchk else 'NOT equal'})." + run_stats_note(runs))]
     head = "| seed | bed | core spheres (" + " / ".join(names) + ") | " + " | ".join(l for l, _, _ in Q) + " |"
     rows = [head, "|---|---|---|" + "---|" * len(Q)]
     for r in runs:
@@ -260,10 +260,26 @@ def species_section(case, name, letter, out):
     share = tot[fine]["count"] / sum(q["count"] for q in tot)
     txt.append(f"Segregation profile: the {names[fine]} spheres' share of the spheres centred in each of analyse's "
                f"layers (one mean diameter thick, from the floor; the last one ends at the bed height of the "
-               f"first seed's granpack bed), mean ± std over the seeds; the whole bed holds {share:.3f}:\n\n" +
+               f"first seed's granpack bed), mean ± std over the seeds; the whole bed holds {share:.3f}. A sphere "
+               f"counts in the layer of its centre, so the floor and the ragged free surface favour the small "
+               f"spheres by geometry (a {names[0]} centre is at least its radius above the floor): the first and "
+               f"last layers are no segregation. Both codes settle the same start, so the profile tests whether "
+               f"they move the species alike:\n\n" +
                "\n".join(lrows))
     txt.append(f"![species {name}]({fig_species(name, case, letter, out)})")
     return "\n\n".join(txt)
+
+
+def run_stats_note(runs):
+    a = [r["granpack"]["species"].get("against_run_stats") for r in runs]
+    if not any(a):
+        return (" The granpack build that made these runs writes no per-species figures of its own (stats.json "
+                "`species`, since 6393f86), so they are not compared here.")
+    a = [x for x in a if x]
+    return (f" granpack's own per-species figures of its runs (stats.json `species`, {len(a)} of {len(runs)} runs) "
+            f"agree: largest differences {max(x['solid_fraction_core'] for x in a):.1e} in a solid fraction, "
+            f"{max(x['cn_core'] for x in a):.1e} in a species' CN, {max(x['cn_core_pair'] for x in a):.1e} per pair; "
+            f"core counts {'equal' if all(x['core_particles_equal'] for x in a) else 'NOT equal'}.")
 
 
 def fig_species(name, case, letter, out):
@@ -305,27 +321,35 @@ def fig_species(name, case, letter, out):
 
 
 def trajectory_table(case):
+    def row(seed, label, t):
+        fd = t["first_difference"]
+        last_same = max([x["step"] for x in t["rows"] if x["max"] == 0] + [0])
+        big = max(x["max"] for x in t["rows"])
+        same = ("the end (" + str(last_same) + ")" if not fd else
+                f"none (differ from step {fd})" if last_same == 0 else str(last_same))
+        return (f"| {seed} | {label} | {t['steps']} | {same} | "
+                f"{t['parts_1e-3'] or 'never'} | {t['parts_0.1'] or 'never'} | {big:.1e} |")
     rows = []
     for r in case["runs"]:
-        for lever, label in (("r_minus_half_overlap", "R − δ/2 (as LIGGGHTS)"), ("radius", "R (granpack default)")):
-            t = r.get("trajectory", {}).get(lever)
-            if not t:
-                continue
-            fd = t["first_difference"]
-            last_same = max([x["step"] for x in t["rows"] if x["max"] == 0] + [0])
-            big = max(x["max"] for x in t["rows"])
-            rows.append(f"| {r['seed']} | {label} | {t['steps']} | {last_same if fd else 'the end (' + str(last_same) + ')'} | "
-                        f"{t['parts_1e-3'] or 'never'} | {t['parts_0.1'] or 'never'} | {big:.1e} |")
+        tr = r.get("trajectory", {})
+        for lever, label in (("r_minus_half_overlap", "granpack R − δ/2 (as LIGGGHTS) against the deck"),
+                             ("radius", "granpack R (its default) against the deck")):
+            if tr.get(lever):
+                rows.append(row(r["seed"], label, tr[lever]))
+        for c in tr.get("controls", []):
+            rows.append(row(r["seed"], f"control: granpack R − δ/2 against the deck with {c['control'][0]}", c))
     if not rows:
         return ""
     return ("Early trajectories from the same start (as docs/validation/liggghts.md does for monosized beds): "
-            "every sphere's position in both codes every 1000 steps (granpack checkpoints, LIGGGHTS dumps of "
-            "the same deck), the largest difference in mean diameters d. With LIGGGHTS' lever arm the two "
-            "codes do the same arithmetic on a contact, so how long they stay together tests the laws of the "
-            "unlike pairs and of the walls (a pair given other moduli, damping or friction parts them at its "
-            "first contacts); the order of the force sums still differs, so a settling pile parts after a while "
-            "in any case.\n\n"
-            "| seed | lever arm | steps compared | identical to the bit until step | largest difference > 1e-3 d from step | "
+            "every sphere's position in both codes every 1000 steps (granpack checkpoints, LIGGGHTS dumps), "
+            "the largest difference in mean diameters d. With LIGGGHTS' lever arm the two codes do the same "
+            "arithmetic on a contact, so they stay identical to the bit until the order of the force sums "
+            "first matters, and then part as a chaotic pile does. The controls are LIGGGHTS runs of the same "
+            "start whose deck has one coefficient 1% off, against the same granpack trajectory: how soon they "
+            "part shows how soon a law of the unlike pairs or of the walls that differed by that much would show "
+            "(the (2,1) restitution is also the fine–wall one, the fine E enters the fine–fine, coarse–fine and "
+            "fine–wall moduli).\n\n"
+            "| seed | compared | steps | identical to the bit until step | largest difference > 1e-3 d from step | "
             "> 0.1 d from step | largest difference (d) |\n|---|---|---|---|---|---|---|\n" + "\n".join(rows))
 
 
@@ -657,6 +681,14 @@ def walltimes(res):
             "core); \"other jobs' CPU\" is the CPU time the rest of the machine used during the run (/proc/stat "
             "less the run's own), on 2 cores; \"–\": a run made before the script recorded them. The build is the md5 "
             "of the binary at the path the run was made with, taken when this page's results were gathered.")
+    builds = {}
+    for i, (name, case) in enumerate(res["cases"].items()):
+        md5 = ((case["runs"][0].get("granpack_bin") or {}).get("md5") or "?")[:8]
+        builds.setdefault(md5, []).append(LETTERS[i])
+    if len(builds) > 1:
+        txt += (f" The granpack runs were made by {len(builds)} builds: " +
+                "; ".join(f"{b} scene{'s' if len(v) > 1 else ''} {', '.join(v)}" for b, v in builds.items()) +
+                " (a run made before is reused by a later build; its rate is the rate of its own build).")
     if shared:
         txt += (" Runs during which other jobs used more than a tenth of the run's wall time in CPU (their wall "
                 "times may be inflated): " + ", ".join(shared) + ".")

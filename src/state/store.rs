@@ -288,7 +288,7 @@ mod tests {
     use super::*;
 
     fn store() -> Store {
-        let mut s = Store::new(3);
+        let mut s = Store::new(3).with_species();
         for id in [5u64, 2, 9] {
             s.push_owned(
                 id,
@@ -298,6 +298,7 @@ mod tests {
             );
             let k = s.len() - 1;
             s.wall_history.row_mut(k)[4] = id as f64;
+            s.species.data[k] = (id % 2) as f64;
         }
         s
     }
@@ -312,6 +313,7 @@ mod tests {
         }
         assert_eq!(s.id, vec![2, 9]);
         assert_eq!(s.wall_history.row(1)[4], 9.0);
+        assert_eq!((s.species_of(0), s.species_of(1)), (0, 1));
         assert_eq!(s.inv_mass[1], 1.0 / 9e-10);
     }
 
@@ -322,9 +324,13 @@ mod tests {
         let all = |_: &ColumnInfo| true;
         s.pack(&[2, 0], all, &mut buf);
         assert_eq!(buf.len(), 2 * s.row_width(all));
-        let mut t = Store::new(3);
+        let mut t = Store::new(3).with_species();
         t.append(2, all, &buf);
         assert_eq!(t.id, vec![9, 5]);
+        assert_eq!((t.species_of(0), t.species_of(1)), (1, 1));
+        // Without species the column is nothing: no value per particle to send.
+        assert_eq!(Store::new(3).row_width(all), s.row_width(all) - 1);
+        assert_eq!(Store::new(3).species_of(0), 0);
         assert_eq!(t.x[0], s.x[2]);
         assert_eq!(t.wall_history.row(0), s.wall_history.row(2));
         assert_eq!(t.inv_inertia[1].to_bits(), s.inv_inertia[0].to_bits());
