@@ -314,3 +314,41 @@ fn a_mixture_is_the_same_on_one_and_two_ranks_and_across_a_restart() {
         clean(&d);
     }
 }
+
+#[test]
+fn a_mixture_pours_the_same_on_one_and_two_ranks_and_across_a_restart_between_insertions() {
+    // 400 spheres poured into the top of a 1 × 1 × 1.2 mm box, 50 per insertion every
+    // 1000 steps: 300 are in by step 6000.
+    let pour = [
+        "particles.count=400",
+        "box.size=[1.0e-3, 1.0e-3, 1.2e-3]",
+        "insertion.mode=rate",
+        "insertion.rate=2.5e5",
+        "insertion.every=1000",
+        "insertion.region=[0.0, 1.0e-3, 0.0, 1.0e-3, 0.9e-3, 1.2e-3]",
+        "insertion.velocity=[0.0, 0.0, -0.1]",
+        "run.max_steps=6000",
+        "run.checkpoint_every=2500",
+        "run.checkpoint_keep=5",
+    ];
+    let a = settle(1, "pour", TWO, &pour);
+    let b = settle(2, "pour", TWO, &pour);
+    assert_same(&a, &b, "poured mixture on 1 and 2 ranks");
+    let s = stats(&a);
+    assert_eq!(s["particles"]["count"], 300);
+    // Ids 0..300 are in, each of the species its id was drawn with: both species pour.
+    let counts: Vec<u64> = s["species"]["species"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x["count"].as_u64().unwrap())
+        .collect();
+    assert_eq!(counts.iter().sum::<u64>(), 300);
+    assert!(counts.iter().all(|&c| c > 100), "{counts:?}");
+    let ck = a.join("checkpoint_0000002500.h5");
+    let c = launch(2, "pour-restart", "restart", &ck.to_string_lossy(), &[]);
+    assert_same(&a, &c, "poured mixture restarted between insertions");
+    for d in [a, b, c] {
+        clean(&d);
+    }
+}

@@ -22,11 +22,15 @@ use serde::Serialize;
 pub struct OneSpecies {
     pub name: String,
     pub count: u64,
-    /// Its solid volume in the core window / the window's volume.
-    pub solid_fraction_core: f64,
-    /// Particles with centre in the core window, and their mean coordination number.
+    /// Its solid volume in the core window / the window's volume (absent for an empty
+    /// window: stats.json holds no undefined number).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub solid_fraction_core: Option<f64>,
+    /// Particles with centre in the core window, and their mean coordination number
+    /// (absent without core particles; `coordination_with` is then empty).
     pub core_particles: u64,
-    pub coordination_number_core: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub coordination_number_core: Option<f64>,
     /// Mean number of contacts with each species (in species order) of this species'
     /// core particles; they sum to `coordination_number_core`.
     pub coordination_with: Vec<f64>,
@@ -94,20 +98,19 @@ pub fn species_stats(input: &SpeciesInput, red: &dyn Reduce) -> SpeciesStats {
     let species = (0..n)
         .map(|a| {
             let c = &counts[row(a)..row(a) + 2 + n];
-            let per = |x: u64| {
-                if c[1] == 0 {
-                    f64::NAN
-                } else {
-                    x as f64 / c[1] as f64
-                }
-            };
+            let in_core = c[1] > 0;
+            let per = |x: u64| x as f64 / c[1] as f64;
             OneSpecies {
                 name: input.names[a].clone(),
                 count: c[0],
-                solid_fraction_core: v[a] / core_volume,
+                solid_fraction_core: (core_volume > 0.0).then(|| v[a] / core_volume),
                 core_particles: c[1],
-                coordination_number_core: per(c[2..].iter().sum()),
-                coordination_with: c[2..].iter().map(|&x| per(x)).collect(),
+                coordination_number_core: in_core.then(|| per(c[2..].iter().sum())),
+                coordination_with: if in_core {
+                    c[2..].iter().map(|&x| per(x)).collect()
+                } else {
+                    Vec::new()
+                },
                 rdf_particles: refs.get(a).copied().unwrap_or(0),
             }
         })
@@ -270,31 +273,37 @@ fn layer_edges(height: f64, thickness: f64) -> Vec<(f64, f64)> {
 /// species), and per species Danckwerts' intensity: Σ_l w_l (x_l − p)² / (p(1 − p)) with
 /// w_l the layer's part of the solid and p the species' share of it all.
 fn shares(edges: &[(f64, f64)], v: &[f64], n: usize) -> (Vec<SpeciesLayer>, Vec<f64>) {
-    let layer_total: Vec<f64> = v.chunks(n).map(|c| c.iter().sum()).collect();
-    let total: f64 = layer_total.iter().sum();
-    let layers: Vec<SpeciesLayer> = edges
+    // Layers without solid (a bed still falling) have no shares and are left out.
+    let held: Vec<(&(f64, f64), &[f64], f64)> = edges
         .iter()
         .zip(v.chunks(n))
-        .zip(&layer_total)
-        .map(|((&(z_lo, z_hi), c), &t)| SpeciesLayer {
+        .map(|(e, c)| (e, c, c.iter().sum::<f64>()))
+        .filter(|&(_, _, t)| t > 0.0)
+        .collect();
+    let total: f64 = held.iter().map(|&(_, _, t)| t).sum();
+    let layers: Vec<SpeciesLayer> = held
+        .iter()
+        .map(|&(&(z_lo, z_hi), c, t)| SpeciesLayer {
             z_lo,
             z_hi,
-            shares: c
-                .iter()
-                .map(|&x| if t > 0.0 { x / t } else { f64::NAN })
-                .collect(),
+            shares: c.iter().map(|&x| x / t).collect(),
         })
         .collect();
     let intensity = (0..n)
         .map(|s| {
-            let p = v.chunks(n).map(|c| c[s]).sum::<f64>() / total;
+            let p = held.iter().map(|&(_, c, _)| c[s]).sum::<f64>() / total;
             let var: f64 = layers
                 .iter()
-                .zip(&layer_total)
-                .filter(|(_, &t)| t > 0.0)
-                .map(|(l, &t)| t / total * (l.shares[s] - p).powi(2))
+                .zip(&held)
+                .map(|(l, &(_, _, t))| t / total * (l.shares[s] - p).powi(2))
                 .sum();
-            var / (p * (1.0 - p))
+            // A species absent from the layers (or alone in them) cannot segregate.
+            let spread = p * (1.0 - p);
+            if spread > 0.0 {
+                var / spread
+            } else {
+                0.0
+            }
         })
         .collect();
     (layers, intensity)
@@ -359,11 +368,12 @@ mod tests {
         let st = stats_of(false);
         // Simple cubic: 6 neighbours, 2 along x of the other species, 4 of its own.
         for (a, sp) in st.species.iter().enumerate() {
-            assert_eq!(sp.coordination_number_core, 6.0);
+            assert_eq!(sp.coordination_number_core, Some(6.0));
             assert_eq!(sp.coordination_with[a], 4.0);
             assert_eq!(sp.coordination_with[1 - a], 2.0);
             // Half the lattice's solid fraction π/6 each (the window holds whole columns).
-            assert!((sp.solid_fraction_core - std::f64::consts::PI / 12.0).abs() < 1e-12);
+            let solid = sp.solid_fraction_core.unwrap();
+            assert!((solid - std::f64::consts::PI / 12.0).abs() < 1e-12);
         }
         for i in &st.segregation_intensity {
             assert!(i.abs() < 1e-12, "mixed layers: {i}");

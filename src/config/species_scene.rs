@@ -28,13 +28,6 @@ pub(super) fn scene_particles(
             ),
         ));
     }
-    if c.insertion.mode != "none" {
-        return Err(bad(
-            s,
-            "insertion.mode",
-            "pouring species is not available: with [[species]] the spheres are placed at the start (allowed: none)",
-        ));
-    }
     let sp = &set.species;
     particles.min_diameter = sp
         .iter()

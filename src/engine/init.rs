@@ -116,6 +116,22 @@ pub fn species_diameters(
         .collect()
 }
 
+/// Every sphere's diameter and species by id, as drawn at the start of a filled box or
+/// of a pouring (species empty without species).
+pub fn sizes_of_ids(scene: &crate::config::Scene) -> (Vec<f64>, Vec<u8>) {
+    let (p, seed) = (&scene.particles, scene.run.seed);
+    match &scene.species {
+        Some(set) => {
+            let kinds = species_of_ids(set, seed);
+            (species_diameters(set, &kinds, seed), kinds)
+        }
+        None => (
+            diameters(&p.distribution, p.mean_diameter, p.count, seed),
+            Vec::new(),
+        ),
+    }
+}
+
 /// One sphere of a bed file as this rank keeps it.
 pub struct Listed {
     pub id: u64,

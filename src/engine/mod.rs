@@ -116,18 +116,8 @@ impl Simulation {
         // The species of each id (empty without species).
         let mut kinds: Vec<u8> = Vec::new();
         let (radii, pos): (Vec<f64>, Vec<Vec3>) = if scene.particles.explicit.is_empty() {
-            let d = match &scene.species {
-                Some(set) => {
-                    kinds = init::species_of_ids(set, scene.run.seed);
-                    init::species_diameters(set, &kinds, scene.run.seed)
-                }
-                None => init::diameters(
-                    &scene.particles.distribution,
-                    scene.particles.mean_diameter,
-                    scene.particles.count,
-                    scene.run.seed,
-                ),
-            };
+            let (d, k) = init::sizes_of_ids(&scene);
+            kinds = k;
             let radii: Vec<f64> = d.iter().map(|x| 0.5 * x).collect();
             let pos = init::place(&radii, scene.box_size, scene.run.seed)?;
             if scene.particles.spatial_ids {
@@ -255,15 +245,11 @@ impl Simulation {
         sim.pending_history = pending;
         sim.restored = true;
         if let Some(insertion) = sim.scene.insertion.clone() {
-            let p = &sim.scene.particles;
-            let d = init::diameters(
-                &p.distribution,
-                p.mean_diameter,
-                p.count,
-                sim.scene.run.seed,
-            );
-            let material = *sim.scene.material();
-            let mut pouring = pour::Pouring::new(insertion, d, |r| material.mass(r));
+            let scene = &sim.scene;
+            let mut pouring =
+                pour::Pouring::new(insertion, init::sizes_of_ids(scene), |kind, r| {
+                    scene.mass_of(kind, r)
+                });
             pouring.inserted = in_bed;
             sim.pouring = Some(pouring);
         }

@@ -26,6 +26,8 @@ pub struct Pouring {
     pub insertion: Insertion,
     /// Every sphere's diameter by id, those to come included (drawn at the start).
     pub diameters: Vec<f64>,
+    /// Every sphere's species by id (empty without species).
+    pub kinds: Vec<u8>,
     /// For a mass rate: the mass of spheres 0..k, k = 0..=count.
     mass_below: Vec<f64>,
     /// Spheres in the bed over all ranks (ids 0..inserted): the next id.
@@ -37,17 +39,24 @@ pub struct Pouring {
 }
 
 impl Pouring {
-    pub fn new(insertion: Insertion, diameters: Vec<f64>, mass: impl Fn(f64) -> f64) -> Pouring {
+    /// `mass(kind, radius)`: of a sphere of id k, kind `kinds[k]` (0 without species).
+    pub fn new(
+        insertion: Insertion,
+        (diameters, kinds): (Vec<f64>, Vec<u8>),
+        mass: impl Fn(usize, f64) -> f64,
+    ) -> Pouring {
         let mut mass_below = vec![0.0];
         if let Rate::Mass(_) = insertion.rate {
-            for &d in &diameters {
-                mass_below.push(mass_below.last().unwrap() + mass(0.5 * d));
+            for (k, &d) in diameters.iter().enumerate() {
+                let kind = kinds.get(k).map_or(0, |&s| s as usize);
+                mass_below.push(mass_below.last().unwrap() + mass(kind, 0.5 * d));
             }
         }
         let r_max = 0.5 * diameters.iter().fold(0.0f64, |a, &d| a.max(d));
         Pouring {
             insertion,
             diameters,
+            kinds,
             mass_below,
             inserted: 0,
             r_max,
@@ -146,10 +155,9 @@ impl super::Simulation {
         insertion: Insertion,
         comm: &crate::parallel::Comm,
     ) -> crate::error::Result<super::Simulation> {
-        let p = &scene.particles;
-        let d = super::init::diameters(&p.distribution, p.mean_diameter, p.count, scene.run.seed);
-        let material = *scene.material();
-        let pouring = Pouring::new(insertion, d, |r| material.mass(r));
+        let pouring = Pouring::new(insertion, super::init::sizes_of_ids(&scene), |kind, r| {
+            scene.mass_of(kind, r)
+        });
         let axis = scene.parallel.axis;
         let slabs =
             crate::parallel::decomp::Slabs::uniform(axis, scene.box_size[axis], comm.size as usize);
@@ -195,10 +203,14 @@ impl super::Simulation {
         for &(id, x) in &placed {
             if self.slabs.owner(x[axis]) == rank {
                 let r = 0.5 * pouring.diameters[id as usize];
-                self.store
-                    .push_owned(id, r, self.scene.material().mass(r), x);
+                let kind = pouring.kinds.get(id as usize).map(|&s| s as usize);
+                let mass = self.scene.mass_of(kind.unwrap_or(0), r);
+                self.store.push_owned(id, r, mass, x);
                 let k = self.store.n_owned - 1;
                 self.store.v[k] = v;
+                if let Some(kind) = kind {
+                    self.store.species.data[k] = kind as f64;
+                }
             }
         }
         let due = target - pouring.inserted;
@@ -231,7 +243,7 @@ mod tests {
             every: 100,
             rate,
         };
-        Pouring::new(ins, vec![5e-5; n], |r| {
+        Pouring::new(ins, (vec![5e-5; n], Vec::new()), |_, r| {
             4.0 / 3.0 * std::f64::consts::PI * r * r * r * 2500.0
         })
     }

@@ -459,12 +459,7 @@ pub(super) fn size_rows(scene: &Scene) -> Vec<(String, String)> {
             }
             d
         }
-        _ if scene.species.is_some() => {
-            let set = scene.species.as_ref().expect("species");
-            let kinds = crate::engine::init::species_of_ids(set, scene.run.seed);
-            crate::engine::init::species_diameters(set, &kinds, scene.run.seed)
-        }
-        dist => crate::engine::init::diameters(dist, p.mean_diameter, p.count, scene.run.seed),
+        _ => crate::engine::init::sizes_of_ids(scene).0,
     };
     if let Some(r) = realised(&crate::analysis::Alone, &d) {
         rows.push(("sizes drawn, by number".into(), r.number_weighted.text()));
