@@ -129,17 +129,17 @@ fn region(s: &str, r: [f64; 6], box_size: Vec3, d_max: f64) -> Result<(Vec3, Vec
     Ok((lo, hi))
 }
 
-/// A scene's pouring: `[insertion]` for its particles, refused with listed spheres
-/// (placed already) and with spatial numbering (poured spheres are numbered as they come).
+/// A scene's pouring: `[insertion]` for its particles (the largest of which, or with
+/// species the heaviest sphere, weighs `heaviest`), refused with listed spheres (placed
+/// already) and with spatial numbering (poured spheres are numbered as they come).
 pub(super) fn of_scene(
     s: &str,
     c: &super::Config,
     particles: &super::sizes::Particles,
-    material: &crate::physics::material::Material,
+    heaviest: f64,
     (box_size, dt): (Vec3, f64),
 ) -> Result<Option<Insertion>> {
-    let d_max = particles.max_diameter;
-    let largest = (d_max, material.mass(d_max / 2.0));
+    let largest = (particles.max_diameter, heaviest);
     let insertion = Insertion::new(s, &c.insertion, box_size, largest, dt)?;
     if insertion.is_none() {
         return Ok(None);

@@ -158,8 +158,16 @@ impl Scene {
             }
         }
         let box_size = box_size(s, c, &particles)?;
+        let heaviest = match &species {
+            Some(set) => set
+                .species
+                .iter()
+                .map(|x| x.material.mass(x.sizes.max_diameter / 2.0))
+                .fold(0.0, f64::max),
+            None => material.mass(particles.max_diameter / 2.0),
+        };
         let insertion =
-            super::insertion::of_scene(s, c, &particles, &material, (box_size, law.parts.dt))?;
+            super::insertion::of_scene(s, c, &particles, heaviest, (box_size, law.parts.dt))?;
         fill_check(s, &particles, box_size, insertion.is_some())?;
         let neighbor = Neighbor::new(s, &c.neighbor)?;
         analysis_and_output_checks(s, c)?;
