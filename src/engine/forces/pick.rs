@@ -129,9 +129,12 @@ pub(super) fn lanes<L: ContactLaw, P: Pick<L>>(
             law.wall_lanes(g, h, dashpot)
         }
     };
-    if !P::MANY || kinds.iter().all(|&k| k == kinds[0]) {
-        return run(pick.law(pair, kinds[0]), h);
+    if !P::MANY {
+        return run(pick.law(pair, 0), h);
     }
+    // One call site of the law in the loop (a second one for the common case of agreeing
+    // kinds compiled every law twice more: build time, not run time).
+    let same = kinds.iter().all(|&k| k == kinds[0]);
     let start = *h;
     let mut out = Forces::zero();
     let mut kept = start;
@@ -142,6 +145,10 @@ pub(super) fn lanes<L: ContactLaw, P: Pick<L>>(
         }
         let mut hk = start;
         let f = run(pick.law(pair, k), &mut hk);
+        if same {
+            *h = hk;
+            return f;
+        }
         let m = M4(std::array::from_fn(|q| {
             if kinds[q] == k {
                 u64::MAX
